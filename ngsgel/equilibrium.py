@@ -1,0 +1,88 @@
+"""Homogeneous equilibrium of a gel in a bath (paper Eqs. 37–40, 49–52, 54; THEORY.md §8).
+
+μ_k = μ̄_k, electroneutral, stress free in the free directions: with free stretch λ,
+Π(J, μ̄) = NΩ (λ² − 1)/J. The unknown is one scalar, solved in y = ln(J − 1) on a bracket
+so that it is robust from collapsed (J → 1) to hugely swollen (J ~ 1e6) states. When several
+roots exist (volume phase transition) the one of least grand energy Ŵ is returned.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import brentq
+
+from . import material
+from .kinematics import make_kinematics
+
+
+@dataclass(frozen=True)
+class Equilibrium:
+    """A homogeneous equilibrium state (dimensionless; ``model.scales`` converts)."""
+    kinematics: str
+    stretches: tuple        # principal stretches (mesh axes first)
+    free_stretch: float
+    J: float
+    mu: tuple               # (μ1, μ_2, …)
+    C: tuple                # nominal concentrations (C1 = J − 1, then solutes)
+    c: tuple                # true concentrations
+    phi: float              # electric potential, kT/e
+    Pi: float               # osmotic pressure, kT/Ω
+    names: tuple            # ("solvent", solute names…)
+    n_roots: int = 1        # number of stationary states found (>1 near a phase transition)
+
+    def nominal_mM(self, model):
+        return {n: model.scales.conc_to_mM(C) for n, C in zip(self.names, self.C)}
+
+    def true_mM(self, model):
+        return {n: model.scales.conc_to_mM(c) for n, c in zip(self.names, self.c)}
+
+
+def _mechanical_pressure(J, kin, N_Omega):
+    lam = kin.free_stretch(J)
+    return N_Omega * (lam * lam - 1.0) / J
+
+
+def _residual(y, mu, model, kin):
+    J = 1.0 + np.exp(y)
+    return material.osmotic_pressure(J, mu, model) - _mechanical_pressure(J, kin, model.N_Omega)
+
+
+def _grand_energy_at(J, mu, model, kin):
+    st = np.array(kin.stretches(kin.free_stretch(J)))
+    return material.grand_energy(np.sum(st ** 2), J, mu, model)
+
+
+def solve_equilibrium(model, bath, kinematics="3d", *, J_max=1e7, **kin_kw) -> Equilibrium:
+    """Homogeneous equilibrium of ``model`` with ``bath`` (a ``Bath`` or a ``BathState``).
+
+    kinematics: "3d" or "axisymmetric" (free isotropic), "plane_strain" (λ, λ, 1),
+    "confined1d" (λf, λf, λz; pass ``lambda_f``).
+    """
+    kin = make_kinematics(kinematics, **kin_kw)
+    state = bath if hasattr(bath, "mu") else model.bath_state(bath)
+    mu = tuple(state.mu)
+    ys = np.linspace(np.log(1e-10), np.log(J_max), 2000)
+    r = _residual(ys, mu, model, kin)
+    if not np.all(np.isfinite(r)):
+        raise FloatingPointError("equilibrium residual is not finite on the search bracket")
+    idx = np.nonzero(np.sign(r[:-1]) * np.sign(r[1:]) < 0)[0]
+    if idx.size == 0:
+        raise ValueError(f"no homogeneous equilibrium with J in (1, {J_max:g}) for this gel and "
+                         "bath (the gel collapses or swells without bound)")
+    roots = [brentq(_residual, ys[i], ys[i + 1], args=(mu, model, kin), xtol=1e-14, rtol=1e-15)
+             for i in idx]
+    Js = [1.0 + np.exp(y) for y in roots]
+    # only sign changes from + to − are stable (energy minima in λ)
+    stable = [J for J, i in zip(Js, idx) if r[i] > 0] or Js
+    J = min(stable, key=lambda J: _grand_energy_at(J, mu, model, kin))
+    return _state(model, kin, mu, J, len(stable))
+
+
+def _state(model, kin, mu, J, n_roots):
+    C = tuple(float(v) for v in material.nominal_concentrations(J, mu, model))
+    lam = kin.free_stretch(J)
+    return Equilibrium(kinematics=kin.name, stretches=tuple(float(s) for s in kin.stretches(lam)),
+                       free_stretch=float(lam), J=float(J), mu=mu, C=C,
+                       c=tuple(Ck / J for Ck in C),
+                       phi=float(material.electric_potential(J, mu, model)),
+                       Pi=float(material.osmotic_pressure(J, mu, model)),
+                       names=("solvent",) + tuple(model.names), n_roots=n_roots)

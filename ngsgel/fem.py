@@ -1,0 +1,320 @@
+"""Energy-based u–μ finite elements for PE gels (THEORY.md §6, paper App. C).
+
+One backward-Euler step is the stationary point of the incremental potential
+    Π_n(u, μ) = ∫_B0 [ Ŵ(F, μ) + Σ_k μ_k C_k^n − Δt Φ(Grad μ) ] w dV
+(w = r for axisymmetry), written with NGSolve's ``Variation`` on the compound space
+u ∈ H1 order 2 (vector in 2D/3D) × μ_k ∈ H1 order 1 (solvent and every mobile solute).
+``mobility="lagged"`` takes the mobilities of Φ at step n (a pure, symmetric energy);
+``mobility="implicit"`` takes them at step n+1 (energy + residual terms, non-symmetric).
+This module knows gels and meshes, not time stepping (``ngsgel.stepper``).
+"""
+import math
+
+import numpy as np
+import ngsolve as ng
+from ngsolve import BilinearForm, GridFunction, FESpace, H1, VectorH1, Variation, dx, BND
+
+from . import material, boundary
+from .kinematics import make_kinematics
+
+
+class NewtonFailure(RuntimeError):
+    """A Newton solve that did not converge (the step is rejected)."""
+
+
+class GelProblem:
+    """Fields, forms and Newton solver of one gel body.
+
+    mesh: netgen/NGSolve mesh of the dry body (dimensionless coordinates, length / L0).
+    model: ``ngsgel.Model``. kinematics: "3d", "plane_strain", "axisymmetric", "confined1d"
+    (or a Kinematics). bcs: boundary name -> condition (see ``ngsgel.boundary``).
+    """
+
+    def __init__(self, mesh, model, kinematics, bcs, *, order_u=2, order_mu=1,
+                 mobility="implicit", inverse="umfpack", newton_tol=1e-9, newton_maxit=12,
+                 compile=True):
+        if mobility not in ("lagged", "implicit"):
+            raise ValueError(f"mobility must be 'lagged' or 'implicit', got {mobility!r}")
+        self.mesh, self.model = mesh, model
+        self.kin = make_kinematics(kinematics)
+        if self.kin.mesh_dim != mesh.dim:
+            raise ValueError(f"kinematics '{self.kin.name}' needs a {self.kin.mesh_dim}D mesh, "
+                             f"got a {mesh.dim}D mesh")
+        self.mobility, self.inverse = mobility, inverse
+        self.newton_tol, self.newton_maxit = newton_tol, newton_maxit
+        self.permeable, fixed = boundary.parse(bcs, mesh)
+        self.n_mu = 1 + model.n_solutes
+        self.field_names = ["u", "mu_solvent"] + [f"mu_{n}" for n in model.names]
+
+        perm = boundary.regex(self.permeable)
+        if mesh.dim == 1:
+            U = H1(mesh, order=order_u, dirichlet=boundary.regex(fixed[0]))
+        else:
+            kw = {f"dirichlet{'xyz'[c]}": boundary.regex(fixed[c]) for c in range(mesh.dim)}
+            U = VectorH1(mesh, order=order_u, **kw)
+        M = H1(mesh, order=order_mu, dirichlet=perm)
+        self.X = FESpace([U] + [M] * self.n_mu)
+        self.freedofs = self._freedofs(M)
+        self._free_idx = np.array([i for i in range(self.X.ndof) if self.freedofs[i]], dtype=int)
+
+        self.gf = GridFunction(self.X)        # state n+1 (the unknown)
+        self.gf_old = GridFunction(self.X)    # state n
+        self.gf_older = GridFunction(self.X)  # state n−1 (BDF2)
+        self.gf_mob = GridFunction(self.X)    # state of the lagged mobilities (n, or extrapolated)
+        # BDF coefficients: C^{n+1} − c_old C^n − c_older C^{n−1} = β Δt Div(L Grad μ)
+        self.c_old, self.c_older = ng.Parameter(1.0), ng.Parameter(0.0)
+        self.beta_dt = ng.Parameter(1.0)
+        self.bath_mu = [ng.Parameter(0.0) for _ in range(self.n_mu)]
+        self.w = self.kin.weight(mesh)
+
+        trial = self.X.TrialFunction()
+        u, mu = trial[0], list(trial[1:])
+        C_old = self.state_cf(self.gf_old)["C"]
+        C_older = self.state_cf(self.gf_older)["C"]
+        st_mob = self.state_cf(self.gf_mob)
+        I1, J = self.kin.invariants(u)
+        grads = [self.kin.grad(m) for m in mu]
+        energy = material.grand_energy(I1, J, mu, model)
+        for k in range(self.n_mu):
+            energy = energy + mu[k] * (self.c_old * C_old[k] + self.c_older * C_older[k])
+        if mobility == "lagged":
+            phi = material.dissipation_potential(grads, st_mob["C"], st_mob["Minv"], model)
+            energy = energy - self.beta_dt * phi
+        a = BilinearForm(self.X, symmetric=False)
+        a += Variation(self._c(energy * self.w, compile) * dx)
+        if mobility == "implicit":
+            test = self.X.TestFunction()
+            C = material.nominal_concentrations(J, mu, model)
+            a += self._c(-self.beta_dt * self._flux_work(C, self.kin.metric_inv(u), grads,
+                                                    list(test[1:])) * self.w, compile) * dx
+        self.a = a
+
+        # reaction flux into the body through the permeable faces (for conservation checks)
+        test = self.X.TestFunction()
+        src = self.gf_mob if mobility == "lagged" else self.gf
+        st_src = self.state_cf(src)
+        st_new = self.state_cf(self.gf)
+        f = BilinearForm(self.X, symmetric=False, nonassemble=True)
+        f += self._flux_work(st_src["C"], st_src["Minv"], st_new["grads"],
+                             list(test[1:])) * self.w * dx
+        self.flux_form = f
+        self._masks = self._boundary_masks(M)
+        self._res = self.gf.vec.CreateVector()
+        self._du = self.gf.vec.CreateVector()
+        self.gf_du = GridFunction(self.X)
+
+    # ----------------------------------------------------------------------------------
+    @staticmethod
+    def _c(cf, compile):
+        return cf.Compile() if compile else cf
+
+    def _flux_work(self, C, Minv, grads, tests):
+        """Σ_k Σ_l L_kl Grad μ_l · Cg⁻¹ Grad s_k = −Σ_k J_k · Grad s_k (Eqs. 24a–b)."""
+        L = material.onsager_coefficients(C, self.model)
+        from . import _ops
+        total = 0
+        for k in range(self.n_mu):
+            for l in range(self.n_mu):
+                if self.model.cross_diffusion or k == l:
+                    total = total + L[k][l] * _ops.quad(grads[l], Minv, self.kin.grad(tests[k]))
+        return total
+
+    def _freedofs(self, M):
+        free = self.X.FreeDofs()
+        # no permeable face and ions present: fix the electric gauge (μ_m + z_m δ is a null
+        # direction of the closed problem) by pinning the counter-ion potential at one vertex
+        if not self.permeable and any(z != 0 for z in self.model.z):
+            k = 1 + next(m for m, z in enumerate(self.model.z) if z != 0)
+            offset = self.X.Range(k).start
+            free = ng.BitArray(free)
+            free.Clear(offset)
+        return free
+
+    def _boundary_masks(self, M):
+        """Dirichlet μ dofs of each species (global indices) and their indicator vectors."""
+        import numpy as np
+        if self.permeable:
+            bits = M.GetDofs(self.mesh.Boundaries(boundary.regex(self.permeable)))
+            local = np.array([i for i in range(M.ndof) if bits[i]], dtype=int)
+        else:
+            local = np.zeros(0, dtype=int)
+        self._bnd_dofs = [local + self.X.Range(1 + k).start for k in range(self.n_mu)]
+        masks = []
+        for idx in self._bnd_dofs:
+            m = self.gf.vec.CreateVector()
+            m[:] = 0.0
+            m.FV().NumPy()[idx] = 1.0
+            masks.append(m)
+        return masks
+
+    # ----------------------------------------------------------------------------------
+    def state_cf(self, gf):
+        """Derived fields of a state as CoefficientFunctions: J, C_k, c_k, φ, Π, Cg⁻¹, Grad μ."""
+        u = gf.components[0]
+        mu = list(gf.components[1:])
+        I1, J = self.kin.invariants(u)
+        C = material.nominal_concentrations(J, mu, self.model)
+        return {"u": u, "mu": mu, "I1": I1, "J": J, "C": C,
+                "c": [Ck / J for Ck in C],
+                "phi": material.electric_potential(J, mu, self.model),
+                "Pi": material.osmotic_pressure(J, mu, self.model),
+                "Minv": self.kin.metric_inv(u),
+                "grads": [self.kin.grad(m) for m in mu]}
+
+    def set_bath(self, mu_bar, gf=None):
+        """Set μ_k = μ̄_k on the permeable faces of ``gf`` (default: the unknown), dofs only
+        (``GridFunction.Set(..., BND)`` would zero the interior)."""
+        gf = self.gf if gf is None else gf
+        values = gf.vec.FV().NumPy()
+        for k, value in enumerate(mu_bar):
+            self.bath_mu[k].Set(value)
+            values[self._bnd_dofs[k]] = value
+
+    def set_homogeneous(self, eq):
+        """Homogeneous state of an ``Equilibrium``: u = (λ − 1) X, μ = its values."""
+        for gf in (self.gf, self.gf_old, self.gf_older, self.gf_mob):
+            gf.components[0].Set(self.kin.reference_displacement(eq.free_stretch))
+            for k, value in enumerate(eq.mu):
+                gf.components[1 + k].Set(value)
+            self.set_bath(eq.mu, gf)
+
+    def set_step(self, dt, order=1, omega=1.0):
+        """Coefficients of the step: backward Euler (order 1) or variable-step BDF2 (order 2,
+        ω = Δt_n/Δt_{n−1}); the lagged mobilities are taken at state n (BE) or at the linear
+        extrapolation x_n + ω (x_n − x_{n−1}) (BDF2) so that the step keeps its order."""
+        if order == 1:
+            self.c_old.Set(1.0)
+            self.c_older.Set(0.0)
+            self.beta_dt.Set(dt)
+            if self.mobility == "lagged":
+                self.gf_mob.vec.data = self.gf_old.vec
+        else:
+            w = omega
+            self.c_old.Set((1 + w) ** 2 / (1 + 2 * w))
+            self.c_older.Set(-w * w / (1 + 2 * w))
+            self.beta_dt.Set(dt * (1 + w) / (1 + 2 * w))
+            if self.mobility == "lagged":
+                self.gf_mob.vec.data = (1 + w) * self.gf_old.vec - w * self.gf_older.vec
+                J = self.state_cf(self.gf_mob)["J"]
+                if ng.Integrate(ng.IfPos(J - 1.0 - 1e-12, 0.0, 1.0), self.mesh) > 0:
+                    self.gf_mob.vec.data = self.gf_old.vec   # extrapolation left the admissible set
+
+    def newton(self):
+        """Solve the step for ``self.gf`` (initial guess in it). Returns the iterations.
+
+        Converged when every block of the update is below ``newton_tol`` in max norm
+        (u in L0, μ in kT). NaN, divergence or a non-admissible state (J <= 1 gives NaN
+        through ln(1 − 1/J)) raise NewtonFailure; the caller rejects the step.
+        """
+        res, du = self._res, self._du
+        self.a.Apply(self.gf.vec, res)
+        rnorm = self._free_norm(res)
+        if not math.isfinite(rnorm):
+            raise NewtonFailure("residual of the initial guess is not finite: J <= 1 or a "
+                                "negative concentration at some integration point")
+        self.damped = 0
+        for it in range(1, self.newton_maxit + 1):
+            self.a.AssembleLinearization(self.gf.vec)
+            inv = self.a.mat.Inverse(self.freedofs, inverse=self.inverse)
+            du.data = inv * res
+            dmax = self._update_size(du)
+            if not math.isfinite(dmax):
+                raise NewtonFailure(f"Newton update is not finite (iteration {it})")
+            # damping on the residual norm (the saddle structure rules out an energy line
+            # search): shorten the update until the state is admissible and ||R|| decreases
+            alpha = 1.0
+            for _ in range(16):
+                self.gf.vec.data -= alpha * du
+                self.a.Apply(self.gf.vec, res)
+                new = self._free_norm(res)
+                if math.isfinite(new) and (new <= (1 - 1e-4 * alpha) * rnorm or alpha < 1e-3
+                                           or dmax * alpha < self.newton_tol):
+                    break
+                self.gf.vec.data += alpha * du
+                alpha *= 0.5
+                self.damped += 1
+            else:
+                raise NewtonFailure(f"no admissible Newton update at iteration {it} (J <= 1 or "
+                                    "a negative concentration for every damping factor)")
+            if not math.isfinite(new):
+                raise NewtonFailure(f"no admissible Newton update at iteration {it}")
+            rnorm = new
+            if alpha == 1.0 and dmax < self.newton_tol:
+                return it
+            if dmax > 1e4:
+                raise NewtonFailure(f"Newton diverged (update {dmax:.3g} at iteration {it})")
+        raise NewtonFailure(f"Newton did not converge in {self.newton_maxit} iterations "
+                            f"(last update {dmax:.3g}, tolerance {self.newton_tol:g})")
+
+    def _free_norm(self, vec):
+        v = vec.FV().NumPy()
+        return float(np.sqrt(np.dot(v[self._free_idx], v[self._free_idx])))
+
+    def _gauge_free_blocks(self, vec):
+        """Blocks of a compound vector (u, μ1, μ_2, …) as numpy views/arrays, with the
+        electric gauge direction μ_m += z_m δ removed from the solute blocks.
+
+        That direction moves no concentration; at small Δt it is set only by the Δt-weighted
+        current, so its round-off (up to ~1e-6 on coarse far-field elements) would otherwise
+        stall Newton's update test and the time-error estimate."""
+        v = vec.FV().NumPy()
+        r = [self.X.Range(k) for k in range(1 + self.n_mu)]
+        blocks = [v[r[k].start:r[k].stop] for k in range(1 + self.n_mu)]
+        z = np.array(self.model.z, float)
+        zz = float(z @ z)
+        if zz > 0:
+            ions = np.array(blocks[2:])
+            ions = ions - np.outer(z, z @ ions / zz)
+            blocks[2:] = list(ions)
+        return blocks
+
+    def _update_size(self, du):
+        """Max-norm of a Newton update (u in L0, μ in kT), gauge direction removed."""
+        return float(max(np.abs(b).max(initial=0.0) for b in self._gauge_free_blocks(du)))
+
+    @staticmethod
+    def _block_max(gf, k):
+        v = gf.components[k].vec
+        return max(abs(v.FV().NumPy().max(initial=0.0)), abs(v.FV().NumPy().min(initial=0.0)))
+
+    def block_norm(self, vec, k):
+        """Max-norm of block k (0 = u, 1 = μ1, 2.. = solutes, gauge-free) of a compound vector.
+
+        The max norm, not an RMS: errors live in boundary layers a few elements wide, which a
+        mesh-wide RMS would dilute."""
+        b = self._gauge_free_blocks(vec)[k]
+        return float(np.abs(b).max(initial=0.0))
+
+    # ----------------------------------------------------------------------------------
+    def integrate(self, cf, gf=None):
+        """∫_B0 cf w dV on the reference body."""
+        return ng.Integrate(cf * self.w, self.mesh)
+
+    def amounts(self, gf=None):
+        """Amount of every species ∫ C_k w dV (solvent first)."""
+        st = self.state_cf(self.gf if gf is None else gf)
+        return [self.integrate(Ck) for Ck in st["C"]]
+
+    def volume(self, gf=None):
+        """Current volume ∫ J w dV (times 2π for axisymmetry is left to the caller)."""
+        st = self.state_cf(self.gf if gf is None else gf)
+        return self.integrate(st["J"])
+
+    def boundary_inflow(self):
+        """Rate of inflow of each species through the permeable faces, from the flux
+        residual at the Dirichlet dofs (consistent with the discrete balance)."""
+        self.flux_form.Apply(self.gf.vec, self._res)
+        return [ng.InnerProduct(m, self._res) for m in self._masks]
+
+    def grand_potential(self, mu_bar):
+        """G = ∫ [W(F, C) − Σ μ̄_k C_k] = ∫ [Ŵ + Σ (μ_k − μ̄_k) C_k]: free energy minus the
+        work of the bath; it never increases while the bath is constant."""
+        st = self.state_cf(self.gf)
+        W = material.grand_energy(st["I1"], st["J"], st["mu"], self.model)
+        for k in range(self.n_mu):
+            W = W + (st["mu"][k] - mu_bar[k]) * st["C"][k]
+        return self.integrate(W)
+
+    @property
+    def ndof(self):
+        return self.X.ndof

@@ -1,0 +1,145 @@
+"""The four ways a scene may use the deformation gradient F (dry reference configuration).
+
+Each kinematics gives, for the weak form, the invariants (I1 = F:F, J = det F), the inverse
+right Cauchy–Green tensor Cg⁻¹ restricted to the directions in which gradients live, the
+gradient of a scalar field in those directions and the volume weight of the integrals; and,
+for the homogeneous equilibrium solver, the stretches as a function of the free stretch.
+
+- ``Solid3D``: F = I + Grad u.
+- ``PlaneStrain``: (X, Y) mesh, F = diag-block(I + Grad u, 1).
+- ``Axisymmetric``: (r, z) mesh, F = diag-block(I + Grad u, 1 + u_r/r), integrals weighted by r.
+- ``Confined1D``: Z mesh, F = diag(λf, λf, 1 + u'), paper Eq. 55.
+"""
+import numpy as np
+
+
+class Kinematics:
+    name = ""
+    mesh_dim = 3
+    n_free = 3          # number of equal free stretches in a homogeneous state
+
+    def stretches(self, lam):
+        """Principal stretches (λ1, λ2, λ3) of the homogeneous state with free stretch ``lam``."""
+        raise NotImplementedError
+
+    def free_stretch(self, J):
+        """The free stretch of the homogeneous state with volume ratio J (inverse of stretches)."""
+        fixed = np.prod(self.stretches(1.0))
+        return (J / fixed) ** (1.0 / self.n_free)
+
+    # --- NGSolve side -------------------------------------------------------------------
+    def weight(self, mesh):
+        from ngsolve import CF
+        return CF(1.0)
+
+    def grad(self, f):
+        from ngsolve import grad
+        return grad(f)
+
+    def F_block(self, u):
+        """The in-plane block of F that the mesh resolves: I + Grad u."""
+        from ngsolve import Id, Grad
+        return Id(self.mesh_dim) + Grad(u)
+
+    def extra_stretch(self, u):
+        """Out-of-mesh stretch (1 for plane strain, the hoop stretch for axisymmetry)."""
+        return None
+
+    def invariants(self, u):
+        from ngsolve import InnerProduct, Det
+        Fb = self.F_block(u)
+        I1, J = InnerProduct(Fb, Fb), Det(Fb)
+        lam = self.extra_stretch(u)
+        if lam is not None:
+            I1, J = I1 + lam * lam, J * lam
+        return I1, J
+
+    def metric_inv(self, u):
+        """Cg⁻¹ on the mesh directions (gradients of scalars have no out-of-plane part)."""
+        from ngsolve import Inv
+        Fb = self.F_block(u)
+        return Inv(Fb.trans * Fb)
+
+    def reference_displacement(self, lam):
+        """u0 of the homogeneous state with stretch λ (per mesh axis) on the dry mesh."""
+        from ngsolve import x, y, z, CF
+        coords = (x, y, z)[: self.mesh_dim]
+        st = self.stretches(lam)
+        return CF(tuple((st[i] - 1.0) * coords[i] for i in range(self.mesh_dim)))
+
+
+class Solid3D(Kinematics):
+    name, mesh_dim, n_free = "3d", 3, 3
+
+    def stretches(self, lam):
+        return (lam, lam, lam)
+
+
+class PlaneStrain(Kinematics):
+    name, mesh_dim, n_free = "plane_strain", 2, 2
+
+    def stretches(self, lam):
+        return (lam, lam, 1.0)
+
+    def extra_stretch(self, u):
+        from ngsolve import CF
+        return CF(1.0)
+
+
+class Axisymmetric(Kinematics):
+    """(r, z) = (x, y) of the mesh; the axis r = 0 must carry u_r = 0."""
+    name, mesh_dim, n_free = "axisymmetric", 2, 3
+
+    def stretches(self, lam):
+        return (lam, lam, lam)   # (r, z, θ) in a free homogeneous state
+
+    def weight(self, mesh):
+        from ngsolve import x
+        return x
+
+    def extra_stretch(self, u):
+        from ngsolve import x, IfPos
+        # hoop stretch 1 + u_r/r; at r = 0 (integration points never sit there) guard anyway
+        return 1.0 + u[0] / IfPos(x - 1e-14, x, 1e-14)
+
+
+class Confined1D(Kinematics):
+    """Laterally confined column, F = diag(λf, λf, 1 + du/dZ) (paper Eqs. 53, 55)."""
+    name, mesh_dim, n_free = "confined1d", 1, 1
+
+    def __init__(self, lambda_f=2.0):
+        if not (np.isfinite(lambda_f) and lambda_f > 0):
+            raise ValueError(f"lambda_f (lateral stretch) must be a finite number > 0, got {lambda_f!r}")
+        self.lambda_f = float(lambda_f)
+
+    def stretches(self, lam):
+        return (self.lambda_f, self.lambda_f, lam)
+
+    def F_block(self, u):
+        from ngsolve import grad
+        return 1.0 + grad(u)
+
+    def invariants(self, u):
+        lz = self.F_block(u)
+        return 2.0 * self.lambda_f ** 2 + lz * lz, self.lambda_f ** 2 * lz
+
+    def metric_inv(self, u):
+        lz = self.F_block(u)
+        return 1.0 / (lz * lz)
+
+    def reference_displacement(self, lam):
+        from ngsolve import x
+        return (lam - 1.0) * x
+
+
+KINEMATICS = {"3d": Solid3D, "plane_strain": PlaneStrain, "axisymmetric": Axisymmetric,
+              "confined1d": Confined1D}
+
+
+def make_kinematics(name, **kw):
+    """Kinematics by name: one of ``KINEMATICS``."""
+    if isinstance(name, Kinematics):
+        return name
+    if name not in KINEMATICS:
+        raise ValueError(f"kinematics must be one of {sorted(KINEMATICS)}, got {name!r}")
+    return KINEMATICS[name](**kw)

@@ -1,0 +1,251 @@
+"""A gel simulation: problem + bath protocol + adaptive stepper + probes + output files.
+
+Output folder (``out``): ``series.csv`` (one row per accepted step: t, dt, Newton its,
+volume, amounts and cumulative inflow of each species, grand potential, scene probes),
+``summary.json`` and ``vtk/`` (.pvd + .vtu). Rows are flushed as they are computed, so a run
+that fails keeps everything written up to the last accepted step.
+"""
+import csv
+import json
+import math
+import os
+import sys
+import time as _time
+
+import ngsolve as ng
+
+from .equilibrium import solve_equilibrium
+from .fem import GelProblem, NewtonFailure
+from .stepper import Stepper, TimeStepError
+
+
+class SimulationError(RuntimeError):
+    """A run that stopped; its outputs up to the last accepted step are on disk."""
+
+
+class _StepperAdapter:
+    """What ``Stepper`` needs from a ``GelProblem`` (the stepper knows nothing of gels)."""
+
+    def __init__(self, sim):
+        self.sim, self.p = sim, sim.problem
+        self.x, self.x_old, self.x_older = self.p.gf.vec, self.p.gf_old.vec, self.p.gf_older.vec
+        self.n_blocks = 1 + self.p.n_mu
+
+    def block_norm(self, vec, k):
+        return self.p.block_norm(vec, k)
+
+    def solve(self, dt, order, omega):
+        self.p.set_step(dt, order, omega)
+        return self.p.newton()
+
+    def set_boundary(self, t):
+        self.p.set_bath(self.sim.bath_mu_after(self.sim._t_last_jump_before(t)))
+
+
+class Simulation:
+    """Transient swelling of a gel body.
+
+    mesh, model, kinematics, bcs: as for ``GelProblem``; protocol: ``ngsgel.Protocol``.
+    probes: name -> callable(sim) -> float, evaluated after every accepted step.
+    kinematics_kw: extra arguments of the homogeneous equilibrium (e.g. ``lambda_f``).
+    """
+
+    def __init__(self, mesh, model, kinematics, bcs, protocol, *, probes=None, out=None,
+                 vtk=False, vtk_deformed=True, vtk_subdivision=1, mobility="implicit",
+                 inverse="umfpack", rtol=1e-3, atol_u=1e-5, atol_mu=1e-4, dt0=1e-8,
+                 dt_min=1e-14, dt_max=math.inf, growth=4.0, fixed_dt=None, quiet=True,
+                 newton_tol=1e-9, kinematics_kw=None, name="run"):
+        from .kinematics import make_kinematics
+        self.name = name
+        self.model, self.protocol = model, protocol
+        kin = make_kinematics(kinematics, **(kinematics_kw or {}))
+        self.problem = GelProblem(mesh, model, kin, bcs, mobility=mobility, inverse=inverse,
+                                  newton_tol=newton_tol)
+        self.mesh = mesh
+        self.baths = {id(b): model.bath_state(b) for b in protocol.baths()}   # validates all
+        self.eq0 = solve_equilibrium(model, self.baths[id(protocol.initial)], kin)
+        self.problem.set_homogeneous(self.eq0)
+        self.probes = dict(probes or {})
+        self.out = out
+        self.vtk_on, self.vtk_deformed, self.vtk_subdivision = vtk, vtk_deformed, vtk_subdivision
+        self.quiet = quiet
+        self.stepper = Stepper(_StepperAdapter(self), rtol=rtol, atol=(atol_u, atol_mu), dt0=dt0,
+                               dt_min=dt_min, dt_max=dt_max, growth=growth, fixed_dt=fixed_dt,
+                               failures=(NewtonFailure,))
+        self.rows, self.columns = [], []
+        self.t = 0.0
+        self._cum_inflow = [0.0] * self.problem.n_mu
+        self._cum_inflow_prev = [0.0] * self.problem.n_mu
+        self._csv = None
+        self._vtk = None
+        self.equilibrium_defect = self.check_initial_equilibrium()
+
+    # --------------------------------------------------------------------------------
+    def bath_mu_after(self, t):
+        return self.baths[id(self.protocol.bath_after(t))].mu
+
+    def _t_last_jump_before(self, t):
+        """The bath acting on a step that ends at t is the one switched on before t."""
+        last = -1.0
+        for tj in self.protocol.jump_times:
+            if tj < t * (1 - 1e-13) or (t == 0 and tj == 0):
+                last = tj
+        return last
+
+    def check_initial_equilibrium(self):
+        """One Newton update from the homogeneous state with the initial bath: it must vanish."""
+        p = self.problem
+        p.set_step(1.0)
+        p.set_bath(self.bath_mu_after(-1.0))
+        res = p.gf.vec.CreateVector()
+        p.a.Apply(p.gf.vec, res)
+        p.a.AssembleLinearization(p.gf.vec)
+        du = res.CreateVector()
+        du.data = p.a.mat.Inverse(p.freedofs, inverse=p.inverse) * res
+        p.gf_du.vec.data = du
+        defect = max(p._block_max(p.gf_du, k) for k in range(1 + p.n_mu))
+        if not defect < 1e-8:
+            raise ValueError(
+                f"the initial homogeneous equilibrium is not a discrete equilibrium (Newton update "
+                f"{defect:.3g}): a displacement condition conflicts with free swelling (fixed "
+                "faces must lie on coordinate planes through the origin)")
+        return defect
+
+    # --------------------------------------------------------------------------------
+    def standard_values(self):
+        p = self.problem
+        st = p.state_cf(p.gf)
+        vals = {"volume": p.integrate(st["J"])}
+        names = ["solvent"] + list(self.model.names)
+        for n, A in zip(names, [p.integrate(C) for C in st["C"]]):
+            vals[f"amount_{n}"] = A
+        for n, q in zip(names, self._cum_inflow):
+            vals[f"inflow_{n}"] = q
+        vals["grand_potential"] = p.grand_potential(
+            self.bath_mu_after(self._t_last_jump_before(self.t)))
+        return vals
+
+    def _record(self, t, info):
+        self.t = t
+        row = {"t": t, "dt": info.get("dt", 0.0), "newton": info.get("newton", 0)}
+        row.update(self.standard_values())
+        for name, fn in self.probes.items():
+            row[name] = float(fn(self))
+        if not self.columns:
+            self.columns = list(row)
+            if self.out:
+                os.makedirs(self.out, exist_ok=True)
+                self._csv_file = open(os.path.join(self.out, "series.csv"), "w", newline="")
+                self._csv = csv.writer(self._csv_file)
+                self._csv.writerow(self.columns)
+        self.rows.append(row)
+        if self._csv:
+            self._csv.writerow([f"{row[c]:.12g}" if isinstance(row[c], float) else row[c]
+                                for c in self.columns])
+            self._csv_file.flush()
+
+    def _on_accept(self, t, info):
+        # cumulative inflow: rate at the new state times dt (backward Euler)
+        # cumulative inflow Q obeys the scheme's own recursion, so that amount(t) − amount(0)
+        # equals Q(t) exactly when every step converged
+        rates = self.problem.boundary_inflow()
+        c_old, c_older, beta_dt = info["coefficients"]
+        new = [c_old * q + c_older * q1 + beta_dt * r
+               for q, q1, r in zip(self._cum_inflow, self._cum_inflow_prev, rates)]
+        self._cum_inflow_prev, self._cum_inflow = self._cum_inflow, new
+        self._record(t, info)
+        if self._vtk is not None and any(abs(t - to) <= 1e-12 * max(1, to) for to in self._t_out):
+            self.write_vtk(t)
+
+    def _progress(self, t, t_end, dt, its):
+        if not self.quiet:
+            print(f"\r{self.name}: t = {t:.4g} / {t_end:.4g}  dt = {dt:.2e}  newton = {its}   ",
+                  end="", file=sys.stderr, flush=True)
+
+    # --------------------------------------------------------------------------------
+    def vtk_fields(self):
+        p = self.problem
+        st = p.state_cf(p.gf)
+        names = ["solvent"] + list(self.model.names)
+        coefs = [st["u"], st["J"], st["phi"], st["Pi"]]
+        labels = ["u", "J", "phi", "Pi"]
+        for n, m, C, c in zip(names, st["mu"], st["C"], st["c"]):
+            coefs += [m, C, c]
+            labels += [f"mu_{n}", f"C_{n}", f"c_{n}"]
+        return coefs, labels
+
+    def write_vtk(self, t):
+        if self.mesh.dim == 1:
+            return
+        if self._vtk is None:
+            coefs, labels = self.vtk_fields()
+            os.makedirs(os.path.join(self.out, "vtk"), exist_ok=True)
+            self._vtk = ng.VTKOutput(self.mesh, coefs=coefs, names=labels,
+                                     filename=os.path.join(self.out, "vtk", self.name),
+                                     subdivision=self.vtk_subdivision)
+        if self.vtk_deformed:
+            self.mesh.SetDeformation(self.problem.gf.components[0])
+        try:
+            self._vtk.Do(time=t)
+        finally:
+            if self.vtk_deformed:
+                self.mesh.UnsetDeformation()
+
+    # --------------------------------------------------------------------------------
+    def run(self, t_end, t_out=()):
+        """Integrate to ``t_end`` (dimensionless); VTK at ``t_out`` (and t = 0, t_end)."""
+        self._t_out = sorted(set(float(t) for t in t_out) | {float(t_end)})
+        if self.vtk_on and self.out and self.mesh.dim > 1:
+            self.write_vtk(0.0)
+        else:
+            self._vtk = None
+        self._record(0.0, {})
+        wall0 = _time.perf_counter()
+        status, message = "finished", ""
+        try:
+            self.stepper.run(t_end, jumps=self.protocol.jump_times, outputs=self._t_out,
+                             on_accept=self._on_accept, progress=self._progress)
+        except TimeStepError as err:
+            status, message = "failed", str(err)
+        finally:
+            if not self.quiet:
+                print(file=sys.stderr)
+            self.wall = _time.perf_counter() - wall0
+            if self._csv:
+                self._csv_file.close()
+                self._csv = None
+            self.summary = self.make_summary(status, message)
+            if self.out:
+                with open(os.path.join(self.out, "summary.json"), "w") as f:
+                    json.dump(self.summary, f, indent=2, default=float)
+        if status == "failed":
+            raise SimulationError(f"{self.name} stopped at t = {self.t:.6g} (last accepted step; "
+                                  f"outputs kept in {self.out}): {message}")
+        return self
+
+    def series(self, name):
+        import numpy as np
+        return np.array([r[name] for r in self.rows])
+
+    def make_summary(self, status, message=""):
+        st = self.stepper.stats
+        m = self.model
+        return {
+            "status": status, "message": message, "name": self.name,
+            "t_reached": self.t,
+            "kinematics": self.problem.kin.name, "mobility": self.problem.mobility,
+            "cross_diffusion": m.cross_diffusion,
+            "species": [{"name": s.name, "z": s.z, "D_m2_s": s.D} for s in m.species],
+            "gel": {"N_Omega": m.N_Omega, "chi": m.chi, "C_f_mM": m.gel.C_f_mM, "z_f": m.z_f,
+                    "D1_m2_s": m.gel.D1, "Omega_m3": m.gel.Omega, "T_K": m.gel.T},
+            "L0_m": m.scales.L0, "time_scale_s": m.scales.time_scale_s,
+            "mesh": {"dim": self.mesh.dim, "elements": self.mesh.ne, "vertices": self.mesh.nv},
+            "ndof": self.problem.ndof,
+            "steps_accepted": st.accepted, "steps_rejected_error": st.rejected_error,
+            "steps_rejected_newton": st.rejected_newton, "newton_iterations": st.newton_iterations,
+            "dt_min_used": st.dt_min_used if st.accepted else None,
+            "dt_max_used": st.dt_max_used, "wall_s": getattr(self, "wall", None),
+            "initial_equilibrium_defect": self.equilibrium_defect,
+            "initial_J": self.eq0.J,
+            "final": self.rows[-1] if self.rows else None,
+        }

@@ -1,0 +1,52 @@
+"""Shared models for the foundation tests (THEORY.md §2–5, §8)."""
+import pytest
+
+from ngsgel import Gel, Model, Species, nacl, table1_gel
+
+
+def axon_gel():
+    """THEORY.md §8 axon: NΩ = 0.01, χ = 0.1, C_f = 200 mM nominal, z_f = −1."""
+    return Gel(N_Omega=0.01, chi=0.1, C_f_mM=200.0, z_f=-1)
+
+
+def axon_species():
+    # distinct diffusivities so that d_m enters the kinetics tests non-trivially
+    return (Species("Na", +1, 1e-10), Species("K", +1, 2e-10), Species("Cl", -1, 3e-10))
+
+
+def make_model(kind, cross_diffusion=True):
+    """Models used across the tests.
+
+    table1   : Table-1 gel (z_f = +1) with Na+/Cl− (2 ions)
+    axon     : axon gel (z_f = −1) with Na+, K+, Cl− (3 ions)
+    neutral  : axon-like gel with Na+, Cl− and a neutral solute (z = 0)
+    uncharged: C_f = 0 gel with Na+/Cl−
+    """
+    if kind == "table1":
+        return Model(table1_gel(), nacl(), cross_diffusion=cross_diffusion)
+    if kind == "axon":
+        return Model(axon_gel(), axon_species(), cross_diffusion=cross_diffusion)
+    if kind == "neutral":
+        sp = (Species("Na", +1, 1e-10), Species("Cl", -1, 4e-10), Species("Glc", 0, 2e-10))
+        return Model(Gel(N_Omega=0.02, chi=0.3, C_f_mM=500.0, z_f=-1), sp,
+                     cross_diffusion=cross_diffusion)
+    if kind == "uncharged":
+        return Model(Gel(N_Omega=0.005, chi=0.45, C_f_mM=0.0, z_f=-1), nacl(),
+                     cross_diffusion=cross_diffusion)
+    raise KeyError(kind)
+
+
+@pytest.fixture
+def table1_model():
+    return make_model("table1")
+
+
+@pytest.fixture
+def axon_model():
+    return make_model("axon")
+
+
+@pytest.fixture
+def model_factory():
+    """``model_factory(kind, cross_diffusion=True)``, see :func:`make_model`."""
+    return make_model
