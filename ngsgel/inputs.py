@@ -5,12 +5,16 @@ Every error names the parameter and the allowed range.
 """
 from dataclasses import dataclass, field
 import math
+import numbers
+
+import numpy as np
 
 from .units import Scales, AVOGADRO
 
 
 def _finite(name, value, *, positive=False, nonnegative=False):
-    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+    if (not isinstance(value, numbers.Real) or isinstance(value, (bool, np.bool_))
+            or not math.isfinite(value)):
         raise ValueError(f"{name} must be a finite number, got {value!r}")
     if positive and not value > 0:
         raise ValueError(f"{name} must be > 0, got {value!r}")
@@ -32,7 +36,8 @@ class Species:
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name.strip():
             raise ValueError(f"species name must be a non-empty string, got {self.name!r}")
-        if self.z not in (-1, 0, 1):
+        if isinstance(self.z, (bool, np.bool_)) or not isinstance(self.z, numbers.Integral) \
+                or self.z not in (-1, 0, 1):
             raise ValueError(
                 f"valence z of species '{self.name}' must be -1, 0 or +1 (got {self.z!r}); "
                 "general valences need a pointwise electroneutrality solve, not implemented")
@@ -61,7 +66,8 @@ class Gel:
         _finite("N_Omega (chain density N times Omega)", self.N_Omega, positive=True)
         _finite("chi (Flory-Huggins parameter)", self.chi)
         _finite("C_f_mM (nominal fixed charge, mM)", self.C_f_mM, nonnegative=True)
-        if self.z_f not in (-1, 1):
+        if isinstance(self.z_f, (bool, np.bool_)) or not isinstance(self.z_f, numbers.Integral) \
+                or self.z_f not in (-1, 1):
             raise ValueError(f"z_f (sign of the fixed charge) must be -1 or +1, got {self.z_f!r}")
         _finite("D1 (solvent diffusivity, m^2/s)", self.D1, positive=True)
         _finite("Omega (solvent molecule volume, m^3)", self.Omega, positive=True)

@@ -5,6 +5,7 @@ electric potential kT/e, flux D1/(Ω L0), diffusivity D1.
 """
 from dataclasses import dataclass
 import math
+import numbers
 
 AVOGADRO = 6.02214076e23      # 1/mol; 1 mM = 1 mol/m³ = AVOGADRO particles per m³
 BOLTZMANN = 1.380649e-23      # J/K
@@ -26,7 +27,8 @@ class Scales:
     def __post_init__(self):
         for name in ("Omega", "T", "L0", "D1"):
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            if (isinstance(value, bool) or not isinstance(value, numbers.Real)
+                    or not (math.isfinite(value) and value > 0)):
                 raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
 
     # concentration: mM (= mol/m³) <-> Ω·c
