@@ -32,7 +32,7 @@ class GelProblem:
 
     def __init__(self, mesh, model, kinematics, bcs, *, order_u=2, order_mu=1,
                  mobility="implicit", inverse="umfpack", newton_tol=1e-9, newton_maxit=12,
-                 compile=True):
+                 compile=True, intorder=None):
         if mobility not in ("lagged", "implicit"):
             raise ValueError(f"mobility must be 'lagged' or 'implicit', got {mobility!r}")
         self.mesh, self.model = mesh, model
@@ -66,6 +66,9 @@ class GelProblem:
         self.beta_dt = ng.Parameter(1.0)
         self.bath_mu = [ng.Parameter(0.0) for _ in range(self.n_mu)]
         self.w = self.kin.weight(mesh)
+        # integration order 2·order_u − bonus: the P2 stiffness is exact at order 2 (affine
+        # elements); the default 2·order_u is kept unless ``intorder`` says otherwise
+        self.dx = dx if intorder is None else dx(bonus_intorder=intorder - 2 * order_u)
 
         trial = self.X.TrialFunction()
         u, mu = trial[0], list(trial[1:])
@@ -81,12 +84,12 @@ class GelProblem:
             phi = material.dissipation_potential(grads, st_mob["C"], st_mob["Minv"], model)
             energy = energy - self.beta_dt * phi
         a = BilinearForm(self.X, symmetric=False)
-        a += Variation(self._c(energy * self.w, compile) * dx)
+        a += Variation(self._c(energy * self.w, compile) * self.dx)
         if mobility == "implicit":
             test = self.X.TestFunction()
             C = material.nominal_concentrations(J, mu, model)
-            a += self._c(-self.beta_dt * self._flux_work(C, self.kin.metric_inv(u), grads,
-                                                    list(test[1:])) * self.w, compile) * dx
+            flux = self._flux_work(C, self.kin.metric_inv(u), grads, list(test[1:]))
+            a += self._c(-self.beta_dt * flux * self.w, compile) * self.dx
         self.a = a
 
         # reaction flux into the body through the permeable faces (for conservation checks)
@@ -109,14 +112,24 @@ class GelProblem:
         return cf.Compile() if compile else cf
 
     def _flux_work(self, C, Minv, grads, tests):
-        """Σ_k Σ_l L_kl Grad μ_l · Cg⁻¹ Grad s_k = −Σ_k J_k · Grad s_k (Eqs. 24a–b)."""
-        L = material.onsager_coefficients(C, self.model)
+        """−Σ_k J_k · Grad s_k with the nominal fluxes of Eqs. 24a–b, in factorised form:
+        solvent drag D = C1 Grad μ1 + Σ C_m Grad μ_m, J1 = −Cg⁻¹D, J_m = (C_m/C1) J1 − d_m C_m Cg⁻¹ Grad μ_m
+        (the same operators as ``material.dissipation_potential``, far cheaper than Σ_kl L_kl)."""
         from . import _ops
-        total = 0
-        for k in range(self.n_mu):
-            for l in range(self.n_mu):
-                if self.model.cross_diffusion or k == l:
-                    total = total + L[k][l] * _ops.quad(grads[l], Minv, self.kin.grad(tests[k]))
+        model = self.model
+        ts = [self.kin.grad(s) for s in tests]
+        if model.cross_diffusion:
+            drag = C[0] * grads[0]
+            for m in range(1, self.n_mu):
+                drag = drag + C[m] * grads[m]
+            weight = ts[0]
+            for m in range(1, self.n_mu):
+                weight = weight + (C[m] / C[0]) * ts[m]
+            total = _ops.quad(drag, Minv, weight)
+        else:
+            total = C[0] * _ops.quad(grads[0], Minv, ts[0])
+        for m in range(1, self.n_mu):
+            total = total + model.d[m - 1] * C[m] * _ops.quad(grads[m], Minv, ts[m])
         return total
 
     def _freedofs(self, M):

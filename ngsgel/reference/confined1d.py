@@ -59,21 +59,31 @@ from ..equilibrium import solve_equilibrium
 # ----------------------------------------------------------------------------------------
 # grids
 # ----------------------------------------------------------------------------------------
-def graded_nodes(n_cells, grading):
-    """Nodes 0 = Z_0 < … < Z_n = 1, graded geometrically toward Z = 1.
+def graded_nodes(n_cells, grading, fraction=0.5):
+    """Nodes 0 = Z_0 < … < Z_n = 1: uniform, then graded geometrically toward Z = 1.
 
-    ``grading`` is the ratio of the first (Z = 0) to the last (Z = 1) cell; 1 is uniform.
-    The map is Z(ξ) = 1 − (e^{a(1−ξ)} − 1)/(e^a − 1), a = ln(grading), ξ uniform.
+    A fixed map of a uniform ξ grid: the cell-size density is h(ξ) ∝ g^{−max(0, 1 − (1−ξ)/f)}
+    with g = ``grading`` (ratio of the largest to the smallest cell) and f = ``fraction``
+    (share of the cells in the geometric layer at Z = 1): uniform cells for ξ < 1 − f, then
+    sizes shrinking by the constant ratio g^{1/(f n)} per cell toward the permeable face.
+    Doubling ``n_cells`` halves every cell, so refinement studies are clean.
     """
     if not (isinstance(n_cells, (int, np.integer)) and n_cells >= 2):
         raise ValueError(f"n_cells must be an integer >= 2, got {n_cells!r}")
     if not grading >= 1.0:
         raise ValueError(f"grading (largest/smallest cell) must be >= 1, got {grading!r}")
+    if not 0.0 < fraction <= 1.0:
+        raise ValueError(f"fraction (share of graded cells) must be in (0, 1], got {fraction!r}")
     xi = np.linspace(0.0, 1.0, int(n_cells) + 1)
     a = np.log(grading)
     if a < 1e-12:
         return xi
-    Z = 1.0 - np.expm1(a * (1.0 - xi)) / np.expm1(a)
+    f = fraction
+    # I(ξ) = ∫_0^ξ h: ξ on the uniform part, then (1 − f) + f/a (e^{−a} ... ) on the layer
+    u = 1.0 - xi
+    layer = (1.0 - f) + f / a * (np.exp(-a) * (np.exp(a) - np.exp(a * np.minimum(u, f) / f)))
+    I = np.where(xi <= 1.0 - f, xi, layer)
+    Z = I / ((1.0 - f) + f / a * (1.0 - np.exp(-a)))
     Z[0], Z[-1] = 0.0, 1.0
     return Z
 
