@@ -51,6 +51,48 @@ def cmd_equilibrium(args):
     return 0
 
 
+def _parse_sets(pairs):
+    out = {}
+    for item in pairs or []:
+        if "=" not in item:
+            raise ValueError(f"--set expects key=value, got {item!r}")
+        k, v = item.split("=", 1)
+        out[k.strip()] = v.strip()
+    return out
+
+
+def cmd_run(args):
+    """Run one scene (a paper benchmark) and write its series, summary, figures and VTK."""
+    from . import scenes
+    scene = scenes.get(args.scene)
+    params = scene.resolve(args.preset, _parse_sets(args.set))
+    out = _outdir(args.out or os.path.join("results", scene.name))
+    summary = scene.run(params, out, vtk=not args.no_vtk, quiet=args.quiet)
+    if not args.quiet:
+        keys = [k for k in ("wall_s", "steps_accepted", "newton_iterations") if k in summary]
+        print(f"{scene.name}: wrote {out}/ (" + ", ".join(f"{k} = {summary[k]:.4g}"
+                                                          for k in keys) + ")")
+    return 0
+
+
+def cmd_phase_diagram(args):
+    """Paper Fig. 10 (benchmark 3): swell-first vs monotonic over salt and D_ion/D1."""
+    from .scenes.constrained import phase_diagram
+    out = _outdir(args.out or os.path.join("results", "phase-diagram"))
+    phase_diagram(out, args.preset, _parse_sets(args.set), n_salt=args.n_salt, n_d=args.n_d,
+                  workers=args.workers, quiet=args.quiet)
+    return 0
+
+
+def cmd_list(args):
+    """Name the scenes and their settings with units and defaults."""
+    from . import scenes
+    for name in scenes.names():
+        print(scenes.get(name).describe())
+        print()
+    return 0
+
+
 def build_parser():
     p = argparse.ArgumentParser(prog="ngsgel", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
@@ -63,6 +105,26 @@ def build_parser():
                    help="J of the as-prepared state w.r.t. dry (default 3.215, paper Sec. 5.2)")
     e.add_argument("--quiet", action="store_true")
     e.set_defaults(func=cmd_equilibrium)
+    r = sub.add_parser("run", help="run a scene (paper benchmark); see 'ngsgel list'")
+    r.add_argument("scene")
+    r.add_argument("--preset", help="fast (coarse, for tests) or paper (converged, default)")
+    r.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="override a setting (repeatable); 'ngsgel list' shows them")
+    r.add_argument("--out", help="output folder (default results/SCENE/)")
+    r.add_argument("--no-vtk", action="store_true", help="skip the VTK series")
+    r.add_argument("--quiet", action="store_true", help="no progress output")
+    r.set_defaults(func=cmd_run)
+    ph = sub.add_parser("phase-diagram", help="paper Fig. 10 (constrained scene)")
+    ph.add_argument("--out", help="output folder (default results/phase-diagram/)")
+    ph.add_argument("--preset")
+    ph.add_argument("--set", action="append", metavar="KEY=VALUE")
+    ph.add_argument("--n-salt", type=int, default=8)
+    ph.add_argument("--n-d", type=int, default=6)
+    ph.add_argument("--workers", type=int, default=2)
+    ph.add_argument("--quiet", action="store_true")
+    ph.set_defaults(func=cmd_phase_diagram)
+    lst = sub.add_parser("list", help="the scenes, their settings, units and defaults")
+    lst.set_defaults(func=cmd_list)
     return p
 
 
@@ -74,6 +136,9 @@ def main(argv=None):
     except (ValueError, FileNotFoundError) as err:   # bad input: one line, exit code 2
         print(f"ngsgel {args.command}: error: {err}", file=sys.stderr)
         return 2
+    except RuntimeError as err:     # a run that stopped (outputs so far are kept)
+        print(f"ngsgel {args.command}: failed: {err}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

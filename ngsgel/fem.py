@@ -186,7 +186,7 @@ class GelProblem:
     def set_homogeneous(self, eq):
         """Homogeneous state of an ``Equilibrium``: u = (λ − 1) X, μ = its values."""
         for gf in (self.gf, self.gf_old, self.gf_older, self.gf_mob):
-            gf.components[0].Set(self.kin.reference_displacement(eq.free_stretch))
+            gf.components[0].Set(self.kin.reference_displacement(eq.stretches))
             for k, value in enumerate(eq.mu):
                 gf.components[1 + k].Set(value)
             self.set_bath(eq.mu, gf)

@@ -60,12 +60,15 @@ class Kinematics:
         Fb = self.F_block(u)
         return Inv(Fb.trans * Fb)
 
-    def reference_displacement(self, lam):
-        """u0 of the homogeneous state with stretch λ (per mesh axis) on the dry mesh."""
+    # which principal stretch (index into ``stretches``) each mesh axis carries
+    mesh_axes = (0, 1, 2)
+
+    def reference_displacement(self, stretches):
+        """u0 = (λ_i − 1) X_i of a homogeneous state with principal ``stretches`` (as returned
+        by the equilibrium solver, e.g. (λf, λf, λz)) on the dry mesh."""
         from ngsolve import x, y, z, CF
         coords = (x, y, z)[: self.mesh_dim]
-        st = self.stretches(lam)
-        return CF(tuple((st[i] - 1.0) * coords[i] for i in range(self.mesh_dim)))
+        return CF(tuple((stretches[a] - 1.0) * c for a, c in zip(self.mesh_axes, coords)))
 
 
 class Solid3D(Kinematics):
@@ -77,6 +80,7 @@ class Solid3D(Kinematics):
 
 class PlaneStrain(Kinematics):
     name, mesh_dim, n_free = "plane_strain", 2, 2
+    mesh_axes = (0, 1)
 
     def stretches(self, lam):
         return (lam, lam, 1.0)
@@ -89,6 +93,7 @@ class PlaneStrain(Kinematics):
 class Axisymmetric(Kinematics):
     """(r, z) = (x, y) of the mesh; the axis r = 0 must carry u_r = 0."""
     name, mesh_dim, n_free = "axisymmetric", 2, 3
+    mesh_axes = (0, 1)
 
     def stretches(self, lam):
         return (lam, lam, lam)   # (r, z, θ) in a free homogeneous state
@@ -127,10 +132,7 @@ class Confined1D(Kinematics):
         lz = self.F_block(u)
         return 1.0 / (lz * lz)
 
-    def reference_displacement(self, lam):
-        from ngsolve import x
-        return (lam - 1.0) * x
-
+    mesh_axes = (2,)      # the 1D mesh coordinate is Z, the third stretch
 
 KINEMATICS = {"3d": Solid3D, "plane_strain": PlaneStrain, "axisymmetric": Axisymmetric,
               "confined1d": Confined1D}

@@ -54,16 +54,20 @@ class Simulation:
                  vtk=False, vtk_deformed=True, vtk_subdivision=1, mobility="implicit",
                  inverse="umfpack", rtol=1e-3, atol_u=1e-5, atol_mu=1e-4, dt0=1e-8,
                  dt_min=1e-14, dt_max=math.inf, growth=4.0, fixed_dt=None, quiet=True,
-                 newton_tol=1e-9, kinematics_kw=None, name="run"):
+                 newton_tol=1e-9, kinematics_kw=None, equilibrium=None, name="run",
+                 intorder=None, max_order=2):
         from .kinematics import make_kinematics
         self.name = name
         self.model, self.protocol = model, protocol
         kin = make_kinematics(kinematics, **(kinematics_kw or {}))
         self.problem = GelProblem(mesh, model, kin, bcs, mobility=mobility, inverse=inverse,
-                                  newton_tol=newton_tol)
+                                  newton_tol=newton_tol, intorder=intorder)
         self.mesh = mesh
         self.baths = {id(b): model.bath_state(b) for b in protocol.baths()}   # validates all
-        self.eq0 = solve_equilibrium(model, self.baths[id(protocol.initial)], kin)
+        # initial homogeneous state; ``equilibrium`` may name other kinematics than the FEM's
+        # (e.g. a 3D column between walls held at the laterally confined state)
+        self.eq0 = solve_equilibrium(model, self.baths[id(protocol.initial)],
+                                     make_kinematics(equilibrium) if equilibrium else kin)
         self.problem.set_homogeneous(self.eq0)
         self.probes = dict(probes or {})
         self.out = out
@@ -71,7 +75,7 @@ class Simulation:
         self.quiet = quiet
         self.stepper = Stepper(_StepperAdapter(self), rtol=rtol, atol=(atol_u, atol_mu), dt0=dt0,
                                dt_min=dt_min, dt_max=dt_max, growth=growth, fixed_dt=fixed_dt,
-                               failures=(NewtonFailure,))
+                               failures=(NewtonFailure,), max_order=max_order)
         self.rows, self.columns = [], []
         self.t = 0.0
         self._cum_inflow = [0.0] * self.problem.n_mu
@@ -156,6 +160,11 @@ class Simulation:
         self._record(t, info)
         if self._vtk is not None and any(abs(t - to) <= 1e-12 * max(1, to) for to in self._t_out):
             self.write_vtk(t)
+        if self._stop_when is not None and self._stop_when(self):
+            if self._vtk is not None:
+                self.write_vtk(t)
+            return True
+        return False
 
     def _progress(self, t, t_end, dt, its):
         if not self.quiet:
@@ -192,8 +201,12 @@ class Simulation:
                 self.mesh.UnsetDeformation()
 
     # --------------------------------------------------------------------------------
-    def run(self, t_end, t_out=()):
-        """Integrate to ``t_end`` (dimensionless); VTK at ``t_out`` (and t = 0, t_end)."""
+    def run(self, t_end, t_out=(), stop_when=None):
+        """Integrate to ``t_end`` (dimensionless); VTK at ``t_out`` (and t = 0, t_end).
+
+        ``stop_when(sim) -> bool`` is asked after every accepted step (e.g. "equilibrium
+        reached"); the run ends there with status 'finished'."""
+        self._stop_when = stop_when
         self._t_out = sorted(set(float(t) for t in t_out) | {float(t_end)})
         if self.vtk_on and self.out and self.mesh.dim > 1:
             self.write_vtk(0.0)

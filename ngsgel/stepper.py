@@ -112,8 +112,8 @@ class Stepper:
     # ----------------------------------------------------------------------------------
     def run(self, t_end, *, jumps=(), outputs=(), on_accept=None, on_jump=None, t0=0.0,
             progress=None):
-        """Integrate from t0 to t_end. ``on_accept(t, info)`` after every accepted step,
-        ``on_jump(t)`` when a jump time is reached (before the next step)."""
+        """Integrate from t0 to t_end. ``on_accept(t, info)`` after every accepted step (it
+        may return True to stop), ``on_jump(t)`` when a jump time is reached."""
         p, st = self.p, self.stats
         if not (t_end > t0):
             raise ValueError(f"t_end must be > t0 = {t0:g}, got {t_end!r}")
@@ -182,11 +182,14 @@ class Stepper:
             st.accepted += 1
             st.dt_min_used = min(st.dt_min_used, dt_try)
             st.dt_max_used = max(st.dt_max_used, dt_try)
+            stop = False
             if on_accept:
-                on_accept(t, {"dt": dt_try, "newton": its, "err": err_est, "order": order,
-                              "coefficients": coeffs})
+                stop = on_accept(t, {"dt": dt_try, "newton": its, "err": err_est,
+                                     "order": order, "coefficients": coeffs}) is True
             if progress:
                 progress(t, t_end, dt_try, its)
+            if stop:            # the caller has what it needs (e.g. equilibrium reached)
+                break
             if self.fixed_dt is not None:
                 dt = self.fixed_dt
             elif err_est is None:

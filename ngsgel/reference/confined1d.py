@@ -30,9 +30,13 @@ Discretisation (method of lines, cell-centred finite volumes on a graded grid):
 * bottom face Z = 0: zero flux.
 
 The homogeneous equilibrium with the new bath is an exact discrete steady state.  The grid
-is graded geometrically toward the permeable face: Z(ξ) = 1 − (e^{a(1−ξ)} − 1)/(e^a − 1) on
-a uniform ξ grid, e^a = ``grading`` = ratio of the largest (bottom) to the smallest (top)
-cell.  Doubling ``n_cells`` halves every cell (to O(h²)), so refinement studies are clean.
+(:func:`graded_nodes`) is uniform in the lower half of the cells and geometrically graded in
+the upper half toward the permeable face, ``grading`` = largest/smallest cell (default 1e4:
+the smallest cell ~1e-6 at 200 cells resolves the ion boundary layer √(d t)/λz from
+t ~ 1e-7 on); it is a fixed map of a uniform grid, so doubling ``n_cells`` halves every
+cell and refinement studies are clean.  Measured: second order in space (errors ÷ 4 per
+doubling), second order in time per step (BDF2; with error-per-step control the global
+error scales as rtol^(2/3)).
 
 Time integration: :func:`integrate` — variable-step BDF2 after one backward-Euler start
 step of size ``first_step`` at the bath jump, simplified Newton on the whole residual with
@@ -529,8 +533,8 @@ class Confined1DResult:
         return float(np.max(self.u_top))
 
 
-def solve_confined1d(model, bath0, bath1, lambda_f=2.0, n_cells=200, grading=1000.0,
-                     t_end=1e6, rtol=1e-4, atol=1e-8, t_out=None, first_step=1e-8,
+def solve_confined1d(model, bath0, bath1, lambda_f=2.0, n_cells=200, grading=1e4,
+                     t_end=1e6, rtol=1e-5, atol=1e-8, t_out=None, first_step=1e-8,
                      newton_tol=1e-10, keep_steps=False):
     """Transient confined-column swelling after the bath switches from ``bath0`` to ``bath1``.
 

@@ -14,8 +14,9 @@ R = 0: r = 0 and zero flux; R = 1: μ_k = μ̄_k of the new bath (t > 0) and P_R
 
 Discretisation (method of lines):
 
-* nodes 0 = R_0 < … < R_N = 1 graded toward R = 1 (``graded_nodes``, smallest cells at the
-  permeable face); unknowns r_1 … r_N at the nodes (r_0 = 0) and μ_k − μ̄_k per cell;
+* nodes 0 = R_0 < … < R_N = 1, uniform in the inner half of the cells and graded
+  geometrically toward R = 1 in the outer half (``graded_nodes``; ``grading`` = largest /
+  smallest cell); unknowns r_1 … r_N at the nodes (r_0 = 0) and μ_k − μ̄_k per cell;
 * cell i = [R_i, R_{i+1}]: λR = (r_{i+1} − r_i)/(R_{i+1} − R_i), λΘ = (r_{i+1} + r_i)/(R_{i+1}
   + R_i), so that J = λR λΘ = (r_{i+1}² − r_i²)/(R_{i+1}² − R_i²) is exactly the cell's current
   over dry area (C1 = J − 1 then conserves the solvent volume exactly);
