@@ -31,8 +31,8 @@ class GelProblem:
     """
 
     def __init__(self, mesh, model, kinematics, bcs, *, order_u=2, order_mu=1,
-                 mobility="implicit", inverse="umfpack", newton_tol=1e-9, newton_maxit=12,
-                 compile=True, intorder=None):
+                 mobility="implicit", inverse="umfpack", newton_tol=1e-9, newton_maxit=25,
+                 compile=True, intorder=2):
         if mobility not in ("lagged", "implicit"):
             raise ValueError(f"mobility must be 'lagged' or 'implicit', got {mobility!r}")
         self.mesh, self.model = mesh, model
@@ -66,8 +66,9 @@ class GelProblem:
         self.beta_dt = ng.Parameter(1.0)
         self.bath_mu = [ng.Parameter(0.0) for _ in range(self.n_mu)]
         self.w = self.kin.weight(mesh)
-        # integration order 2·order_u − bonus: the P2 stiffness is exact at order 2 (affine
-        # elements); the default 2·order_u is kept unless ``intorder`` says otherwise
+        # integration order: 2 integrates the P2 stiffness exactly on affine elements and costs
+        # 25 % less than NGSolve's default 2·order_u (measured: axon peaks change by 4e-5
+        # relative); ``intorder=None`` restores the default
         self.dx = dx if intorder is None else dx(bonus_intorder=intorder - 2 * order_u)
 
         trial = self.X.TrialFunction()
@@ -226,6 +227,7 @@ class GelProblem:
             raise NewtonFailure("residual of the initial guess is not finite: J <= 1 or a "
                                 "negative concentration at some integration point")
         self.damped = 0
+        dprev = None
         for it in range(1, self.newton_maxit + 1):
             self.a.AssembleLinearization(self.gf.vec)
             inv = self.a.mat.Inverse(self.freedofs, inverse=self.inverse)
@@ -252,8 +254,15 @@ class GelProblem:
             if not math.isfinite(new):
                 raise NewtonFailure(f"no admissible Newton update at iteration {it}")
             rnorm = new
-            if alpha == 1.0 and dmax < self.newton_tol:
-                return it
+            # converged when the update, or the error left after it, is below tolerance:
+            # with contraction θ = |du_k|/|du_{k−1}| that error is about θ/(1 − θ)·|du_k|
+            # (quadratic convergence makes θ tiny, saving the last, confirming iteration)
+            if alpha == 1.0:
+                theta = dmax / dprev if dprev else 1.0
+                if dmax < self.newton_tol or (theta < 0.1 and theta / (1 - theta) * dmax
+                                              < self.newton_tol):
+                    return it
+            dprev = dmax if alpha == 1.0 else None
             if dmax > 1e4:
                 raise NewtonFailure(f"Newton diverged (update {dmax:.3g} at iteration {it})")
         raise NewtonFailure(f"Newton did not converge in {self.newton_maxit} iterations "

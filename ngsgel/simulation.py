@@ -55,7 +55,7 @@ class Simulation:
                  inverse="umfpack", rtol=1e-3, atol_u=1e-5, atol_mu=1e-4, dt0=1e-8,
                  dt_min=1e-14, dt_max=math.inf, growth=4.0, fixed_dt=None, quiet=True,
                  newton_tol=1e-9, kinematics_kw=None, equilibrium=None, name="run",
-                 intorder=None, max_order=2):
+                 intorder=2, max_order=2):
         from .kinematics import make_kinematics
         self.name = name
         self.model, self.protocol = model, protocol

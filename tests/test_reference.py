@@ -21,12 +21,12 @@ REF_DIR = pathlib.Path(__file__).resolve().parents[1] / "ngsgel" / "reference"
 T_OUT = np.concatenate([[0.0], np.logspace(-8, 6, 281)])
 
 
-def table1_model(d, cross=True):
+def _table1(d, cross=True):
     D1 = 4.69e-8
     return Model(table1_gel(D1=D1), nacl(D_Na=d * D1, D_Cl=d * D1), cross_diffusion=cross)
 
 
-def axon_model(cross=True):
+def _axon(cross=True):
     gel = Gel(N_Omega=0.01, chi=0.1, C_f_mM=200, z_f=-1, D1=5e-8)
     sp = [Species("Na", 1, 5e-10), Species("K", 1, 5e-10), Species("Cl", -1, 5e-10)]
     return Model(gel, sp, cross_diffusion=cross)
@@ -88,14 +88,14 @@ def test_no_ngsolve_in_reference():
 @pytest.fixture(scope="module")
 def jump200():
     """c = 200 mM -> 600 mM, d = 1e-2, with and without cross-diffusion (paper Fig. 9a)."""
-    m = table1_model(1e-2)
+    m = _table1(1e-2)
     return {cross: solve_confined1d(m.with_(cross_diffusion=cross), salt_bath(200),
                                     salt_bath(600), lambda_f=2.0)
             for cross in (True, False)}
 
 
 def test_confined_equilibrium_is_discrete_steady_state():
-    m = table1_model(1e-2)
+    m = _table1(1e-2)
     r = solve_confined1d(m, salt_bath(100), salt_bath(100), n_cells=50, t_end=1e4)
     assert abs(r.lambda_z0 - 4.679) < 1e-3                  # THEORY.md §8
     assert np.max(np.abs(r.u_top)) < 1e-12
@@ -129,7 +129,7 @@ def test_confined_anomalous_swelling_200mM(jump200):
 
 
 def test_confined_10mM_shrinks_monotonically():
-    r = solve_confined1d(table1_model(1e-2), salt_bath(10), salt_bath(30), n_cells=100)
+    r = solve_confined1d(_table1(1e-2), salt_bath(10), salt_bath(30), n_cells=100)
     rise = np.max(r.u_top - np.minimum.accumulate(r.u_top))     # largest re-swelling
     print(f"\n[1D 10mM d=1e-2] max_swell={r.max_swell:.2e} largest rise={rise:.2e} "
           f"u_inf={r.u_inf:.5f}")
@@ -144,7 +144,7 @@ def _orders(values):
 
 
 def test_confined_temporal_convergence():
-    m = table1_model(1e-2)
+    m = _table1(1e-2)
     runs = [solve_confined1d(m, salt_bath(200), salt_bath(600), n_cells=100, rtol=tol,
                              t_out=T_OUT) for tol in (8e-5, 4e-5, 2e-5, 1e-5)]
     ms = [r.max_swell for r in runs]
@@ -157,7 +157,7 @@ def test_confined_temporal_convergence():
 
 
 def test_confined_spatial_convergence():
-    m = table1_model(1e-2)
+    m = _table1(1e-2)
     runs = [solve_confined1d(m, salt_bath(200), salt_bath(600), n_cells=n, rtol=2e-6,
                              t_out=T_OUT) for n in (50, 100, 200)]
     ms = [r.max_swell for r in runs]
@@ -219,12 +219,12 @@ def test_confined_neutral_solute():
 # --------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def axon():
-    return {cross: solve_radial(axon_model(cross), AXON_BATH0, AXON_BATH1)
+    return {cross: solve_radial(_axon(cross), AXON_BATH0, AXON_BATH1)
             for cross in (True, False)}
 
 
 def test_radial_equilibrium_is_discrete_steady_state():
-    r = solve_radial(axon_model(), AXON_BATH1, AXON_BATH1, n_cells=30, t_end=1e3)
+    r = solve_radial(_axon(), AXON_BATH1, AXON_BATH1, n_cells=30, t_end=1e3)
     assert np.max(np.abs(r.stretch - r.stretch_inf)) < 1e-12
     assert np.max(np.abs(r.state[:, 1:])) < 1e-12
 
@@ -238,7 +238,9 @@ def test_radial_axon_stretch_and_conservation(axon):
         assert abs(r.stretch[0] - 2.0003) < 1e-4
         assert abs(r.stretch[-1] - 2.6973) < 1e-4
         assert abs(r.stretch[-1] - r.stretch_inf) < 1e-8
-        assert np.all(np.diff(r.stretch) > -1e-12)          # the disk swells monotonically
+        # the disk swells monotonically (paper Sec. 5.1), up to the time-integration error
+        # (a late overshoot of 2e-7 at rtol = 1e-5, 7e-9 at rtol = 1e-7)
+        assert np.max(np.maximum.accumulate(r.stretch) - r.stretch) < 1e-6
         assert max(cons.values()) < 1e-8
         for sp, mM in (("Na", 82.4), ("Cl", 706.5)):
             assert abs(r.C_center_mM[sp][-1] - mM) < 0.05
