@@ -15,7 +15,8 @@ def rectangle_face(a: float, b: float):
 
 
 def cylinder_section(radius: float = 1.0, half_length: float = 2.0, maxh: float = 0.2,
-                     boundary_maxh: float | None = None) -> ngsolve.Mesh:
+                     boundary_maxh: float | None = None,
+                     boundary_layer: list | None = None) -> ngsolve.Mesh:
     """2D (r, z) rectangle [0, radius] x [0, half_length]: axisymmetric quarter section.
 
     Mesh coordinate x = r, y = z (dry coordinates, units of L0).  Volumes and
@@ -27,6 +28,10 @@ def cylinder_section(radius: float = 1.0, half_length: float = 2.0, maxh: float 
     half_length : dry half length H/2, units of L0 (the paper's cylinder has H = 4 R).
     maxh : global mesh size, units of L0.
     boundary_maxh : local mesh size on the permeable edges "side" and "end"; None: maxh.
+    boundary_layer : thicknesses (units of L0, first = thinnest, at the surface) of
+        quadrilateral layers grown inward from "side" and "end" (netgen boundary layers), so
+        that the first time steps after a bath change see elements thinner than the
+        diffusion length (consistent-mass FEM oscillates when Δt < h²/D at the surface).
 
     Boundaries (edges, ``mesh.GetBoundaries()``):
       "axis"     : r = 0 (u_r = 0, no flux),
@@ -44,7 +49,13 @@ def cylinder_section(radius: float = 1.0, half_length: float = 2.0, maxh: float 
     name_all(select(face.edges, tol, y=0.0), "midplane")
     name_all(select(face.edges, tol, x=R), "side", maxh=boundary_maxh)
     name_all(select(face.edges, tol, y=H2), "end", maxh=boundary_maxh)
-    return to_ngsolve(OCCGeometry(face, dim=2), maxh)
+    if not boundary_layer:
+        return to_ngsolve(OCCGeometry(face, dim=2), maxh)
+    from netgen.meshing import BoundaryLayerParameters
+    layers = BoundaryLayerParameters(boundary="side|end", thickness=[float(t) for t in boundary_layer],
+                                     new_material=MATERIAL, domain=MATERIAL, outside=False)
+    return ngsolve.Mesh(OCCGeometry(face, dim=2).GenerateMesh(maxh=float(maxh),
+                                                              boundary_layers=[layers]))
 
 
 def cylinder_eighth(radius: float = 1.0, half_length: float = 2.0, maxh: float = 0.25,

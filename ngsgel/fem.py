@@ -138,7 +138,7 @@ class GelProblem:
         # no permeable face and ions present: fix the electric gauge (μ_m + z_m δ is a null
         # direction of the closed problem) by pinning the counter-ion potential at one vertex
         if not self.permeable and any(z != 0 for z in self.model.z):
-            k = 1 + next(m for m, z in enumerate(self.model.z) if z != 0)
+            k = 2 + next(m for m, z in enumerate(self.model.z) if z != 0)   # blocks: u, μ1, μ_m
             offset = self.X.Range(k).start
             free = ng.BitArray(free)
             free.Clear(offset)

@@ -9,6 +9,8 @@ for the homogeneous equilibrium solver, the stretches as a function of the free 
 - ``PlaneStrain``: (X, Y) mesh, F = diag-block(I + Grad u, 1).
 - ``Axisymmetric``: (r, z) mesh, F = diag-block(I + Grad u, 1 + u_r/r), integrals weighted by r.
 - ``Confined1D``: Z mesh, F = diag(λf, λf, 1 + u'), paper Eq. 55.
+- ``Radial1D`` / ``Spherical1D``: R mesh of a radially symmetric long cylinder (plane strain,
+  paper Eq. 41) or sphere, F = diag(1 + u', 1 + u/R, 1 or 1 + u/R), weights R or R².
 """
 import numpy as np
 
@@ -103,9 +105,9 @@ class Axisymmetric(Kinematics):
         return x
 
     def extra_stretch(self, u):
-        from ngsolve import x, IfPos
-        # hoop stretch 1 + u_r/r; at r = 0 (integration points never sit there) guard anyway
-        return 1.0 + u[0] / IfPos(x - 1e-14, x, 1e-14)
+        from ngsolve import x, IfPos, Grad
+        # hoop stretch 1 + u_r/r, with its limit 1 + ∂u_r/∂r on the axis (where probes sit)
+        return 1.0 + IfPos(x - 1e-12, u[0] / IfPos(x - 1e-12, x, 1.0), Grad(u)[0, 0])
 
 
 class Confined1D(Kinematics):
@@ -122,7 +124,7 @@ class Confined1D(Kinematics):
 
     def F_block(self, u):
         from ngsolve import grad
-        return 1.0 + grad(u)
+        return 1.0 + grad(u)[0]      # a scalar CF (grad is a 1-vector in 1D)
 
     def invariants(self, u):
         lz = self.F_block(u)
@@ -134,8 +136,55 @@ class Confined1D(Kinematics):
 
     mesh_axes = (2,)      # the 1D mesh coordinate is Z, the third stretch
 
+class _Radial1D(Kinematics):
+    """Radially symmetric bodies on a 1D mesh in the dry radius R (R = 0 must carry u = 0):
+    F = diag(1 + u', 1 + u/R, ·); integrals weighted by R^(n_hoop)."""
+    mesh_dim = 1
+    mesh_axes = (0,)
+    n_hoop = 1
+
+    def F_block(self, u):
+        from ngsolve import grad
+        return 1.0 + grad(u)[0]      # a scalar CF (grad is a 1-vector in 1D)
+
+    def _hoop(self, u):
+        from ngsolve import x, IfPos, grad
+        # 1 + u/R, with its limit 1 + u' at the centre (where probes sit)
+        return 1.0 + IfPos(x - 1e-12, u / IfPos(x - 1e-12, x, 1.0), grad(u)[0])
+
+    def invariants(self, u):
+        lr, lt = self.F_block(u), self._hoop(u)
+        I1 = lr * lr + self.n_hoop * lt * lt + (3 - 1 - self.n_hoop)
+        J = lr * lt if self.n_hoop == 1 else lr * lt * lt
+        return I1, J
+
+    def metric_inv(self, u):
+        lr = self.F_block(u)
+        return 1.0 / (lr * lr)
+
+    def weight(self, mesh):
+        from ngsolve import x
+        return x if self.n_hoop == 1 else x * x
+
+
+class Radial1D(_Radial1D):
+    """Long cylinder in plane strain, radially symmetric (the axon): F = diag(1 + u', 1 + u/R, 1)."""
+    name, n_free, n_hoop = "radial", 2, 1
+
+    def stretches(self, lam):
+        return (lam, lam, 1.0)
+
+
+class Spherical1D(_Radial1D):
+    """Sphere, radially symmetric: F = diag(1 + u', 1 + u/R, 1 + u/R)."""
+    name, n_free, n_hoop = "spherical", 3, 2
+
+    def stretches(self, lam):
+        return (lam, lam, lam)
+
+
 KINEMATICS = {"3d": Solid3D, "plane_strain": PlaneStrain, "axisymmetric": Axisymmetric,
-              "confined1d": Confined1D}
+              "confined1d": Confined1D, "radial": Radial1D, "spherical": Spherical1D}
 
 
 def make_kinematics(name, **kw):

@@ -30,16 +30,45 @@ class _StepperAdapter:
         self.sim, self.p = sim, sim.problem
         self.x, self.x_old, self.x_older = self.p.gf.vec, self.p.gf_old.vec, self.p.gf_older.vec
         self.n_blocks = 1 + self.p.n_mu
+        self.continuation_steps = 0
+        self._mu_from = self._mu_target = list(sim.bath_mu_after(-1.0))
 
     def block_norm(self, vec, k):
         return self.p.block_norm(vec, k)
 
     def solve(self, dt, order, omega):
-        self.p.set_step(dt, order, omega)
-        return self.p.newton()
+        """Newton for the step; if it fails across a bath jump, continuation: reach the new
+        boundary values in 2, 4, … 16 sub-solves at the same Δt (the discrete step is the
+        same, only Newton's path changes)."""
+        p = self.p
+        p.set_step(dt, order, omega)
+        start = p.gf.vec.CreateVector()
+        start.data = p.gf.vec
+        try:
+            return p.newton()
+        except NewtonFailure:
+            if self._mu_target == self._mu_from:
+                raise
+        lo, hi = self._mu_from, self._mu_target
+        its_total, err = 0, None
+        for n in (2, 4, 8, 16):
+            p.gf.vec.data = start
+            try:
+                for s in [(i + 1) / n for i in range(n)]:
+                    p.set_bath([a + s * (b - a) for a, b in zip(lo, hi)])
+                    its_total += p.newton()
+                self.continuation_steps += n
+                return its_total
+            except NewtonFailure as e:
+                err = e
+        p.set_bath(hi)
+        raise NewtonFailure(f"{err} (also with continuation of the bath values in up to 16 "
+                            "sub-solves)")
 
     def set_boundary(self, t):
-        self.p.set_bath(self.sim.bath_mu_after(self.sim._t_last_jump_before(t)))
+        """Bath values of the step ending at t (``_mu_from``: those of the last accepted state)."""
+        self._mu_target = list(self.sim.bath_mu_after(self.sim._t_last_jump_before(t)))
+        self.p.set_bath(self._mu_target)
 
 
 class Simulation:
@@ -73,7 +102,8 @@ class Simulation:
         self.out = out
         self.vtk_on, self.vtk_deformed, self.vtk_subdivision = vtk, vtk_deformed, vtk_subdivision
         self.quiet = quiet
-        self.stepper = Stepper(_StepperAdapter(self), rtol=rtol, atol=(atol_u, atol_mu), dt0=dt0,
+        self._adapter = _StepperAdapter(self)
+        self.stepper = Stepper(self._adapter, rtol=rtol, atol=(atol_u, atol_mu), dt0=dt0,
                                dt_min=dt_min, dt_max=dt_max, growth=growth, fixed_dt=fixed_dt,
                                failures=(NewtonFailure,), max_order=max_order)
         self.rows, self.columns = [], []
@@ -132,7 +162,8 @@ class Simulation:
     def _record(self, t, info):
         self.t = t
         row = {"t": t, "dt": info.get("dt", 0.0), "newton": info.get("newton", 0)}
-        row.update(self.standard_values())
+        self.standard_values_cache = self.standard_values()   # probes may use them
+        row.update(self.standard_values_cache)
         for name, fn in self.probes.items():
             row[name] = float(fn(self))
         if not self.columns:
@@ -149,6 +180,7 @@ class Simulation:
             self._csv_file.flush()
 
     def _on_accept(self, t, info):
+        self._adapter._mu_from = self._adapter._mu_target
         # cumulative inflow: rate at the new state times dt (backward Euler)
         # cumulative inflow Q obeys the scheme's own recursion, so that amount(t) − amount(0)
         # equals Q(t) exactly when every step converged
@@ -158,8 +190,11 @@ class Simulation:
                for q, q1, r in zip(self._cum_inflow, self._cum_inflow_prev, rates)]
         self._cum_inflow_prev, self._cum_inflow = self._cum_inflow, new
         self._record(t, info)
-        if self._vtk is not None and any(abs(t - to) <= 1e-12 * max(1, to) for to in self._t_out):
-            self.write_vtk(t)
+        if any(abs(t - to) <= 1e-12 * max(1, to) for to in self._t_out):
+            if self._vtk is not None:
+                self.write_vtk(t)
+            if self._on_output is not None:
+                self._on_output(self, t)
         if self._stop_when is not None and self._stop_when(self):
             if self._vtk is not None:
                 self.write_vtk(t)
@@ -201,18 +236,21 @@ class Simulation:
                 self.mesh.UnsetDeformation()
 
     # --------------------------------------------------------------------------------
-    def run(self, t_end, t_out=(), stop_when=None):
+    def run(self, t_end, t_out=(), stop_when=None, on_output=None):
         """Integrate to ``t_end`` (dimensionless); VTK at ``t_out`` (and t = 0, t_end).
 
         ``stop_when(sim) -> bool`` is asked after every accepted step (e.g. "equilibrium
-        reached"); the run ends there with status 'finished'."""
-        self._stop_when = stop_when
+        reached"); the run ends there with status 'finished'. ``on_output(sim, t)`` is called
+        at t = 0 and at every output time (snapshots for figures)."""
+        self._stop_when, self._on_output = stop_when, on_output
         self._t_out = sorted(set(float(t) for t in t_out) | {float(t_end)})
         if self.vtk_on and self.out and self.mesh.dim > 1:
             self.write_vtk(0.0)
         else:
             self._vtk = None
         self._record(0.0, {})
+        if on_output is not None:
+            on_output(self, 0.0)
         wall0 = _time.perf_counter()
         status, message = "finished", ""
         try:

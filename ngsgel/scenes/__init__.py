@@ -1,7 +1,7 @@
 """The paper's benchmarks as scenes: ``ngsgel run SCENE``."""
 from importlib import import_module
 
-_MODULES = {"constrained": "constrained", "axon": "axon"}
+_MODULES = {"constrained": "constrained", "axon": "axon", "cylinder": "cylinder"}
 
 
 def get(name):

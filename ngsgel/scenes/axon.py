@@ -51,7 +51,7 @@ class Axon(Scene):
     presets = {"fast": {"maxh": 0.25, "boundary_maxh": 0.06, "rtol": 3e-3, "figures": False},
                "paper": {}}
 
-    def simulate(self, p, out=None, vtk=False, quiet=True):
+    def simulate(self, p, out=None, vtk=False, quiet=True, t_out=None):
         from .. import geometries as geo
         model = axon_model(p["d"], cross_diffusion=p["cross_diffusion"])
         before, after = axon_baths(p["IS"])
@@ -82,7 +82,8 @@ class Axon(Scene):
                          quiet=quiet, rtol=p["rtol"], atol_u=p["atol_u"], atol_mu=p["atol_mu"],
                          dt0=p["dt0"], name="axon")
         sim.centre_C = sim.problem.state_cf(sim.problem.gf)["C"]
-        sim.run(p["t_end"], t_out=[1e-3, 1e-2, 0.1, 1.0, 10.0], stop_when=settled)
+        sim.run(p["t_end"], t_out=[1e-3, 1e-2, 0.1, 1.0, 10.0] if t_out is None else t_out,
+                stop_when=None if t_out is not None else settled)
         return sim, lam_inf
 
     def run(self, p, out, *, vtk=True, quiet=True):

@@ -53,8 +53,8 @@ class Constrained(Scene):
     default_preset = "paper"
 
     # ------------------------------------------------------------------------------------
-    def simulate(self, p, out=None, vtk=False, quiet=True):
-        """One run; returns (sim, u_inf, lambda_z0)."""
+    def simulate(self, p, out=None, vtk=False, quiet=True, t_out=None):
+        """One run; returns (sim, u_inf, lambda_z0). The stepper lands on ``t_out``."""
         model = model_for(p["d"], p["cross_diffusion"])
         before, after = salt_bath(p["c_ion"]), salt_bath(p["ratio"] * p["c_ion"])
         confined = Confined1D(p["lambda_f"])
@@ -90,7 +90,8 @@ class Constrained(Scene):
                          probes={"u_top": u_top}, out=out, vtk=vtk, quiet=quiet,
                          rtol=p["rtol"], atol_u=p["atol_u"], atol_mu=p["atol_mu"], dt0=p["dt0"],
                          equilibrium=confined, name="constrained")
-        sim.run(p["t_end"], t_out=np.logspace(-6, 5, 12), stop_when=settled)
+        sim.run(p["t_end"], t_out=np.logspace(-6, 5, 12) if t_out is None else t_out,
+                stop_when=None if t_out is not None else settled)
         return sim, u_inf, eq0.stretches[2]
 
     def run(self, p, out, *, vtk=True, quiet=True):
