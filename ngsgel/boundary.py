@@ -18,16 +18,25 @@ def mesh_boundaries(mesh):
     return sorted({b for b in mesh.GetBoundaries() if b})
 
 
+def mesh_bboundaries(mesh):
+    """Names of the codimension-2 regions (points in 2D, edges in 3D), e.g. a line support."""
+    return sorted({b for b in mesh.GetBBoundaries() if b and b != "default"})
+
+
 def parse(bcs, mesh):
     """Validate ``bcs`` (name -> condition) against the mesh; return
-    (permeable names, {component: [names fixed]})."""
+    (permeable names, {component: [faces fixed]}, {component: [points/edges fixed]}).
+    Names may be boundaries or, for displacement conditions only, codim-2 regions."""
     names = mesh_boundaries(mesh)
+    bnames = mesh_bboundaries(mesh) if mesh.dim > 1 else []
     if not isinstance(bcs, dict):
         raise ValueError(f"boundary conditions must be a dict name -> condition, got {type(bcs).__name__}")
-    permeable, fixed = [], {0: [], 1: [], 2: []}
+    permeable, fixed, fixed_bb = [], {0: [], 1: [], 2: []}, {0: [], 1: [], 2: []}
     for name, cond in bcs.items():
-        if name not in names:
-            raise ValueError(f"mesh has no boundary named '{name}'; its boundaries are {names}")
+        if name not in names and name not in bnames:
+            raise ValueError(f"mesh has no boundary named '{name}'; its boundaries are {names}"
+                             + (f" (points/edges: {bnames})" if bnames else ""))
+        target = fixed if name in names else fixed_bb
         tokens = cond.split("+") if isinstance(cond, str) else list(cond)
         for tok in tokens:
             tok = tok.strip()
@@ -35,13 +44,16 @@ def parse(bcs, mesh):
                 raise ValueError(f"unknown boundary condition '{tok}' on '{name}'; "
                                  f"allowed: {sorted(TOKENS)}")
             if tok == "permeable":
+                if target is fixed_bb:
+                    raise ValueError(f"'{name}' is a point/edge: it can carry displacement "
+                                     "conditions only, not 'permeable'")
                 permeable.append(name)
             for comp in MECHANICAL.get(tok, ()):
                 if mesh.dim == 1:
                     comp = 0
-                if comp < mesh.dim and name not in fixed[comp]:
-                    fixed[comp].append(name)
-    return permeable, fixed
+                if comp < mesh.dim and name not in target[comp]:
+                    target[comp].append(name)
+    return permeable, fixed, fixed_bb
 
 
 def regex(names):

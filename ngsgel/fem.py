@@ -42,7 +42,7 @@ class GelProblem:
                              f"got a {mesh.dim}D mesh")
         self.mobility, self.inverse = mobility, inverse
         self.newton_tol, self.newton_maxit = newton_tol, newton_maxit
-        self.permeable, fixed = boundary.parse(bcs, mesh)
+        self.permeable, fixed, fixed_bb = boundary.parse(bcs, mesh)
         self.n_mu = 1 + model.n_solutes
         self.field_names = ["u", "mu_solvent"] + [f"mu_{n}" for n in model.names]
 
@@ -51,6 +51,8 @@ class GelProblem:
             U = H1(mesh, order=order_u, dirichlet=boundary.regex(fixed[0]))
         else:
             kw = {f"dirichlet{'xyz'[c]}": boundary.regex(fixed[c]) for c in range(mesh.dim)}
+            kw.update({f"dirichlet{'xyz'[c]}_bbnd": boundary.regex(fixed_bb[c])
+                       for c in range(mesh.dim) if fixed_bb[c]})
             U = VectorH1(mesh, order=order_u, **kw)
         M = H1(mesh, order=order_mu, dirichlet=perm)
         self.X = FESpace([U] + [M] * self.n_mu)

@@ -6,8 +6,17 @@ edges on the axes, the arc permeable and traction free. NΩ = 0.01, χ = 0.1, fi
 200 mM nominal (negative); Na+ 10, K+ 100, Cl− 110 mM and 402.7 mM impermeable solute until
 t = 0, the same ions without it afterwards. Probes: ``stretch`` = outer radius / R0 and the
 nominal concentrations at the centre, against t = D1 t / R0².
+
+``model=radial`` solves the same physics on a 1D mesh in the dry radius (kinematics
+"radial", F = diag(1 + u', 1 + u/R, 1)): the same FEM code, a cheap fast path.
+
+The run also solves the problem with the independent radial method-of-lines solver
+(:func:`ngsgel.reference.radial.solve_radial`, "FD") from the same first step, evaluated at
+the FEM's accepted times, and reports ``fd_fem_max_rel_diff`` = max_t |λ_FEM − λ_FD| / λ_FD.
 """
+import csv
 import os
+import time
 
 import numpy as np
 
@@ -19,6 +28,7 @@ from ._base import Scene, Setting, write_json
 
 IONS_mM = {"Na": 10.0, "K": 100.0, "Cl": 110.0}
 IS_mM = 402.7
+SERIES = ("t", "stretch", "C_Na_center", "C_K_center", "C_Cl_center")
 
 
 def axon_model(d=1e-2, D1=5e-8, cross_diffusion=True):
@@ -31,38 +41,123 @@ def axon_baths(is_mM=IS_mM):
     return Bath(dict(IONS_mM), {"IS": is_mM}), Bath(dict(IONS_mM))
 
 
+def layer_thicknesses(p):
+    """Cumulative depths of the boundary layers: layer0, layer0 (1 + g), …"""
+    return list(np.cumsum(p["layer0"] * p["layer_growth"] ** np.arange(p["layers"])))
+
+
+def quarter_disk_layers(maxh, boundary_maxh, depths):
+    """The quarter disk of :func:`ngsgel.geometries.quarter_disk` (same names: outer, xsym,
+    ysym) with quadrilateral boundary layers grown inward from the arc to the given depths,
+    curved to order 2.  (The layers resolve the radial boundary layer of the first steps
+    without refining along the arc, where the solution does not vary.)"""
+    import math
+    import ngsolve
+    from netgen.occ import ArcOfCircle, Face, OCCGeometry, Segment, Wire
+    from netgen.meshing import BoundaryLayerParameters
+    from ..geometries._common import MATERIAL, name_all, select
+    s = 1.0 / math.sqrt(2.0)
+    face = Face(Wire([Segment((0, 0, 0), (1, 0, 0)), ArcOfCircle((1, 0, 0), (s, s, 0), (0, 1, 0)),
+                      Segment((0, 1, 0), (0, 0, 0))]))
+    face.name = MATERIAL
+    xs, ys = select(face.edges, 1e-6, y=0.0), select(face.edges, 1e-6, x=0.0)
+    name_all(xs, "xsym")
+    name_all(ys, "ysym")
+    outer = [e for e in face.edges if not any(e == o for o in xs + ys)]
+    name_all(outer, "outer", maxh=boundary_maxh)
+    layers = BoundaryLayerParameters(boundary="outer", thickness=[float(d) for d in depths],
+                                     new_material=MATERIAL, domain=MATERIAL, outside=False)
+    mesh = ngsolve.Mesh(OCCGeometry(face, dim=2).GenerateMesh(maxh=float(maxh),
+                                                              boundary_layers=[layers]))
+    mesh.Curve(2)
+    return mesh
+
+
+def extremum(t, y, kind="max"):
+    """(t, y) of the extremum of a sampled curve, refined by a parabola in log t through the
+    sample and its two neighbours (the samples are the adaptive steps, dense near extrema)."""
+    t, y = np.asarray(t, float), np.asarray(y, float)
+    i = int(np.argmax(y) if kind == "max" else np.argmin(y))
+    if 0 < i < len(t) - 1 and t[i - 1] > 0:
+        x = np.log(t[i - 1:i + 2])
+        a, b, c = np.polyfit(x, y[i - 1:i + 2], 2)
+        if a != 0:
+            xs = -b / (2 * a)
+            if x[0] <= xs <= x[2]:
+                return float(np.exp(xs)), float(c - b * b / (4 * a))
+    return float(t[i]), float(y[i])
+
+
 class Axon(Scene):
     name = "axon"
     title = "axon swelling after removal of the impermeable solute (paper Sec. 5.1, Figs. 3-4)"
     settings = {
+        "model": Setting("2d", "", "2d plane-strain quarter disk, or radial: 1D FEM in the dry "
+                         "radius (same physics, kinematics 'radial')", choices=("2d", "radial")),
         "d": Setting(1e-2, "-", "D_ion / D1 for Na+, K+, Cl-", low=1e-6, high=1e3),
         "IS": Setting(IS_mM, "mM", "impermeable solute in the initial bath", low=0.0, high=1e4),
         "cross_diffusion": Setting(True, "", "Maxwell-Stefan solvent-ion drag"),
-        "maxh": Setting(0.1, "R0", "mesh size", low=1e-3, high=1.0),
-        "boundary_maxh": Setting(0.02, "R0", "mesh size at the permeable arc", low=1e-4, high=1.0),
+        "maxh": Setting(0.1, "R0", "mesh size (model 2d)", low=1e-3, high=1.0),
+        "boundary_maxh": Setting(0.01, "R0", "mesh size at the permeable arc (model 2d)",
+                                 low=1e-4, high=1.0),
+        "layers": Setting(0, "", "quadrilateral boundary layers at the arc (model 2d; 0: none)",
+                          low=0, high=60),
+        "layer0": Setting(1e-3, "R0", "thickness of the first (outermost) boundary layer",
+                          low=1e-7, high=0.5),
+        "layer_growth": Setting(1.5, "", "thickness ratio of successive boundary layers",
+                                low=1.0, high=10.0),
+        "n_radial": Setting(60, "", "cells of the 1D mesh (model radial)", low=2, high=100000),
+        "grading_radial": Setting(100.0, "", "largest / smallest cell of the 1D mesh, smallest "
+                                  "at R = R0 (model radial)", low=1.0, high=1e8),
         "rtol": Setting(1e-3, "", "relative time-error tolerance", low=1e-10, high=0.5),
         "atol_u": Setting(1e-5, "R0", "absolute displacement tolerance", low=1e-14, high=1.0),
         "atol_mu": Setting(1e-4, "kT", "absolute chemical-potential tolerance", low=1e-14, high=1.0),
-        "dt0": Setting(1e-6, "R0^2/D1", "first step (the paper's FEM used 1e-6)", low=1e-16, high=1.0),
-        "t_end": Setting(100.0, "R0^2/D1", "latest end time (runs stop at equilibrium)",
+        "dt0": Setting(1e-6, "R0^2/D1", "first step (the paper's FEM used 1e-6; the FD "
+                       "reference starts with the same step)", low=1e-16, high=1.0),
+        "t_end": Setting(1e5, "R0^2/D1", "latest end time (runs stop at equilibrium)",
                          low=1e-12, high=1e12),
+        "settle": Setting(1e-5, "R0", "stop when |stretch - lambda_inf| < settle (<= 1e-4)",
+                          low=1e-12, high=1.0),
         "figures": Setting(True, "", "also compute the no-cross-diffusion curves of Fig. 4"),
+        "reference": Setting(True, "", "also solve with the radial FD reference (Fig. 3, "
+                             "fd_fem_max_rel_diff)"),
+        "fd_cells": Setting(200, "", "cells of the FD reference", low=3, high=100000),
+        "fd_grading": Setting(100.0, "", "largest / smallest cell of the FD reference",
+                              low=1.0, high=1e8),
+        "fd_rtol": Setting(1e-7, "", "time-error tolerance of the FD reference",
+                           low=1e-12, high=0.1),
     }
-    presets = {"fast": {"maxh": 0.25, "boundary_maxh": 0.06, "rtol": 3e-3, "figures": False},
+    presets = {"fast": {"maxh": 0.25, "boundary_maxh": 0.06, "rtol": 3e-3, "figures": False,
+                        "n_radial": 30, "fd_cells": 100, "fd_rtol": 1e-5},
                "paper": {}}
 
-    def simulate(self, p, out=None, vtk=False, quiet=True, t_out=None):
+    # ------------------------------------------------------------------------------------
+    def mesh(self, p):
         from .. import geometries as geo
+        if p["model"] == "2d":
+            if p["layers"]:
+                mesh = quarter_disk_layers(p["maxh"], p["boundary_maxh"], layer_thicknesses(p))
+            else:
+                mesh = geo.quarter_disk(1.0, maxh=p["maxh"], boundary_maxh=p["boundary_maxh"])
+            bcs = {"outer": "permeable", "xsym": "fix_y", "ysym": "fix_x"}
+            return mesh, "plane_strain", bcs, mesh(0.0, 0.0), mesh(1.0, 0.0)
+        mesh = geo.interval(1.0, p["n_radial"], p["grading_radial"])
+        return mesh, "radial", {"bottom": "fix", "top": "permeable"}, mesh(0.0), mesh(1.0)
+
+    def simulate(self, p, out=None, vtk=False, quiet=True, t_out=None):
+        """The FEM run; stops when the stretch is within ``settle`` of λ∞ (unless t_out is
+        given: then it runs to p['t_end'] and lands on t_out)."""
         model = axon_model(p["d"], cross_diffusion=p["cross_diffusion"])
         before, after = axon_baths(p["IS"])
         lam_inf = solve_equilibrium(model, after, "plane_strain").free_stretch
-        mesh = geo.quarter_disk(1.0, maxh=p["maxh"], boundary_maxh=p["boundary_maxh"])
-        centre = mesh(0.0, 0.0)
-        edge = mesh(1.0, 0.0)
+        mesh, kin, bcs, centre, edge = self.mesh(p)
         mM = model.scales.conc_to_mM
-
-        def stretch(sim):
-            return 1.0 + sim.problem.gf.components[0](edge)[0]
+        if p["model"] == "2d":
+            def stretch(sim):
+                return 1.0 + sim.problem.gf.components[0](edge)[0]
+        else:
+            def stretch(sim):
+                return 1.0 + sim.problem.gf.components[0](edge)
 
         def centre_conc(k):
             def probe(sim):
@@ -74,73 +169,155 @@ class Axon(Scene):
             probes[f"C_{n}_center"] = centre_conc(k + 1)
 
         def settled(sim):
-            return abs(sim.rows[-1]["stretch"] - lam_inf) < 1e-5 * lam_inf if sim.rows else False
+            return abs(sim.rows[-1]["stretch"] - lam_inf) < p["settle"] if sim.rows else False
 
-        sim = Simulation(mesh, model, "plane_strain",
-                         {"outer": "permeable", "xsym": "fix_y", "ysym": "fix_x"},
-                         Protocol.step(before, after), probes=probes, out=out, vtk=vtk,
-                         quiet=quiet, rtol=p["rtol"], atol_u=p["atol_u"], atol_mu=p["atol_mu"],
-                         dt0=p["dt0"], name="axon")
+        sim = Simulation(mesh, model, kin, bcs, Protocol.step(before, after), probes=probes,
+                         out=out, vtk=vtk, quiet=quiet, rtol=p["rtol"], atol_u=p["atol_u"],
+                         atol_mu=p["atol_mu"], dt0=p["dt0"], name="axon")
         sim.centre_C = sim.problem.state_cf(sim.problem.gf)["C"]
-        sim.run(p["t_end"], t_out=[1e-3, 1e-2, 0.1, 1.0, 10.0] if t_out is None else t_out,
+        sim.lam_inf = lam_inf
+        sim.run(p["t_end"], t_out=[1e-3, 1e-2, 0.1, 1.0, 10.0, 100.0] if t_out is None else t_out,
                 stop_when=None if t_out is not None else settled)
-        return sim, lam_inf
+        return sim
+
+    @staticmethod
+    def reference(p, t_out, cross_diffusion=None):
+        """The radial FD solution of the same problem at the times ``t_out`` (first step dt0)."""
+        from ..reference.radial import solve_radial
+        cross = p["cross_diffusion"] if cross_diffusion is None else cross_diffusion
+        model = axon_model(p["d"], cross_diffusion=cross)
+        before, after = axon_baths(p["IS"])
+        t_out = np.asarray(t_out, float)
+        return solve_radial(model, before, after, n_cells=p["fd_cells"],
+                            grading=p["fd_grading"], rtol=p["fd_rtol"], t_end=float(t_out[-1]),
+                            first_step=p["dt0"], t_out=t_out)
+
+    @staticmethod
+    def centre_numbers(t, series, suffix=""):
+        """Peak (and, if it comes first, dip) of the centre Na+ and Cl−, and the final values."""
+        out = {}
+        for n in ("Na", "Cl"):
+            c = np.asarray(series[n])
+            tp, cp = extremum(t, c, "max")
+            tm, cm = extremum(t, c, "min")
+            out[f"C_{n}_center_initial{suffix}"] = float(c[0])
+            out[f"C_{n}_center_peak{suffix}"] = cp
+            out[f"C_{n}_center_t_peak{suffix}"] = tp
+            out[f"C_{n}_center_min{suffix}"] = cm
+            out[f"C_{n}_center_t_min{suffix}"] = tm
+            out[f"C_{n}_center_final{suffix}"] = float(c[-1])
+            out[f"C_{n}_center_t_final{suffix}"] = float(t[-1])
+        return out
 
     def run(self, p, out, *, vtk=True, quiet=True):
-        sim, lam_inf = self.simulate(p, out=out, vtk=vtk, quiet=quiet)
+        wall0 = time.perf_counter()
+        sim = self.simulate(p, out=out, vtk=vtk, quiet=quiet)
         model = sim.model
         before, after = axon_baths(p["IS"])
         eq0 = solve_equilibrium(model, before, "plane_strain")
         eq1 = solve_equilibrium(model, after, "plane_strain")
         t = sim.series("t")
+        lam = sim.series("stretch")
         summary = sim.summary
-        summary.update({"settings": p, "lambda0": eq0.free_stretch, "lambda_inf": lam_inf,
-                        "stretch_initial": float(sim.series("stretch")[0]),
-                        "stretch_final": float(sim.series("stretch")[-1]),
+        summary.update({"settings": p, "lambda0": eq0.free_stretch, "lambda_inf": sim.lam_inf,
+                        "stretch_initial": float(lam[0]), "stretch_final": float(lam[-1]),
+                        "t_final": float(t[-1]), "fem_wall_s": sim.wall,
                         "equilibrium_nominal_mM_initial": eq0.nominal_mM(model),
-                        "equilibrium_nominal_mM_final": eq1.nominal_mM(model)})
-        for n in ("Na", "Cl"):
-            c = sim.series(f"C_{n}_center")
-            i = int(np.argmax(c))
-            summary[f"C_{n}_center_peak"] = float(c[i])
-            summary[f"C_{n}_center_t_peak"] = float(t[i])
-            summary[f"C_{n}_center_final"] = float(c[-1])
+                        "equilibrium_nominal_mM_final": eq1.nominal_mM(model),
+                        "nominal_mM_center_initial": {n: float(sim.series(f"C_{n}_center")[0])
+                                                      for n in model.names},
+                        "nominal_mM_center_final": {n: float(sim.series(f"C_{n}_center")[-1])
+                                                    for n in model.names}})
+        summary.update(self.centre_numbers(t, {n: sim.series(f"C_{n}_center")
+                                               for n in ("Na", "Cl")}))
+        extra = {}
         curves = {"cross": sim}
+        if p["reference"]:
+            w = time.perf_counter()
+            fd = self.reference(p, t)
+            summary["fd_wall_s"] = time.perf_counter() - w
+            rel = np.abs(lam - fd.stretch) / fd.stretch
+            i = int(np.argmax(rel))
+            summary.update({"fd_fem_max_rel_diff": float(rel[i]),
+                            "fd_fem_t_max_rel_diff": float(t[i]),
+                            "fd_fem_max_rel_diff_t_ge_1e-3": float(rel[t >= 1e-3].max()),
+                            "fd_stretch_final": float(fd.stretch[-1])})
+            summary.update(self.centre_numbers(t, fd.C_center_mM, "_fd"))
+            extra = {"stretch_fd": fd.stretch, "stretch_rel_diff": rel,
+                     "C_Na_center_fd": fd.C_center_mM["Na"], "C_Cl_center_fd": fd.C_center_mM["Cl"]}
+            curves["fd"] = fd
         if p["figures"]:
-            curves["no_cross"], _ = self.simulate(dict(p, cross_diffusion=not p["cross_diffusion"]))
-            for n in ("Na", "Cl"):
-                c = curves["no_cross"].series(f"C_{n}_center")
-                summary[f"C_{n}_center_peak_no_cross"] = float(c.max())
-                summary[f"C_{n}_center_final_no_cross"] = float(c[-1])
-        self.figures(curves, lam_inf, out)
+            q = dict(p, cross_diffusion=not p["cross_diffusion"])
+            nc = self.simulate(q)
+            curves["no_cross"] = nc
+            tn = nc.series("t")
+            summary.update(self.centre_numbers(tn, {n: nc.series(f"C_{n}_center")
+                                                    for n in ("Na", "Cl")}, "_no_cross"))
+            summary["stretch_final_no_cross"] = float(nc.series("stretch")[-1])
+            if p["reference"]:
+                fdn = self.reference(q, tn)
+                curves["fd_no_cross"] = fdn
+                summary.update(self.centre_numbers(tn, fdn.C_center_mM, "_no_cross_fd"))
+                summary["fd_fem_max_rel_diff_no_cross"] = float(
+                    np.max(np.abs(nc.series("stretch") - fdn.stretch) / fdn.stretch))
+        if not p["cross_diffusion"]:       # keep the curve names honest
+            curves["cross"], curves["no_cross"] = curves.get("no_cross"), curves["cross"]
+            curves = {k: v for k, v in curves.items() if v is not None}
+        self.write_series(sim, extra, out)
+        self.figures(curves, sim.lam_inf, out, p)
+        summary["wall_total_s"] = time.perf_counter() - wall0
         write_json(os.path.join(out, "summary.json"), summary)
         return summary
 
-    def figures(self, curves, lam_inf, out):
+    @staticmethod
+    def write_series(sim, extra, out):
+        """series.csv: the issue's columns first, then the FD comparison, then the rest."""
+        cols = list(SERIES) + list(extra) + [c for c in sim.columns if c not in SERIES]
+        data = {c: sim.series(c) for c in sim.columns}
+        data.update(extra)
+        with open(os.path.join(out, "series.csv"), "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(cols)
+            for i in range(len(data["t"])):
+                w.writerow([f"{float(data[c][i]):.12g}" for c in cols])
+
+    def figures(self, curves, lam_inf, out, p):
         from ..plotting import plt
-        sim = curves["cross"]
+        sim = curves.get("cross") or curves["no_cross"]
+        t = sim.series("t")
         fig, ax = plt.subplots(figsize=(5.5, 4))
-        ax.plot(sim.series("t"), sim.series("stretch"), "o", ms=3, label="FEM (ngsgel)")
+        if "fd" in curves:
+            fd = curves["fd"]
+            ax.plot(fd.t[1:], fd.stretch[1:], "-", color="C0", lw=1.2,
+                    label=f"FD reference ({p['fd_cells']} cells)")
+        ax.plot(t[1:], sim.series("stretch")[1:], "o", ms=3, mfc="none", color="C1",
+                label=f"FEM ngsgel ({p['model']})")
         ax.axhline(lam_inf, color="0.5", ls=":", label=f"λ∞ = {lam_inf:.4f}")
-        ax.set_xscale("symlog", linthresh=1e-3)
+        ax.set_xscale("log")
         ax.set_xlabel("D1 t / R0²")
         ax.set_ylabel("stretch r(R0) / R0")
-        ax.set_title("Fig. 3")
+        ax.set_title("Fig. 3: axon stretch")
         ax.legend(fontsize=8)
         fig.tight_layout()
         fig.savefig(os.path.join(out, "fig3.png"), dpi=130)
         plt.close(fig)
         fig, axes = plt.subplots(1, 2, figsize=(10, 4))
         for ax, n in zip(axes, ("Na", "Cl")):
-            for key, ls in (("cross", "-"), ("no_cross", "--")):
+            for key, ls, col, lab in (("cross", "-", "C0", "with cross-diffusion"),
+                                      ("no_cross", "--", "C3", "without")):
                 if key in curves:
                     s = curves[key]
-                    ax.semilogx(s.series("t")[1:], s.series(f"C_{n}_center")[1:], ls,
-                                label="with cross-diffusion" if key == "cross" else "without")
+                    ax.semilogx(s.series("t")[1:], s.series(f"C_{n}_center")[1:], ls, color=col,
+                                label=f"{lab} (FEM)")
+            for key, col in (("fd", "C0"), ("fd_no_cross", "C3")):
+                if key in curves and p["cross_diffusion"]:
+                    r = curves[key]
+                    ax.semilogx(r.t[1:], r.C_center_mM[n][1:], ".", ms=2, color=col,
+                                label="FD reference" if key == "fd" else None)
             ax.set_xlabel("D1 t / R0²")
-            ax.set_ylabel(f"nominal C_{n} at the centre [mM]")
+            ax.set_ylabel(f"nominal C_{n} at the centre [mM per dry volume]")
             ax.legend(fontsize=8)
-        fig.suptitle("Fig. 4")
+        fig.suptitle("Fig. 4: centre concentrations")
         fig.tight_layout()
         fig.savefig(os.path.join(out, "fig4.png"), dpi=130)
         plt.close(fig)

@@ -44,6 +44,11 @@ class Constrained(Scene):
         "atol_u": Setting(1e-5, "L0", "absolute displacement tolerance", low=1e-14, high=1.0),
         "atol_mu": Setting(1e-4, "kT", "absolute chemical-potential tolerance", low=1e-14, high=1.0),
         "dt0": Setting(1e-8, "L0^2/D1", "first step after the jump", low=1e-16, high=1.0),
+        "growth": Setting(4.0, "", "largest step-size growth factor per step", low=1.01, high=100.0),
+        "newton_tol": Setting(1e-9, "", "Newton update tolerance (max norm, L0 and kT)",
+                              low=1e-14, high=1e-3),
+        "n_vtk": Setting(12, "", "VTK output times (log-spaced 1e-6 ... 1e5; 3d only; the "
+                         "stepper lands on each)", low=0, high=1000),
         "t_end": Setting(1e6, "L0^2/D1", "latest end time (runs stop at equilibrium)",
                          low=1e-12, high=1e12),
         "figures": Setting(True, "", "also compute the Fig. 9a/9b curves"),
@@ -53,8 +58,12 @@ class Constrained(Scene):
     default_preset = "paper"
 
     # ------------------------------------------------------------------------------------
-    def simulate(self, p, out=None, vtk=False, quiet=True, t_out=None):
-        """One run; returns (sim, u_inf, lambda_z0). The stepper lands on ``t_out``."""
+    def simulate(self, p, out=None, vtk=False, quiet=True, t_out=None, stop_when="equilibrium"):
+        """One run; returns (sim, u_inf, lambda_z0).
+
+        ``t_out`` given: the stepper lands on those times and runs to p['t_end'].  Otherwise it
+        stops according to ``stop_when``: "equilibrium" (|u_top − u∞| < 1e-4 |u∞| and still),
+        None (run to t_end) or a callable(sim, u_inf) -> bool."""
         model = model_for(p["d"], p["cross_diffusion"])
         before, after = salt_bath(p["c_ion"]), salt_bath(p["ratio"] * p["c_ion"])
         confined = Confined1D(p["lambda_f"])
@@ -89,9 +98,21 @@ class Constrained(Scene):
         sim = Simulation(mesh, model, kin, bcs, Protocol.step(before, after),
                          probes={"u_top": u_top}, out=out, vtk=vtk, quiet=quiet,
                          rtol=p["rtol"], atol_u=p["atol_u"], atol_mu=p["atol_mu"], dt0=p["dt0"],
+                         growth=p["growth"], newton_tol=p["newton_tol"],
                          equilibrium=confined, name="constrained")
-        sim.run(p["t_end"], t_out=np.logspace(-6, 5, 12) if t_out is None else t_out,
-                stop_when=None if t_out is not None else settled)
+        if t_out is not None:
+            stop = None
+        elif stop_when == "equilibrium":
+            stop = settled
+        elif callable(stop_when):
+            def stop(sim):
+                return stop_when(sim, u_inf)
+        else:
+            stop = None
+        if t_out is None:   # VTK output times (1D writes no VTK: no extra steps there)
+            n = p["n_vtk"] if (vtk and out and p["model"] == "3d") else 0
+            t_out = np.logspace(-6, 5, n) if n else ()
+        sim.run(p["t_end"], t_out=t_out, stop_when=stop)
         return sim, u_inf, eq0.stretches[2]
 
     def run(self, p, out, *, vtk=True, quiet=True):
