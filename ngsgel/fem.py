@@ -32,7 +32,7 @@ class GelProblem:
 
     def __init__(self, mesh, model, kinematics, bcs, *, order_u=2, order_mu=1,
                  mobility="implicit", inverse="umfpack", newton_tol=1e-9, newton_maxit=25,
-                 compile=True, intorder=2):
+                 compile=True, intorder=None):
         if mobility not in ("lagged", "implicit"):
             raise ValueError(f"mobility must be 'lagged' or 'implicit', got {mobility!r}")
         self.mesh, self.model = mesh, model
@@ -57,7 +57,8 @@ class GelProblem:
         M = H1(mesh, order=order_mu, dirichlet=perm)
         self.X = FESpace([U] + [M] * self.n_mu)
         self.freedofs = self._freedofs(M)
-        self._free_idx = np.array([i for i in range(self.X.ndof) if self.freedofs[i]], dtype=int)
+        free = np.array([self.freedofs[i] for i in range(self.X.ndof)], dtype=bool)
+        self._free_idx, self._fixed_idx = np.nonzero(free)[0], np.nonzero(~free)[0]
 
         self.gf = GridFunction(self.X)        # state n+1 (the unknown)
         self.gf_old = GridFunction(self.X)    # state n
@@ -68,10 +69,15 @@ class GelProblem:
         self.beta_dt = ng.Parameter(1.0)
         self.bath_mu = [ng.Parameter(0.0) for _ in range(self.n_mu)]
         self.w = self.kin.weight(mesh)
-        # integration order: 2 integrates the P2 stiffness exactly on affine elements and costs
-        # 25 % less than NGSolve's default 2·order_u (measured: axon peaks change by 4e-5
-        # relative); ``intorder=None`` restores the default
-        self.dx = dx if intorder is None else dx(bonus_intorder=intorder - 2 * order_u)
+        # integration order: NGSolve's default 2·order_u. Order 2 is 25 % cheaper but lets
+        # inverted states (J < 0 between its 3 points per triangle) pass after large bath
+        # jumps (measured on the disk: J = −1.5 at order-5 points, J >= 7.5 at its own)
+        # one explicit rule per element type, shared by the forms and every reported integral
+        # (Integrate would otherwise pick its own order and break the discrete balances)
+        q = 2 * order_u if intorder is None else int(intorder)
+        self.dx = dx(intrules={et: ng.IntegrationRule(et, q) for et in
+                               (ng.ET.SEGM, ng.ET.TRIG, ng.ET.QUAD, ng.ET.TET, ng.ET.PRISM,
+                                ng.ET.HEX)})
 
         trial = self.X.TrialFunction()
         u, mu = trial[0], list(trial[1:])
@@ -102,7 +108,7 @@ class GelProblem:
         st_new = self.state_cf(self.gf)
         f = BilinearForm(self.X, symmetric=False, nonassemble=True)
         f += self._flux_work(st_src["C"], st_src["Minv"], st_new["grads"],
-                             list(test[1:])) * self.w * dx
+                             list(test[1:])) * self.w * self.dx
         self.flux_form = f
         self._masks = self._boundary_masks(M)
         self._res = self.gf.vec.CreateVector()
@@ -155,6 +161,8 @@ class GelProblem:
         else:
             local = np.zeros(0, dtype=int)
         self._bnd_dofs = [local + self.X.Range(1 + k).start for k in range(self.n_mu)]
+        self._phi_bnd = GridFunction(M)
+        self._phi_bnd.vec.FV().NumPy()[local] = 1.0
         masks = []
         for idx in self._bnd_dofs:
             m = self.gf.vec.CreateVector()
@@ -310,9 +318,22 @@ class GelProblem:
         return float(np.abs(b).max(initial=0.0))
 
     # ----------------------------------------------------------------------------------
-    def integrate(self, cf, gf=None):
-        """∫_B0 cf w dV on the reference body."""
-        return ng.Integrate(cf * self.w, self.mesh)
+    def integrate(self, cf):
+        """∫_B0 cf w dV on the reference body, in the quadrature of the weak form (so that
+        amounts obey the discrete balance exactly)."""
+        return ng.Integrate(cf * self.w * self.dx, self.mesh)
+
+    def keep_fixed(self, source):
+        """Copy the fixed (Dirichlet, gauge) dofs of ``source`` into the unknown: a
+        predictor must not move them (extrapolated round-off would translate the body)."""
+        x = self.gf.vec.FV().NumPy()
+        x[self._fixed_idx] = source.FV().NumPy()[self._fixed_idx]
+
+    def boundary_layer_amounts(self):
+        """B_k = ∫ C_k φ_Γ w dV, φ_Γ the P1 function that is 1 at the permeable dofs: the
+        amount carried by the boundary hat functions, part of what the bath supplies."""
+        st = self.state_cf(self.gf)
+        return [self.integrate(Ck * self._phi_bnd) for Ck in st["C"]]
 
     def amounts(self, gf=None):
         """Amount of every species ∫ C_k w dV (solvent first)."""

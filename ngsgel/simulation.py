@@ -67,6 +67,7 @@ class _StepperAdapter:
 
     def set_boundary(self, t):
         """Bath values of the step ending at t (``_mu_from``: those of the last accepted state)."""
+        self.p.keep_fixed(self.x_old)
         self._mu_target = list(self.sim.bath_mu_after(self.sim._t_last_jump_before(t)))
         self.p.set_bath(self._mu_target)
 
@@ -84,7 +85,7 @@ class Simulation:
                  inverse="umfpack", rtol=1e-3, atol_u=1e-5, atol_mu=1e-4, dt0=1e-8,
                  dt_min=1e-14, dt_max=math.inf, growth=4.0, fixed_dt=None, quiet=True,
                  newton_tol=1e-9, kinematics_kw=None, equilibrium=None, name="run",
-                 intorder=2, max_order=2):
+                 intorder=None, max_order=2):
         from .kinematics import make_kinematics
         self.name = name
         self.model, self.protocol = model, protocol
@@ -110,6 +111,7 @@ class Simulation:
         self.t = 0.0
         self._cum_inflow = [0.0] * self.problem.n_mu
         self._cum_inflow_prev = [0.0] * self.problem.n_mu
+        self._B0 = None
         self._csv = None
         self._vtk = None
         self.equilibrium_defect = self.check_initial_equilibrium()
@@ -153,8 +155,13 @@ class Simulation:
         names = ["solvent"] + list(self.model.names)
         for n, A in zip(names, [p.integrate(C) for C in st["C"]]):
             vals[f"amount_{n}"] = A
-        for n, q in zip(names, self._cum_inflow):
-            vals[f"inflow_{n}"] = q
+        # what the bath supplied: the flux rows at the permeable dofs plus the change of the
+        # amount carried by their hat functions (together: the reaction of the mass equations)
+        B = p.boundary_layer_amounts()
+        if self._B0 is None:
+            self._B0 = B
+        for n, q, b, b0 in zip(names, self._cum_inflow, B, self._B0):
+            vals[f"inflow_{n}"] = q + b - b0
         vals["grand_potential"] = p.grand_potential(
             self.bath_mu_after(self._t_last_jump_before(self.t)))
         return vals
@@ -257,7 +264,7 @@ class Simulation:
             self.stepper.run(t_end, jumps=self.protocol.jump_times, outputs=self._t_out,
                              on_accept=self._on_accept, progress=self._progress)
         except TimeStepError as err:
-            status, message = "failed", str(err)
+            status, message, self._failure = "failed", str(err), err
         finally:
             if not self.quiet:
                 print(file=sys.stderr)
@@ -271,7 +278,7 @@ class Simulation:
                     json.dump(self.summary, f, indent=2, default=float)
         if status == "failed":
             raise SimulationError(f"{self.name} stopped at t = {self.t:.6g} (last accepted step; "
-                                  f"outputs kept in {self.out}): {message}")
+                                  f"outputs kept in {self.out}): {message}") from self._failure
         return self
 
     def series(self, name):

@@ -207,11 +207,6 @@ def test_stays_put_moderate_times(case):
     assert dev["mu_ions_gauge_free"] < 1e-10
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "Stepper: the polynomial predictor overwrites the homogeneous Dirichlet displacement dofs "
-    "(fix/fix_x/fix_y) and nothing resets them; with growing steps the extrapolation "
-    "(coefficients ~20 at step ratio 4) amplifies their round-off ×16 per step, so at "
-    "t ~ 1e6 the body has translated rigidly by 3e-6 (1D) / 5e-4 (disk)"))
 @pytest.mark.parametrize("case", ["1d", "plane_strain"])
 def test_stays_put_long_run(case):
     dev, steps = _stay_put(case, 1e6)
@@ -238,7 +233,7 @@ def _permeable_run(case, t_end):
     if case == "1d":
         sim = Simulation(column(), model, Confined1D(LF), BCS_1D,
                          Protocol.step(g.salt_bath(200), g.salt_bath(600)), dt0=1e-6)
-    else:   # 3x salt fails in 2D at the first step (Newton), see test_disk_large_salt_jump
+    else:   # a moderate jump in 2D: 3x salt inverts elements with intorder 2 (see the end)
         sim = Simulation(disk(), model, case, BCS_DISK,
                          Protocol.step(g.salt_bath(200), g.salt_bath(250)), dt0=1e-6)
     bal = DiscreteBalance(sim)
@@ -258,11 +253,6 @@ def test_conservation_discrete_balance(case, t_end):
     assert np.all(rel_change < 1e-8)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "Simulation's inflow_<k> misses the change of the amount in the boundary hat functions "
-    "(∫(C − Ĉ)·Σ_bnd s_i, the mass part of the reaction) and amount_<k> uses Integrate's "
-    "default order 5 while the weak form uses intorder 2: mismatch 1e-2 (1D) to >1 (disk) "
-    "of the change"))
 @pytest.mark.parametrize("case,t_end", [("1d", 100.0), ("axisymmetric", 3.0)])
 def test_conservation_reported_columns(case, t_end):
     sim, _ = _permeable_run(case, t_end)
@@ -308,9 +298,6 @@ def test_closed_box_neutral_conserves(case):
     assert np.all(s2.series("inflow_solvent") == 0.0)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "amount_<k> of the series integrates with Integrate's default order (5), the weak form "
-    "with intorder 2: in a closed axisymmetric box the reported solvent amount drifts 2e-6"))
 def test_closed_box_reported_amounts():
     s2, _, _ = _closed_box("axisymmetric", neutral_model(), neutral_baths(50.0))
     A = s2.series("amount_solvent")
@@ -625,12 +612,9 @@ def test_disk_large_salt_jump_full_quadrature():
     assert np.all(bal.errors()[0] < 1e-8)
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "intorder = 2 (3 points per triangle for P2 displacements) admits discrete states that are "
-    "inverted between the quadrature points: after the 3× jump J = −1.5 at order-5 points "
-    "(−0.95 at order-8 points at t = 1) while J >= 7.5 at the form's points, so "
-    "grand_potential (ln(1 − 1/J)) is NaN; with intorder None (or 3) min J = 5.5 … 6.3"))
-def test_disk_large_salt_jump_default_quadrature():
+def test_disk_large_salt_jump_reduced_quadrature_inverts():
+    """Why the default quadrature is the full 2·order_u: with intorder = 2 (3 points per
+    triangle for P2 displacements) the 3× jump leaves states that are inverted between the
+    quadrature points (measured J = −0.95 at order-8 points at t = 1, J >= 7.5 at its own)."""
     sim, _, J_min = _disk_large_jump(2)
-    assert_finite(sim)
-    assert J_min > 1.0
+    assert J_min < 1.0

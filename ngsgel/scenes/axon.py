@@ -14,7 +14,9 @@ The run also solves the problem with the independent radial method-of-lines solv
 (:func:`ngsgel.reference.radial.solve_radial`, "FD") from the same first step, evaluated at
 the FEM's accepted times, and reports ``fd_fem_max_rel_diff`` = max_t |λ_FEM − λ_FD| / λ_FD.
 """
+import contextlib
 import csv
+import ctypes
 import os
 import time
 
@@ -39,6 +41,36 @@ def axon_model(d=1e-2, D1=5e-8, cross_diffusion=True):
 
 def axon_baths(is_mM=IS_mM):
     return Bath(dict(IONS_mM), {"IS": is_mM}), Bath(dict(IONS_mM))
+
+
+@contextlib.contextmanager
+def single_blas_thread():
+    """Run with one OpenBLAS thread (the library NGSolve's UMFPACK calls), then restore.
+
+    Measured here: factorising the ~1.5e3-dof axon matrix takes 17 ms with one thread and
+    150–230 ms with the default two (threads spinning for a matrix far too small to share,
+    worst when the cores are busy), i.e. most of a 2D run.  Process-wide, hence restored."""
+    pairs = []
+    try:
+        with open("/proc/self/maps") as f:
+            paths = sorted({ln.split()[-1] for ln in f if "openblas" in ln and ".so" in ln})
+        for path in paths:
+            lib = ctypes.CDLL(path)
+            for get, put in (("openblas_get_num_threads", "openblas_set_num_threads"),
+                             ("scipy_openblas_get_num_threads64_",
+                              "scipy_openblas_set_num_threads64_")):
+                if hasattr(lib, get) and hasattr(lib, put):
+                    pairs.append((getattr(lib, get), getattr(lib, put)))
+    except OSError:
+        pairs = []
+    old = [get() for get, _ in pairs]
+    for _, put in pairs:
+        put(1)
+    try:
+        yield
+    finally:
+        for (_, put), n in zip(pairs, old):
+            put(n)
 
 
 def layer_thicknesses(p):
@@ -147,6 +179,10 @@ class Axon(Scene):
     def simulate(self, p, out=None, vtk=False, quiet=True, t_out=None):
         """The FEM run; stops when the stretch is within ``settle`` of λ∞ (unless t_out is
         given: then it runs to p['t_end'] and lands on t_out)."""
+        with single_blas_thread():
+            return self._simulate(p, out, vtk, quiet, t_out)
+
+    def _simulate(self, p, out, vtk, quiet, t_out):
         model = axon_model(p["d"], cross_diffusion=p["cross_diffusion"])
         before, after = axon_baths(p["IS"])
         lam_inf = solve_equilibrium(model, after, "plane_strain").free_stretch
@@ -188,9 +224,10 @@ class Axon(Scene):
         model = axon_model(p["d"], cross_diffusion=cross)
         before, after = axon_baths(p["IS"])
         t_out = np.asarray(t_out, float)
-        return solve_radial(model, before, after, n_cells=p["fd_cells"],
-                            grading=p["fd_grading"], rtol=p["fd_rtol"], t_end=float(t_out[-1]),
-                            first_step=p["dt0"], t_out=t_out)
+        with single_blas_thread():
+            return solve_radial(model, before, after, n_cells=p["fd_cells"],
+                                grading=p["fd_grading"], rtol=p["fd_rtol"],
+                                t_end=float(t_out[-1]), first_step=p["dt0"], t_out=t_out)
 
     @staticmethod
     def centre_numbers(t, series, suffix=""):

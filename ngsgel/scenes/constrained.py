@@ -20,6 +20,56 @@ from ._base import Scene, Setting, write_json
 D1 = 4.69e-8   # m²/s, Table 1
 
 
+def layered_nodes(n, grading, layer):
+    """Nodes 0 = Z_0 < … < Z_n = 1: ``n − m`` uniform cells, then m = round(layer·n) cells
+    shrinking geometrically toward Z = 1, the smallest ``grading`` times smaller than the
+    uniform ones (layer = 1: one geometric sequence, as ``geometries.interval_nodes``)."""
+    from ..geometries import interval_nodes
+    m = int(round(layer * n))
+    if m >= n or grading <= 1.0:
+        return interval_nodes(1.0, n, grading)
+    m = max(m, 2)
+    r = grading ** (-1.0 / (m - 1))
+    h = np.concatenate([np.ones(n - m), r ** np.arange(1, m + 1) / r])
+    z = np.concatenate([[0.0], np.cumsum(h)])
+    z /= z[-1]
+    z[-1] = 1.0
+    return z
+
+
+def column_mesh(nodes):
+    """1D mesh of the dry column on ``nodes`` (domain "gel", points "bottom" (Z = 0) and "top"),
+    built like ``geometries.interval``, which takes a grading but not a node list."""
+    import ngsolve
+    from netgen.meshing import Element0D, Element1D, MeshPoint, Pnt
+    from netgen.meshing import Mesh as NetgenMesh
+    from ..geometries import MATERIAL
+    m = NetgenMesh(dim=1)
+    pids = [m.Add(MeshPoint(Pnt(float(z), 0.0, 0.0))) for z in nodes]
+    idx = m.AddRegion(MATERIAL, dim=1)
+    idx_bottom = m.AddRegion("bottom", dim=0)
+    idx_top = m.AddRegion("top", dim=0)
+    for i in range(len(pids) - 1):
+        m.Add(Element1D([pids[i + 1], pids[i]], index=idx))
+    m.Add(Element0D(pids[0], index=idx_bottom))
+    m.Add(Element0D(pids[-1], index=idx_top))
+    return ngsolve.Mesh(m)
+
+
+def structured_column(width, nodes, n_lateral=1):
+    """Hexahedral column [0, w]² × [0, 1] whose Z nodes are ``nodes`` (the 1D mesh extruded).
+    Boundaries (``ngsolve.meshes.MakeStructured3DMesh``): back/front X = 0/w, left/right
+    Y = 0/w, bottom/top Z = 0/1."""
+    from ngsolve.meshes import MakeStructured3DMesh
+    nodes = np.asarray(nodes, float)
+    nz = len(nodes) - 1
+    xi = np.linspace(0.0, 1.0, nz + 1)
+
+    def mapping(x, y, z):
+        return width * x, width * y, float(np.interp(z, xi, nodes))
+    return MakeStructured3DMesh(hexes=True, nx=n_lateral, ny=n_lateral, nz=nz, mapping=mapping)
+
+
 def model_for(d, cross_diffusion=True):
     """Table 1 gel with Na+/Cl− of diffusivity d·D1 (``d`` = D_ion/D1)."""
     return Model(table1_gel(D1=D1), nacl(d * D1, d * D1), L0=1e-3, cross_diffusion=cross_diffusion)
@@ -39,7 +89,17 @@ class Constrained(Scene):
         "n_cells": Setting(60, "", "cells along Z (1d)", low=4, high=100000),
         "grading": Setting(1000.0, "", "largest/smallest cell, smallest at the permeable end",
                            low=1.0, high=1e8),
-        "maxh": Setting(0.25, "L0", "3d mesh size", low=1e-3, high=1.0),
+        "layer": Setting(1.0, "", "share of the cells in the geometric layer at the permeable "
+                         "end (the rest uniform, of the largest size); 1: all graded",
+                         low=0.0, high=1.0),
+        "mesh3d": Setting("structured", "", "3d mesh: structured hexahedra on the 1d nodes "
+                          "(n_lateral² columns) or netgen tetrahedra (maxh, top_maxh)",
+                          choices=("structured", "tets")),
+        "width": Setting(0.25, "L0", "3d: side of the square cross-section", low=1e-3, high=10.0),
+        "n_lateral": Setting(1, "", "3d structured: cells across the width", low=1, high=64),
+        "maxh": Setting(0.25, "L0", "3d tets: mesh size", low=1e-3, high=1.0),
+        "top_maxh": Setting(0.03, "L0", "3d tets: mesh size on the permeable top", low=1e-4,
+                            high=1.0),
         "rtol": Setting(1e-3, "", "relative time-error tolerance", low=1e-10, high=0.5),
         "atol_u": Setting(1e-5, "L0", "absolute displacement tolerance", low=1e-14, high=1.0),
         "atol_mu": Setting(1e-4, "kT", "absolute chemical-potential tolerance", low=1e-14, high=1.0),
@@ -72,15 +132,24 @@ class Constrained(Scene):
         u_inf = eq1.stretches[2] - eq0.stretches[2]
         from .. import geometries as geo
         if p["model"] == "1d":
-            mesh = geo.interval(1.0, p["n_cells"], p["grading"])
+            if p["layer"] >= 1.0:
+                mesh = geo.interval(1.0, p["n_cells"], p["grading"])
+            else:
+                mesh = column_mesh(layered_nodes(p["n_cells"], p["grading"], p["layer"]))
             kin, bcs, top = confined, {"bottom": "fix", "top": "permeable"}, (1.0,)
             axis = None
         else:
-            w = 0.25
-            mesh = geo.column(width=w, height=1.0, maxh=p["maxh"], top_maxh=p["maxh"] / 8)
+            w = p["width"]
             kin = "3d"
-            bcs = {"bottom": "fix_z", "top": "permeable", "left": "fix_x", "right": "fix_x",
-                   "front": "fix_y", "back": "fix_y"}
+            if p["mesh3d"] == "structured":
+                mesh = structured_column(w, layered_nodes(p["n_cells"], p["grading"], p["layer"]),
+                                         p["n_lateral"])
+                bcs = {"bottom": "fix_z", "top": "permeable", "back": "fix_x", "front": "fix_x",
+                       "left": "fix_y", "right": "fix_y"}
+            else:
+                mesh = geo.column(width=w, height=1.0, maxh=p["maxh"], top_maxh=p["top_maxh"])
+                bcs = {"bottom": "fix_z", "top": "permeable", "left": "fix_x", "right": "fix_x",
+                       "front": "fix_y", "back": "fix_y"}
             top, axis = (0.5 * w, 0.5 * w, 1.0), 2
         u0 = eq0.stretches[2] - 1.0     # initial displacement of the top (dry length 1)
 
