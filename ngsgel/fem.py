@@ -235,7 +235,7 @@ class GelProblem:
         rnorm = self._free_norm(res)
         if not math.isfinite(rnorm):
             raise NewtonFailure("residual of the initial guess is not finite: J <= 1 or a "
-                                "negative concentration at some integration point")
+                                f"negative concentration at some integration point ({self.where()})")
         self.damped = 0
         dprev = None
         for it in range(1, self.newton_maxit + 1):
@@ -260,7 +260,8 @@ class GelProblem:
                 self.damped += 1
             else:
                 raise NewtonFailure(f"no admissible Newton update at iteration {it} (J <= 1 or "
-                                    "a negative concentration for every damping factor)")
+                                    "a negative concentration for every damping factor; "
+                                    f"{self.where(du)})")
             if not math.isfinite(new):
                 raise NewtonFailure(f"no admissible Newton update at iteration {it}")
             rnorm = new
@@ -274,9 +275,31 @@ class GelProblem:
                     return it
             dprev = dmax if alpha == 1.0 else None
             if dmax > 1e4:
-                raise NewtonFailure(f"Newton diverged (update {dmax:.3g} at iteration {it})")
+                raise NewtonFailure(f"Newton diverged (update {dmax:.3g} at iteration {it}; "
+                                    f"{self.where()})")
         raise NewtonFailure(f"Newton did not converge in {self.newton_maxit} iterations "
-                            f"(last update {dmax:.3g}, tolerance {self.newton_tol:g})")
+                            f"(last update {dmax:.3g}, tolerance {self.newton_tol:g}; "
+                            f"{self.where()})")
+
+    def where(self, du=None):
+        """Where the iterate is worst: the element of smallest J (after the update ``du``,
+        if given), as text for error messages."""
+        try:
+            if du is not None:
+                self.gf.vec.data -= du
+            g = GridFunction(ng.L2(self.mesh, order=0))
+            g.Set(self.state_cf(self.gf)["J"])
+            if du is not None:
+                self.gf.vec.data += du
+            v = g.vec.FV().NumPy()
+            bad = ~np.isfinite(v)
+            i = int(np.argmax(bad)) if bad.any() else int(np.argmin(v))
+            el = self.mesh[ng.ElementId(ng.VOL, i)]
+            pts = np.array([self.mesh[vert].point for vert in el.vertices])
+            centre = ", ".join(f"{c:.4g}" for c in pts.mean(axis=0))
+            return f"smallest J = {v[i]:.4g} in element {i} near ({centre}) of the dry mesh"
+        except Exception:      # diagnostics must never hide the original failure
+            return "location unavailable"
 
     def _free_norm(self, vec):
         v = vec.FV().NumPy()
