@@ -84,7 +84,7 @@ def check_stay_put():
     out()
     rows = []
     for case in ("1d", "plane_strain"):
-        for fix in (False, True):
+        for fix in (False,):          # the predictor fix has landed in the stepper
             model = tt.ionic_model()
             if case == "1d":
                 mesh, kin, bcs = column_fine(), Confined1D(LF), tt.BCS_1D
@@ -118,9 +118,9 @@ def check_stay_put():
     table(["case", "steps", "max‖u−u0‖∞", "max|μ1−μ̄1|", "max|μ_ion−μ̄| gauge-free",
            "max|μ_ion−μ̄| raw"], rows)
     out("Meshes: column 60 cells graded 1000; quarter disk maxh 0.2 / 0.05 on the arc. "
-        "The u deviation of the code as is is a rigid translation: the predictor extrapolates "
-        "the fixed displacement dofs (bug 1). The raw ion deviation lies in the electric gauge "
-        "direction μ_m += z_m δ (bug 2, first steps at Δt ≈ 1e-8).")
+        "The predictor keeps the fixed displacement dofs (before the fix it extrapolated "
+        "them and translated the body by up to 2.8e-4). The raw ion deviation lies in the "
+        "electric gauge direction μ_m += z_m δ (first steps at Δt ≈ 1e-8): it moves no concentration.")
     out()
 
 
@@ -165,10 +165,9 @@ def check_conservation():
                      e((np.abs(A - A[0]).max(axis=0) / np.abs(A[0])).max())])
     table(["closed box (state handed over after t = 0.01 permeable)", "max Δu",
            "series amount_: max rel. drift", "form quadrature: max rel. drift"], rows)
-    out("The series columns are inconsistent with the scheme (bug 4): `inflow_` lacks the "
-        "change of the amount carried by the boundary hat functions, and `amount_` integrates "
-        "with Integrate's default order 5 while the weak form uses intorder 2. The discrete "
-        "balance, evaluated with the form itself, holds to round-off.")
+    out("The series columns (`amount_`, and `inflow_` = flux rows plus the change of the amount "
+        "carried by the boundary hat functions, all in the weak form's own quadrature) agree "
+        "with the discrete balance evaluated with the form itself, to round-off.")
     out()
 
 
@@ -211,7 +210,7 @@ def check_long_time():
     out()
     rows = []
     model = tt.ionic_model()
-    for fix in (False, True):
+    for fix in (False,):
         b0, b1 = g.salt_bath(200), g.salt_bath(600)
         sim = Simulation(column_fine(), model, Confined1D(LF), tt.BCS_1D, Protocol.step(b0, b1),
                          probes={"u_top": tt.u_top}, dt0=1e-8)
@@ -408,9 +407,9 @@ def check_failures():
                      e(bal.errors()[0].max())])
     table(["intorder", "steps", "continuation sub-solves", "min J at order-8 points (t = 1)",
            "columns with NaN", "discrete conservation"], rows)
-    out("With intorder 2 (the default) the first step needs the bath-value continuation and the "
-        "converged state is inverted between the form's 3 quadrature points per triangle "
-        "(bug 6); the full rule (intorder None) needs no continuation and stays admissible.")
+    out("With intorder 2 the first step needs the bath-value continuation and the converged "
+        "state is inverted between the form's 3 quadrature points per triangle; the full rule "
+        "(intorder None, the default) needs no continuation and stays admissible.")
     out()
 
 
