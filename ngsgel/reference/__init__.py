@@ -16,6 +16,7 @@ import numpy as np
 from .confined1d import (solve_confined1d, Confined1DResult, integrate, graded_nodes,
                          StepFailure, Stats)
 from .radial import solve_radial, RadialResult
+from .analytic import terzaghi_U as terzaghi_displacement   # one Terzaghi series for all
 
 
 def confined_neutral_diffusivity(model, J, mu, lambda_f):
@@ -48,15 +49,6 @@ def confined_neutral_diffusivity(model, J, mu, lambda_f):
     dpc = (material.osmotic_pressure(J + h, mu, model)
            - material.osmotic_pressure(J - h, mu, model)) / (2.0 * h)
     return (J - 1.0) * (dpm - dpc) / lz ** 2
-
-
-def terzaghi_displacement(t, D, H=1.0, n_terms=4000):
-    """Terzaghi's degree of consolidation U(t) = u(t)/u∞ for a layer of thickness H drained
-    at one face: 1 − Σ_n 8/((2n+1)²π²) exp(−(2n+1)²π² D t/(4H²))."""
-    t = np.atleast_1d(np.asarray(t, float))
-    k = (2 * np.arange(n_terms) + 1.0) ** 2
-    return 1.0 - np.sum(8.0 / (k * np.pi ** 2)
-                        * np.exp(-np.outer(t, k) * np.pi ** 2 * D / (4.0 * H * H)), axis=1)
 
 
 __all__ = ["solve_confined1d", "Confined1DResult", "solve_radial", "RadialResult",
