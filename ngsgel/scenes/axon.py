@@ -105,6 +105,27 @@ def quarter_disk_layers(maxh, boundary_maxh, depths):
     return mesh
 
 
+def radial_mesh(n, grading):
+    """1D mesh of the dry radius [0, 1] with the nodes of the FD reference
+    (:func:`ngsgel.reference.confined1d.graded_nodes`: uniform inner half, geometric outer
+    half, largest / smallest cell = ``grading``); boundaries as
+    :func:`ngsgel.geometries.interval`: "bottom" (R = 0), "top" (R = 1)."""
+    import ngsolve
+    from netgen.meshing import Element0D, Element1D, MeshPoint, Pnt
+    from netgen.meshing import Mesh as NetgenMesh
+    from ..geometries._common import MATERIAL
+    from ..reference.confined1d import graded_nodes
+    m = NetgenMesh(dim=1)
+    pids = [m.Add(MeshPoint(Pnt(float(r), 0.0, 0.0))) for r in graded_nodes(int(n), grading)]
+    idx = m.AddRegion(MATERIAL, dim=1)
+    bottom, top = m.AddRegion("bottom", dim=0), m.AddRegion("top", dim=0)
+    for i in range(len(pids) - 1):      # orientation of geometries.interval
+        m.Add(Element1D([pids[i + 1], pids[i]], index=idx))
+    m.Add(Element0D(pids[0], index=bottom))
+    m.Add(Element0D(pids[-1], index=top))
+    return ngsolve.Mesh(m)
+
+
 def extremum(t, y, kind="max"):
     """(t, y) of the extremum of a sampled curve, refined by a parabola in log t through the
     sample and its two neighbours (the samples are the adaptive steps, dense near extrema)."""
@@ -124,43 +145,50 @@ class Axon(Scene):
     name = "axon"
     title = "axon swelling after removal of the impermeable solute (paper Sec. 5.1, Figs. 3-4)"
     settings = {
-        "model": Setting("2d", "", "2d plane-strain quarter disk, or radial: 1D FEM in the dry "
-                         "radius (same physics, kinematics 'radial')", choices=("2d", "radial")),
+        "model": Setting("2d", "", "2d: plane-strain quarter disk; radial: 1D FEM in the dry "
+                         "radius (same physics and code, kinematics 'radial')",
+                         choices=("2d", "radial")),
         "d": Setting(1e-2, "-", "D_ion / D1 for Na+, K+, Cl-", low=1e-6, high=1e3),
         "IS": Setting(IS_mM, "mM", "impermeable solute in the initial bath", low=0.0, high=1e4),
         "cross_diffusion": Setting(True, "", "Maxwell-Stefan solvent-ion drag"),
-        "maxh": Setting(0.1, "R0", "mesh size (model 2d)", low=1e-3, high=1.0),
-        "boundary_maxh": Setting(0.01, "R0", "mesh size at the permeable arc (model 2d)",
+        "maxh": Setting(0.15, "R0", "mesh size (model 2d)", low=1e-3, high=1.0),
+        "boundary_maxh": Setting(0.15, "R0", "mesh size along the permeable arc (model 2d)",
                                  low=1e-4, high=1.0),
-        "layers": Setting(0, "", "quadrilateral boundary layers at the arc (model 2d; 0: none)",
-                          low=0, high=60),
-        "layer0": Setting(1e-3, "R0", "thickness of the first (outermost) boundary layer",
+        "layers": Setting(6, "", "quadrilateral boundary layers under the arc (model 2d; 0: "
+                          "none, the plain quarter_disk mesh)", low=0, high=60),
+        "layer0": Setting(0.002, "R0", "thickness of the outermost boundary layer",
                           low=1e-7, high=0.5),
-        "layer_growth": Setting(1.5, "", "thickness ratio of successive boundary layers",
+        "layer_growth": Setting(1.6, "", "thickness ratio of successive boundary layers",
                                 low=1.0, high=10.0),
-        "n_radial": Setting(60, "", "cells of the 1D mesh (model radial)", low=2, high=100000),
-        "grading_radial": Setting(100.0, "", "largest / smallest cell of the 1D mesh, smallest "
-                                  "at R = R0 (model radial)", low=1.0, high=1e8),
+        "n_radial": Setting(60, "", "cells of the 1D mesh (model radial; nodes as the FD's)",
+                            low=3, high=100000),
+        "grading_radial": Setting(100.0, "", "largest / smallest cell of the 1D mesh (uniform "
+                                  "inner half, geometric toward R = R0; model radial)",
+                                  low=1.0, high=1e8),
         "rtol": Setting(1e-3, "", "relative time-error tolerance", low=1e-10, high=0.5),
         "atol_u": Setting(1e-5, "R0", "absolute displacement tolerance", low=1e-14, high=1.0),
-        "atol_mu": Setting(1e-4, "kT", "absolute chemical-potential tolerance", low=1e-14, high=1.0),
+        "atol_mu": Setting(1e-4, "kT", "absolute chemical-potential tolerance", low=1e-14,
+                           high=1.0),
         "dt0": Setting(1e-6, "R0^2/D1", "first step (the paper's FEM used 1e-6; the FD "
                        "reference starts with the same step)", low=1e-16, high=1.0),
         "t_end": Setting(1e5, "R0^2/D1", "latest end time (runs stop at equilibrium)",
                          low=1e-12, high=1e12),
-        "settle": Setting(1e-5, "R0", "stop when |stretch - lambda_inf| < settle (<= 1e-4)",
-                          low=1e-12, high=1.0),
-        "figures": Setting(True, "", "also compute the no-cross-diffusion curves of Fig. 4"),
+        "settle": Setting(1e-5, "", "stop when |stretch - lambda_inf| < settle and the centre "
+                          "concentrations are within settle (relative) of equilibrium",
+                          low=1e-12, high=1e-4),
+        "figures": Setting(True, "", "also run the other cross-diffusion setting (Fig. 4)"),
         "reference": Setting(True, "", "also solve with the radial FD reference (Fig. 3, "
                              "fd_fem_max_rel_diff)"),
         "fd_cells": Setting(200, "", "cells of the FD reference", low=3, high=100000),
         "fd_grading": Setting(100.0, "", "largest / smallest cell of the FD reference",
                               low=1.0, high=1e8),
-        "fd_rtol": Setting(1e-7, "", "time-error tolerance of the FD reference",
+        "fd_rtol": Setting(1e-6, "", "time-error tolerance of the FD reference",
                            low=1e-12, high=0.1),
     }
-    presets = {"fast": {"maxh": 0.25, "boundary_maxh": 0.06, "rtol": 3e-3, "figures": False,
-                        "n_radial": 30, "fd_cells": 100, "fd_rtol": 1e-5},
+    # benchmarks/axon.md: mesh / time convergence behind these choices
+    presets = {"fast": {"maxh": 0.3, "boundary_maxh": 0.2, "layers": 4, "layer0": 0.004,
+                        "layer_growth": 2.0, "rtol": 3e-3, "n_radial": 30, "figures": False,
+                        "fd_cells": 100, "fd_rtol": 1e-5},
                "paper": {}}
 
     # ------------------------------------------------------------------------------------
@@ -173,12 +201,13 @@ class Axon(Scene):
                 mesh = geo.quarter_disk(1.0, maxh=p["maxh"], boundary_maxh=p["boundary_maxh"])
             bcs = {"outer": "permeable", "xsym": "fix_y", "ysym": "fix_x"}
             return mesh, "plane_strain", bcs, mesh(0.0, 0.0), mesh(1.0, 0.0)
-        mesh = geo.interval(1.0, p["n_radial"], p["grading_radial"])
+        mesh = radial_mesh(p["n_radial"], p["grading_radial"])
         return mesh, "radial", {"bottom": "fix", "top": "permeable"}, mesh(0.0), mesh(1.0)
 
     def simulate(self, p, out=None, vtk=False, quiet=True, t_out=None):
-        """The FEM run; stops when the stretch is within ``settle`` of λ∞ (unless t_out is
-        given: then it runs to p['t_end'] and lands on t_out)."""
+        """The FEM run, to equilibrium (``settle``) or p['t_end']. Steps land on ``t_out``
+        (default: the decades 1e-3 … 100, which are also the VTK times) and on every step;
+        ``sim.series(name)`` gives t, stretch, C_<ion>_center at the accepted steps."""
         with single_blas_thread():
             return self._simulate(p, out, vtk, quiet, t_out)
 
@@ -204,16 +233,22 @@ class Axon(Scene):
         for k, n in enumerate(model.names):
             probes[f"C_{n}_center"] = centre_conc(k + 1)
 
+        eq1 = solve_equilibrium(model, after, "plane_strain").nominal_mM(model)
+
         def settled(sim):
-            return abs(sim.rows[-1]["stretch"] - lam_inf) < p["settle"] if sim.rows else False
+            r = sim.rows[-1]
+            return abs(r["stretch"] - lam_inf) < p["settle"] and all(
+                abs(r[f"C_{n}_center"] / eq1[n] - 1.0) < p["settle"] for n in model.names)
 
         sim = Simulation(mesh, model, kin, bcs, Protocol.step(before, after), probes=probes,
                          out=out, vtk=vtk, quiet=quiet, rtol=p["rtol"], atol_u=p["atol_u"],
                          atol_mu=p["atol_mu"], dt0=p["dt0"], name="axon")
         sim.centre_C = sim.problem.state_cf(sim.problem.gf)["C"]
         sim.lam_inf = lam_inf
-        sim.run(p["t_end"], t_out=[1e-3, 1e-2, 0.1, 1.0, 10.0, 100.0] if t_out is None else t_out,
-                stop_when=None if t_out is not None else settled)
+        sim.settled = settled
+        if t_out is None:
+            t_out = [1e-3, 1e-2, 0.1, 1.0, 10.0, 100.0]
+        sim.run(p["t_end"], t_out=[t for t in t_out if 0 < t < p["t_end"]], stop_when=settled)
         return sim
 
     @staticmethod
@@ -231,7 +266,8 @@ class Axon(Scene):
 
     @staticmethod
     def centre_numbers(t, series, suffix=""):
-        """Peak (and, if it comes first, dip) of the centre Na+ and Cl−, and the final values."""
+        """Initial, peak, minimum (with times, parabola-refined) and final values of the
+        centre Na+ and Cl−."""
         out = {}
         for n in ("Na", "Cl"):
             c = np.asarray(series[n])
@@ -247,28 +283,27 @@ class Axon(Scene):
         return out
 
     def run(self, p, out, *, vtk=True, quiet=True):
-        wall0 = time.perf_counter()
+        wall0, cpu0 = time.perf_counter(), time.process_time()
         sim = self.simulate(p, out=out, vtk=vtk, quiet=quiet)
         model = sim.model
         before, after = axon_baths(p["IS"])
         eq0 = solve_equilibrium(model, before, "plane_strain")
         eq1 = solve_equilibrium(model, after, "plane_strain")
-        t = sim.series("t")
-        lam = sim.series("stretch")
+        t, lam = sim.series("t"), sim.series("stretch")
+        C = {n: sim.series(f"C_{n}_center") for n in model.names}
         summary = sim.summary
         summary.update({"settings": p, "lambda0": eq0.free_stretch, "lambda_inf": sim.lam_inf,
                         "stretch_initial": float(lam[0]), "stretch_final": float(lam[-1]),
                         "t_final": float(t[-1]), "fem_wall_s": sim.wall,
+                        "settled": bool(sim.settled(sim)),
                         "equilibrium_nominal_mM_initial": eq0.nominal_mM(model),
                         "equilibrium_nominal_mM_final": eq1.nominal_mM(model),
-                        "nominal_mM_center_initial": {n: float(sim.series(f"C_{n}_center")[0])
-                                                      for n in model.names},
-                        "nominal_mM_center_final": {n: float(sim.series(f"C_{n}_center")[-1])
-                                                    for n in model.names}})
-        summary.update(self.centre_numbers(t, {n: sim.series(f"C_{n}_center")
-                                               for n in ("Na", "Cl")}))
-        extra = {}
-        curves = {"cross": sim}
+                        "nominal_mM_center_initial": {n: float(c[0]) for n, c in C.items()},
+                        "nominal_mM_center_final": {n: float(c[-1]) for n, c in C.items()}})
+        summary.update(self.centre_numbers(t, C))
+        key = "cross" if p["cross_diffusion"] else "no_cross"
+        other = "no_cross" if p["cross_diffusion"] else "cross"
+        curves, fig4, extra = {key: sim}, {key: {"fem": self.centre_numbers(t, C)}}, {}
         if p["reference"]:
             w = time.perf_counter()
             fd = self.reference(p, t)
@@ -279,30 +314,29 @@ class Axon(Scene):
                             "fd_fem_t_max_rel_diff": float(t[i]),
                             "fd_fem_max_rel_diff_t_ge_1e-3": float(rel[t >= 1e-3].max()),
                             "fd_stretch_final": float(fd.stretch[-1])})
-            summary.update(self.centre_numbers(t, fd.C_center_mM, "_fd"))
-            extra = {"stretch_fd": fd.stretch, "stretch_rel_diff": rel,
-                     "C_Na_center_fd": fd.C_center_mM["Na"], "C_Cl_center_fd": fd.C_center_mM["Cl"]}
-            curves["fd"] = fd
+            extra = {"stretch_fd": fd.stretch, "stretch_rel_diff": rel}
+            extra.update({f"C_{n}_center_fd": fd.C_center_mM[n] for n in model.names})
+            curves[key + "_fd"] = fd
+            fig4[key]["fd"] = self.centre_numbers(t, fd.C_center_mM)
         if p["figures"]:
             q = dict(p, cross_diffusion=not p["cross_diffusion"])
-            nc = self.simulate(q)
-            curves["no_cross"] = nc
-            tn = nc.series("t")
-            summary.update(self.centre_numbers(tn, {n: nc.series(f"C_{n}_center")
-                                                    for n in ("Na", "Cl")}, "_no_cross"))
-            summary["stretch_final_no_cross"] = float(nc.series("stretch")[-1])
+            sim2 = self.simulate(q)
+            t2 = sim2.series("t")
+            curves[other] = sim2
+            fig4[other] = {"fem": self.centre_numbers(
+                t2, {n: sim2.series(f"C_{n}_center") for n in ("Na", "Cl")}),
+                "stretch_final": float(sim2.series("stretch")[-1])}
             if p["reference"]:
-                fdn = self.reference(q, tn)
-                curves["fd_no_cross"] = fdn
-                summary.update(self.centre_numbers(tn, fdn.C_center_mM, "_no_cross_fd"))
-                summary["fd_fem_max_rel_diff_no_cross"] = float(
-                    np.max(np.abs(nc.series("stretch") - fdn.stretch) / fdn.stretch))
-        if not p["cross_diffusion"]:       # keep the curve names honest
-            curves["cross"], curves["no_cross"] = curves.get("no_cross"), curves["cross"]
-            curves = {k: v for k, v in curves.items() if v is not None}
+                fd2 = self.reference(q, t2)
+                curves[other + "_fd"] = fd2
+                fig4[other]["fd"] = self.centre_numbers(t2, fd2.C_center_mM)
+                fig4[other]["fd_fem_max_rel_diff"] = float(
+                    np.max(np.abs(sim2.series("stretch") - fd2.stretch) / fd2.stretch))
+        summary["fig4"] = fig4
         self.write_series(sim, extra, out)
-        self.figures(curves, sim.lam_inf, out, p)
+        self.figures(curves, key, sim.lam_inf, out, p)
         summary["wall_total_s"] = time.perf_counter() - wall0
+        summary["cpu_total_s"] = time.process_time() - cpu0
         write_json(os.path.join(out, "summary.json"), summary)
         return summary
 
@@ -318,13 +352,13 @@ class Axon(Scene):
             for i in range(len(data["t"])):
                 w.writerow([f"{float(data[c][i]):.12g}" for c in cols])
 
-    def figures(self, curves, lam_inf, out, p):
+    def figures(self, curves, key, lam_inf, out, p):
         from ..plotting import plt
-        sim = curves.get("cross") or curves["no_cross"]
+        sim = curves[key]
         t = sim.series("t")
         fig, ax = plt.subplots(figsize=(5.5, 4))
-        if "fd" in curves:
-            fd = curves["fd"]
+        if key + "_fd" in curves:
+            fd = curves[key + "_fd"]
             ax.plot(fd.t[1:], fd.stretch[1:], "-", color="C0", lw=1.2,
                     label=f"FD reference ({p['fd_cells']} cells)")
         ax.plot(t[1:], sim.series("stretch")[1:], "o", ms=3, mfc="none", color="C1",
@@ -333,24 +367,26 @@ class Axon(Scene):
         ax.set_xscale("log")
         ax.set_xlabel("D1 t / R0²")
         ax.set_ylabel("stretch r(R0) / R0")
-        ax.set_title("Fig. 3: axon stretch")
+        ax.set_title("Fig. 3: axon stretch" + ("" if p["cross_diffusion"]
+                                                 else " (no cross-diffusion)"))
         ax.legend(fontsize=8)
         fig.tight_layout()
         fig.savefig(os.path.join(out, "fig3.png"), dpi=130)
         plt.close(fig)
         fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+        styles = {"cross": ("-", "C0", "with cross-diffusion"),
+                  "no_cross": ("--", "C3", "without cross-diffusion")}
         for ax, n in zip(axes, ("Na", "Cl")):
-            for key, ls, col, lab in (("cross", "-", "C0", "with cross-diffusion"),
-                                      ("no_cross", "--", "C3", "without")):
-                if key in curves:
-                    s = curves[key]
+            for k, (ls, col, lab) in styles.items():
+                if k in curves:
+                    s = curves[k]
                     ax.semilogx(s.series("t")[1:], s.series(f"C_{n}_center")[1:], ls, color=col,
-                                label=f"{lab} (FEM)")
-            for key, col in (("fd", "C0"), ("fd_no_cross", "C3")):
-                if key in curves and p["cross_diffusion"]:
-                    r = curves[key]
-                    ax.semilogx(r.t[1:], r.C_center_mM[n][1:], ".", ms=2, color=col,
-                                label="FD reference" if key == "fd" else None)
+                                label=f"{lab}, FEM")
+                if k + "_fd" in curves:
+                    r = curves[k + "_fd"]
+                    ax.semilogx(r.t[1:], r.C_center_mM[n][1:], "o", ms=2, color=col,
+                                label=f"{lab}, FD")
+            ax.set_xlim(left=1e-2)
             ax.set_xlabel("D1 t / R0²")
             ax.set_ylabel(f"nominal C_{n} at the centre [mM per dry volume]")
             ax.legend(fontsize=8)
