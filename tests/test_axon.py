@@ -41,7 +41,7 @@ def fast(tmp_path_factory):
     out = tmp_path_factory.mktemp("axon_fast")
     r = subprocess.run([sys.executable, "-m", "ngsgel", "run", "axon", "--preset", "fast",
                         "--no-vtk", "--quiet", "--out", str(out)],
-                       capture_output=True, text=True, timeout=600)
+                       capture_output=True, text=True, timeout=600, cwd=out)
     assert r.returncode == 0, r.stderr
     return _read(out)
 

@@ -199,11 +199,12 @@ class Constrained(Scene):
         plt.close(fig)
 
     def figure9(self, p, out):
-        """Fig. 9a: c_ion = 10 and 200 mM at d = 1e-2; Fig. 9b: d = 1e-2 and 0.5 at 100 mM;
-        dashed: without cross-diffusion."""
+        """Fig. 9a: c_ion = 10 mM (shrinks only) and 200 mM (swells first) at d = 1e-2;
+        Fig. 9b: d = 1e-3 (swells first: max u_top 0.032) and 0.5 (shrinks only) at 100 mM —
+        at 100 mM the gel swells first only for d ≲ 2e-3; dashed: without cross-diffusion."""
         from ..plotting import plt
         panels = [("a", [dict(c_ion=10.0, d=1e-2), dict(c_ion=200.0, d=1e-2)]),
-                  ("b", [dict(c_ion=100.0, d=1e-2), dict(c_ion=100.0, d=0.5)])]
+                  ("b", [dict(c_ion=100.0, d=1e-3), dict(c_ion=100.0, d=0.5)])]
         fig, axes = plt.subplots(1, 2, figsize=(10, 4))
         table = []
         for ax, (tag, cases) in zip(axes, panels):
