@@ -185,8 +185,10 @@ def section_c(quick):
             f"{k} (layer0 {meshes[k]['layer0']:g}) {e(v, 1)}" for k, v in firsts.items())
         + "), and the largest difference moves to the swelling itself "
         f"(t ≈ {min(tmax):.2g} … {max(tmax):.3g}), "
-        "where it is set by the time tolerance (down the rtol column) and by the interior "
-        f"mesh (M1 → M2 → M3). All runs lie between {e(best, 1)} and {e(worst, 1)}, i.e. "
+        "where it is set by the mesh (M1 → M2 → M2a → M3; for M2 the maximum sits at t ≈ 3 "
+        "and hardly moves with rtol: it is the arc resolution, M2a's finer arc cuts it by 40 "
+        "%) and by the time tolerance (down the rtol column of M1 and M3). "
+        f"All runs lie between {e(best, 1)} and {e(worst, 1)}, i.e. "
         f"{5e-3 / worst:.0f}–{5e-3 / best:.0f}× below the 0.5 % target, and the number "
         "decreases under refinement in space and time toward the 1D radial FEM's time-error "
         "floor (section D).")
@@ -333,8 +335,8 @@ def section_e(quick, keep_c, keep_d):
             return "–"
         return f"{100 * (ext[(cross, name)][1] / ext[(cross, 'FD')][1] - 1):+.2f} %"
     two = [name for name, _, _ in twod]
-    out("Converged values: the FD rows (200 and 400 cells, rtol 1e-7, the same to the digits "
-        "shown); the FEM rows approach them under refinement in space and time. "
+    out("Converged values: the FD rows (200 and 400 cells, rtol 1e-7, agree within 0.005 "
+        "mM); the FEM rows approach them under refinement in space and time. "
         "'max/final − 1' of ~1e-5 without cross-diffusion is the FEM's time error at the end "
         "of the run, not an overshoot. Na+ extremum of the 2D FEM relative to the FD: "
         + "; ".join(f"{n}: peak {dev(True, n)}, dip {dev(False, n)}" for n in two)

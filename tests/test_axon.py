@@ -16,14 +16,14 @@ from ngsgel import solve_equilibrium
 from ngsgel.scenes import axon as ax
 
 SCENE = ax.SCENE
-# fast preset, measured (benchmarks/axon.md): fd_fem_max_rel_diff = 1.3e-3 (2D), 6e-4 (radial);
-# the 2D number lies between the paper preset's 5.5e-4 and the unlayered meshes' 2e-3 … 6e-3
-# and does not move by more than 2e-4 when rtol is changed 3×.  2.5e-3 leaves room for
-# platform round-off in the step selection while still failing the unlayered fast mesh
-# (6.1e-3, the first-step boundary-layer error) and staying at half the 0.5 % target.
+# fd_fem_max_rel_diff, benchmarks/axon.md: fast preset (mesh M1, rtol 3e-3) 1.30e-3, M1 at
+# rtol 1e-3 1.17e-3, paper preset 8.4e-4, finer meshes down to 2.2e-4; the unlayered meshes
+# (first-step error) 1.9e-3 … 6.1e-3.  2.5e-3 is ~2× the fast value (room for round-off in
+# the adaptive step selection on other platforms), fails the unlayered fast-size mesh
+# (6.1e-3) and is half the 0.5 % target.
 FD_FEM_TOL_FAST = 2.5e-3
 # radial 1D FEM vs 2D FEM at the same times, fast preset: measured 1.0e-3 (each is within
-# 1.3e-3 of the FD, mostly from time-step error of opposite sign).
+# 1.3e-3 resp. 6e-4 of the FD; their difference is the 2D mesh error of M1 at t ≈ 3–50).
 RADIAL_2D_TOL_FAST = 2.5e-3
 
 
