@@ -27,12 +27,13 @@ import time
 
 import numpy as np
 
+from _report import LINES, out, table   # noqa: E402  (benchmarks/ is on sys.path)
+
 HERE = pathlib.Path(__file__).resolve().parent
 from ngsgel.scenes import axon as ax          # noqa: E402
 import ngsolve                                 # noqa: E402
 
 S = ax.SCENE
-LINES = []
 FD_PAPER = {"fd_cells": 200, "fd_rtol": 1e-6}
 M1 = {"maxh": 0.3, "boundary_maxh": 0.2, "layers": 4, "layer0": 0.004, "layer_growth": 2.0}
 M2 = {"maxh": 0.15, "boundary_maxh": 0.15, "layers": 6, "layer0": 0.002, "layer_growth": 1.6}
@@ -40,17 +41,8 @@ M2a = dict(M2, boundary_maxh=0.1)
 M3 = {"maxh": 0.1, "boundary_maxh": 0.05, "layers": 8, "layer0": 0.001, "layer_growth": 1.5}
 
 
-def out(s=""):
-    print(s, flush=True)
-    LINES.append(s)
 
 
-def table(header, rows):
-    out("| " + " | ".join(header) + " |")
-    out("|" + "|".join("---" for _ in header) + "|")
-    for r in rows:
-        out("| " + " | ".join(str(c) for c in r) + " |")
-    out()
 
 
 def load():

@@ -18,6 +18,8 @@ import tempfile
 import time
 
 import numpy as np
+
+from _report import LINES, out, table, e   # noqa: E402  (benchmarks/ is on sys.path)
 import ngsolve as ng
 
 HERE = pathlib.Path(__file__).resolve().parent
@@ -33,24 +35,12 @@ from ngsgel.simulation import Simulation, SimulationError       # noqa: E402
 import test_transient as tt                                     # noqa: E402
 
 LF = tt.LF
-LINES = []
 
 
-def out(s=""):
-    print(s, flush=True)
-    LINES.append(s)
 
 
-def table(header, rows):
-    out("| " + " | ".join(header) + " |")
-    out("|" + "|".join("---" for _ in header) + "|")
-    for r in rows:
-        out("| " + " | ".join(str(c) for c in r) + " |")
-    out()
 
 
-def e(x, digits=2):
-    return f"{x:.{digits}e}"
 
 
 # ---------------------------------------------------------------------------------------

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from ngsgel import Bath, Gel, Model, Species, nacl, salt_bath, table1_gel, solve_equilibrium
+from ngsgel.curves import extremum
 from ngsgel.reference import (solve_confined1d, solve_radial, confined_neutral_diffusivity,
                               terzaghi_displacement)
 
@@ -46,17 +47,7 @@ def conservation_error(res):
     return errs
 
 
-def peak(t, y, kind="max"):
-    """Extremum of a sampled curve, refined by a parabola in log t through the 3 samples."""
-    i = int(np.argmax(y) if kind == "max" else np.argmin(y))
-    if 0 < i < len(t) - 1 and t[i - 1] > 0:
-        x = np.log(t[i - 1:i + 2])
-        a, b, c = np.polyfit(x, y[i - 1:i + 2], 2)
-        if a != 0:
-            xs = -b / (2 * a)
-            if x[0] <= xs <= x[2]:
-                return float(np.exp(xs)), float(c - b * b / (4 * a))
-    return float(t[i]), float(y[i])
+peak = extremum   # the parabola-refined extremum of a sampled curve
 
 
 # --------------------------------------------------------------------------------------
