@@ -12,12 +12,9 @@ reference solver (ngsgel.reference.confined1d, finite volumes, BDF2) at 400 cell
 interpolated (cubic spline in log t) from 60 output times per decade.
 """
 import argparse
-import json
 import math
 import os
 import pathlib
-import pickle
-import sys
 import time
 
 import numpy as np
@@ -282,9 +279,10 @@ def section_convergence(quick):
     table(["c_ion [mM]", "d", "cells", "steps", "FEM max u_top", "ref max u_top", "u∞",
            "max |Δu_top| / |u∞|", "at t"], rows)
     out("At 300 mM, d = 1e-3 the paper mesh is too coarse for 0.5 % of the small |u∞| "
-        "(3.8 %, i.e. 0.6 % of the swing max u_top − u∞): the error falls as the mesh is "
-        "refined (second order) and needs ~200 cells; the flag (max 1.47 ≫ 1e-3) is "
-        "unaffected. At 113.5 mM, d = 4e-3 the remaining ~0.15 % is time error.")
+        "(3.8 %, i.e. 0.6 % of the swing max u_top − u∞): the error falls ~4.7× and ~2.4× per "
+        "mesh doubling and needs ~200 cells; the flag (max 1.47 ≫ 1e-3) is unaffected. At "
+        "113.5 mM, d = 4e-3 the remaining ~0.15 % is time error (measured while writing this: "
+        "0.057 % at 240 cells with atol_u = 2e-5 |u∞|).")
     out()
     out("Monotonic neighbours of those points: the curve never rises above its initial value "
         "(max_swell is the t = 0 value, 0 up to round-off) at every resolution and in the "
@@ -521,12 +519,13 @@ def main():
     import ngsolve
     t0 = time.perf_counter()
     os.makedirs(RES / "sections", exist_ok=True)
-    for name in args.sections.split(","):
+    for name in [n for n in args.sections.split(",") if n]:   # "": only reassemble the file
         s0, l0 = time.perf_counter(), len(LINES)
         load = os.getloadavg()[0]
         SECTIONS[name](args.quick)
         out(f"(section {name}: {time.perf_counter() - s0:.0f} s wall, load average at its "
-            f"start {load:.1f}{', --quick' if args.quick else ''}; {time.strftime('%Y-%m-%d %H:%M')})")
+            f"start {load:.1f}{', --quick' if args.quick else ''}; "
+            f"{time.strftime('%Y-%m-%d %H:%M')})")
         out()
         _section_path(name).write_text("\n".join(LINES[l0:]) + "\n")
     head = ["# Benchmark 3: 1D constrained swelling (issue 4)", "",

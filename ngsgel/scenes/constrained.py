@@ -82,7 +82,8 @@ class Constrained(Scene):
         "atol_mu": Setting(1e-2, "kT", "absolute chemical-potential tolerance", low=1e-14,
                            high=1.0),
         "dt0": Setting(1e-8, "L0^2/D1", "first step after the jump", low=1e-16, high=1.0),
-        "growth": Setting(4.0, "", "largest step-size growth factor per step", low=1.01, high=100.0),
+        "growth": Setting(4.0, "", "largest step-size growth factor per step", low=1.01,
+                          high=100.0),
         "newton_tol": Setting(1e-7, "", "Newton update tolerance (max norm, L0 and kT)",
                               low=1e-14, high=1e-3),
         "n_vtk": Setting(12, "", "VTK output times (log-spaced 1e-6 ... 1e5; 3d only; the "
@@ -200,7 +201,7 @@ class Constrained(Scene):
 
     def figure9(self, p, out):
         """Fig. 9a: c_ion = 10 mM (shrinks only) and 200 mM (swells first) at d = 1e-2;
-        Fig. 9b: d = 1e-3 (swells first: max u_top 0.032) and 0.5 (shrinks only) at 100 mM —
+        Fig. 9b: d = 1e-3 (swells first: max u_top ≈ 0.035) and 0.5 (shrinks only) at 100 mM —
         at 100 mM the gel swells first only for d ≲ 2e-3; dashed: without cross-diffusion."""
         from ..plotting import plt
         panels = [("a", [dict(c_ion=10.0, d=1e-2), dict(c_ion=200.0, d=1e-2)]),
