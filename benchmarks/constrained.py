@@ -19,6 +19,8 @@ import time
 
 import numpy as np
 
+from _report import LINES, out, table   # noqa: E402  (benchmarks/ is on sys.path)
+
 HERE = pathlib.Path(__file__).resolve().parent
 RES = HERE / "results" / "constrained"
 
@@ -30,21 +32,11 @@ from ngsgel.reference import solve_confined1d                       # noqa: E402
 from ngsgel.scenes import constrained as sc                         # noqa: E402
 
 SCENE = sc.SCENE
-LINES = []
 REPEAT = 3
 
 
-def out(s=""):
-    print(s, flush=True)
-    LINES.append(s)
 
 
-def table(header, rows):
-    out("| " + " | ".join(header) + " |")
-    out("|" + "|".join("---" for _ in header) + "|")
-    for r in rows:
-        out("| " + " | ".join(str(c) for c in r) + " |")
-    out()
 
 
 def pct(x, digits=3):
