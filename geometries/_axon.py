@@ -11,7 +11,7 @@ from ._common import MATERIAL, check_positive, name_all, select, select_vertex, 
 
 
 def quarter_disk(radius: float = 1.0, maxh: float = 0.1, boundary_maxh: float | None = None,
-                 curve: int = 2) -> ngsolve.Mesh:
+                 curve: int = 2, boundary_layer: list | None = None) -> ngsolve.Mesh:
     """2D quarter disk {x >= 0, y >= 0, x^2 + y^2 <= radius^2}, dry coordinates.
 
     Parameters
@@ -21,6 +21,10 @@ def quarter_disk(radius: float = 1.0, maxh: float = 0.1, boundary_maxh: float | 
     boundary_maxh : local mesh size on the arc (permeable surface, boundary layer);
         None: maxh.
     curve : order of the curved (isoparametric) geometry, 2 by default; 0/None: none.
+    boundary_layer : thicknesses of the individual layers (units of L0, not cumulative, the
+        first at the arc) of quadrilateral
+        layers grown inward from the arc: they resolve the radial boundary layer of the
+        first steps after a bath change without refining along the arc.
 
     Boundaries (edges, ``mesh.GetBoundaries()``):
       "outer" : the arc r = radius (permeable, traction free),
@@ -46,4 +50,5 @@ def quarter_disk(radius: float = 1.0, maxh: float = 0.1, boundary_maxh: float | 
     outer = [e for i, e in enumerate(outer) if not any(e == o for o in outer[:i])]
     name_all(outer, "outer", maxh=boundary_maxh)
     name_all(select_vertex(face, (0.0, 0.0), tol), "center", what="vertex")
-    return to_ngsolve(OCCGeometry(face, dim=2), maxh, curve=curve)
+    return to_ngsolve(OCCGeometry(face, dim=2), maxh, curve=curve,
+                      layers=("outer", boundary_layer) if boundary_layer else None)

@@ -127,11 +127,27 @@ def require_boundaries(mesh: ngsolve.Mesh, names: str | Iterable[str], codim: in
             raise ValueError(f"mesh has no {kind} named {n!r}; its {kinds} are {sorted(have)}")
 
 
-def to_ngsolve(geo, maxh: float, curve: int | None = None, grading: float | None = None) -> ngsolve.Mesh:
-    """Mesh an OCCGeometry with netgen, wrap it as ngsolve.Mesh and curve it if asked."""
+def to_ngsolve(geo, maxh: float, curve: int | None = None, grading: float | None = None,
+               layers: tuple | None = None) -> ngsolve.Mesh:
+    """Mesh an OCCGeometry with netgen, wrap it as ngsolve.Mesh and curve it if asked.
+
+    layers: (boundary regex, thicknesses) of quadrilateral (2D) / prismatic (3D) boundary
+    layers grown inward into the domain, one thickness per layer (not cumulative), the
+    outermost first (netgen BoundaryLayerParameters; curving of the layers is enabled,
+    netgen disables it by default). The faces between
+    layers and interior appear as extra boundaries "mapped_<name>"."""
     kwargs = {"maxh": float(maxh)}
     if grading is not None:
         kwargs["grading"] = float(grading)
+    if layers:
+        from netgen.meshing import BoundaryLayerParameters
+        where, thickness = layers
+        thickness = [float(t) for t in thickness]
+        if any(not (t > 0) for t in thickness):
+            raise ValueError(f"boundary layer thicknesses must be positive, got {thickness}")
+        kwargs["boundary_layers"] = [BoundaryLayerParameters(
+            boundary=where, thickness=thickness, new_material=MATERIAL, domain=MATERIAL,
+            outside=False, disable_curving=False)]
     mesh = ngsolve.Mesh(geo.GenerateMesh(**kwargs))
     if curve:
         mesh.Curve(int(curve))

@@ -28,7 +28,8 @@ def cylinder_section(radius: float = 1.0, half_length: float = 2.0, maxh: float 
     half_length : dry half length H/2, units of L0 (the paper's cylinder has H = 4 R).
     maxh : global mesh size, units of L0.
     boundary_maxh : local mesh size on the permeable edges "side" and "end"; None: maxh.
-    boundary_layer : thicknesses (units of L0, first = thinnest, at the surface) of
+    boundary_layer : thicknesses of the individual layers (units of L0, not cumulative; the
+        first is at the surface) of
         quadrilateral layers grown inward from "side" and "end" (netgen boundary layers), so
         that the first time steps after a bath change see elements thinner than the
         diffusion length (consistent-mass FEM oscillates when Δt < h²/D at the surface).
@@ -49,17 +50,13 @@ def cylinder_section(radius: float = 1.0, half_length: float = 2.0, maxh: float 
     name_all(select(face.edges, tol, y=0.0), "midplane")
     name_all(select(face.edges, tol, x=R), "side", maxh=boundary_maxh)
     name_all(select(face.edges, tol, y=H2), "end", maxh=boundary_maxh)
-    if not boundary_layer:
-        return to_ngsolve(OCCGeometry(face, dim=2), maxh)
-    from netgen.meshing import BoundaryLayerParameters
-    layers = BoundaryLayerParameters(boundary="side|end", thickness=[float(t) for t in boundary_layer],
-                                     new_material=MATERIAL, domain=MATERIAL, outside=False)
-    return ngsolve.Mesh(OCCGeometry(face, dim=2).GenerateMesh(maxh=float(maxh),
-                                                              boundary_layers=[layers]))
+    return to_ngsolve(OCCGeometry(face, dim=2), maxh,
+                      layers=("side|end", boundary_layer) if boundary_layer else None)
 
 
 def cylinder_eighth(radius: float = 1.0, half_length: float = 2.0, maxh: float = 0.25,
-                    boundary_maxh: float | None = None, curve: int = 2) -> ngsolve.Mesh:
+                    boundary_maxh: float | None = None, curve: int = 2,
+                    boundary_layer: list | None = None) -> ngsolve.Mesh:
     """3D 1/8 of a cylinder of axis Z: {x >= 0, y >= 0, x^2 + y^2 <= R^2, 0 <= z <= H/2}.
 
     Parameters
@@ -69,6 +66,10 @@ def cylinder_eighth(radius: float = 1.0, half_length: float = 2.0, maxh: float =
     maxh : global mesh size, units of L0.
     boundary_maxh : local mesh size on the permeable faces "side" and "end"; None: maxh.
     curve : order of the curved geometry, 2 by default; 0/None: none.
+    boundary_layer : thicknesses of the individual layers (units of L0, not cumulative, the
+        first at the surface) of prismatic
+        layers grown inward from "side" and "end" (see ``cylinder_section``); the faces
+        between layers and interior are the extra boundaries "mapped_side", "mapped_end".
 
     Boundaries (faces, ``mesh.GetBoundaries()``), named by the coordinate that is zero:
       "x0"   : x = 0 (symmetry, u_x = 0),
@@ -96,4 +97,5 @@ def cylinder_eighth(radius: float = 1.0, half_length: float = 2.0, maxh: float =
     if len(side) != 1:
         raise RuntimeError(f"cylinder_eighth: expected one curved face, found {len(side)}")
     name_all(side, "side", maxh=boundary_maxh)
-    return to_ngsolve(OCCGeometry(solid), maxh, curve=curve)
+    return to_ngsolve(OCCGeometry(solid), maxh, curve=curve,
+                      layers=("side|end", boundary_layer) if boundary_layer else None)

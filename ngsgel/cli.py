@@ -1,4 +1,4 @@
-"""Command line: ``ngsgel equilibrium | run | list ...`` (every command takes ``--out DIR``)."""
+"""Command line: ``ngsgel equilibrium | run | list | bench ...`` (every command takes ``--out DIR``)."""
 import argparse
 import csv
 import os
@@ -61,13 +61,51 @@ def _parse_sets(pairs):
     return out
 
 
+def _resume_params(scene, args):
+    """Settings of the run in ``args.resume`` (its run.json), ``--set`` applied on top."""
+    import json
+    path = os.path.join(args.resume, "run.json")
+    if not os.path.exists(path):
+        raise FileNotFoundError(f"--resume {args.resume}: no run.json there (not an output "
+                                "folder of 'ngsgel run')")
+    with open(path) as f:
+        saved = json.load(f)
+    if saved["scene"] != scene.name:
+        raise ValueError(f"--resume {args.resume} holds a run of scene '{saved['scene']}', "
+                         f"not '{scene.name}'")
+    if args.preset and args.preset != saved["preset"]:
+        raise ValueError(f"--resume {args.resume} was run with preset '{saved['preset']}', "
+                         f"not '{args.preset}'")
+    if args.out and os.path.abspath(args.out) != os.path.abspath(args.resume):
+        raise ValueError("--resume DIR continues in DIR: do not also give another --out")
+    if not any("checkpoint.npz" in files for _, _, files in os.walk(args.resume)):
+        raise FileNotFoundError(f"--resume {args.resume}: no checkpoint.npz there")
+    settings = {k: v for k, v in saved["settings"].items() if k != "preset"}
+    settings.update(_parse_sets(args.set))
+    return scene.resolve(saved["preset"], settings), args.resume
+
+
 def cmd_run(args):
-    """Run one scene (a paper benchmark) and write its series, summary, figures and VTK."""
+    """Run one scene (a paper benchmark) and write its series, summary, figures and VTK.
+    ``--resume DIR`` continues an interrupted run from DIR/checkpoint.npz."""
+    import json
     from . import scenes
+    from .simulation import run_options, SimulationInterrupted
     scene = scenes.get(args.scene)
-    params = scene.resolve(args.preset, _parse_sets(args.set))
-    out = _outdir(args.out or os.path.join("results", scene.name))
-    summary = scene.run(params, out, vtk=not args.no_vtk, quiet=args.quiet)
+    if args.resume:
+        params, out = _resume_params(scene, args)
+    else:
+        params = scene.resolve(args.preset, _parse_sets(args.set))
+        out = _outdir(args.out or os.path.join("results", scene.name))
+        with open(os.path.join(out, "run.json"), "w") as f:
+            json.dump({"scene": scene.name, "preset": params["preset"], "settings": params}, f,
+                      indent=2)
+    try:
+        with run_options(resume="if-present" if args.resume else False):
+            summary = scene.run(params, out, vtk=not args.no_vtk, quiet=args.quiet)
+    except SimulationInterrupted as err:
+        print(f"ngsgel run: interrupted: {err}", file=sys.stderr)
+        return 128 + err.signum if err.signum else 1
     if not args.quiet:
         keys = [k for k in ("wall_s", "steps_accepted", "newton_iterations") if k in summary]
         print(f"{scene.name}: wrote {out}/ (" + ", ".join(f"{k} = {summary[k]:.4g}"
@@ -81,6 +119,65 @@ def cmd_phase_diagram(args):
     out = _outdir(args.out or os.path.join("results", "phase-diagram"))
     phase_diagram(out, args.preset, _parse_sets(args.set), n_salt=args.n_salt, n_d=args.n_d,
                   workers=args.workers, quiet=args.quiet)
+    return 0
+
+
+def cmd_fit(args):
+    """Calibration (paper Sec. 5.2): gel constants from J(I), diffusivities from V(t)."""
+    from . import fit
+    from .scenes._base import write_json
+    out = _outdir(args.out or os.path.join("results", f"fit-{args.kind}"))
+    sets = _parse_sets(args.set)
+    if args.kind == "equilibrium":
+        I, J = fit.equilibrium_data(args.data, args.prepared_J, args.water_content)
+        gel = fit.make_gel(fit.parse_gel_sets(sets))
+        result = fit.fit_equilibrium(I, J, args.fit or "N_Omega,chi,C_f_mM", gel)
+        fit.equilibrium_figure(result, os.path.join(out, "fit.png"), gel)
+    else:
+        t, V = fit.kinetic_data(args.data, args.prepared_J, args.water_content)
+        if args.gel:
+            sets = {**fit.gel_settings(args.gel), **sets}
+        preset, settings = fit.forward_settings(args.scene, args.preset, sets)
+        forward = fit.VolumeHistory(args.scene, preset, settings)
+        result = fit.fit_kinetics(t, V, forward, args.fit or "D1,D_ion", fd_step=args.fd_step,
+                                  max_runs=args.max_runs, quiet=args.quiet)
+        fit.kinetics_figure(result, os.path.join(out, "fit.png"))
+    write_json(os.path.join(out, "fit.json"), result)
+    if not args.quiet:
+        print(f"fit {args.kind} ({args.data}):\n" + fit.report(result))
+        print(f"wrote {out}/fit.json and {out}/fit.png")
+    return 0
+
+
+def cmd_stress(args):
+    """Numerical stability stress suite (ngsgel.stress): outcome of every case of a sparse
+    grid; stress.csv, stress.png, stress_summary.json."""
+    from .stress import stress
+    if not (args.cap > 0):
+        raise ValueError(f"--cap must be > 0 s, got {args.cap!r}")
+    out = _outdir(args.out or os.path.join("results", "stress"))
+    rows, summary = stress(out, quick=args.quick, workers=args.workers, cap=args.cap,
+                           cap_cylinder=4 * args.cap, quiet=args.quiet)
+    if not args.quiet:
+        counts = ", ".join(f"{k}: {v}" for k, v in sorted(summary["counts"].items()))
+        print(f"stress: {len(rows)} cases ({counts}) in {summary['wall_s']:.0f} s -> "
+              f"{out}/stress.csv, stress.png")
+        for r in summary["not_ok"]:
+            print(f"  {r['case']}: {r['outcome']}: {r['message']}")
+    return 0
+
+
+def cmd_bench(args):
+    """Work-precision benchmarks (ngsgel.bench): CPU time against error for each scene."""
+    from . import bench
+    out = _outdir(args.out or os.path.join("results", "bench"))
+    if not args.results_only:
+        bench.bench(args.scenes or None, out, quick=args.quick, profile=args.profile,
+                    quiet=args.quiet)
+    if args.results_md:
+        bench.results_md(out, args.results_md)
+        if not args.quiet:
+            print(f"wrote {args.results_md}")
     return 0
 
 
@@ -113,6 +210,8 @@ def build_parser():
     r.add_argument("--out", help="output folder (default results/SCENE/)")
     r.add_argument("--no-vtk", action="store_true", help="skip the VTK series")
     r.add_argument("--quiet", action="store_true", help="no progress output")
+    r.add_argument("--resume", metavar="DIR", help="continue the interrupted or failed run "
+                   "in DIR from its checkpoint.npz (same settings; --set overrides them)")
     r.set_defaults(func=cmd_run)
     ph = sub.add_parser("phase-diagram", help="paper Fig. 10 (constrained scene)")
     ph.add_argument("--out", help="output folder (default results/phase-diagram/)")
@@ -125,6 +224,57 @@ def build_parser():
     ph.set_defaults(func=cmd_phase_diagram)
     lst = sub.add_parser("list", help="the scenes, their settings, units and defaults")
     lst.set_defaults(func=cmd_list)
+    bp = sub.add_parser("bench", help="work-precision benchmarks: CPU time against error "
+                        "per scene (bench.csv, SCENE.png)")
+    bp.add_argument("scenes", nargs="*", metavar="SCENE", help="scenes (default: all)")
+    bp.add_argument("--out", help="output folder (default results/bench/)")
+    bp.add_argument("--quick", action="store_true", help="a smaller ladder per scene")
+    bp.add_argument("--profile", action="store_true",
+                    help="also cProfile the default runs of constrained and cylinder")
+    bp.add_argument("--results-md", metavar="PATH",
+                    help="write the markdown report (table, plots, profile) to PATH")
+    bp.add_argument("--results-only", action="store_true",
+                    help="only rewrite --results-md from the bench.csv/bench.json in --out")
+    bp.add_argument("--quiet", action="store_true")
+    bp.set_defaults(func=cmd_bench)
+    so = sub.add_parser("stress", help="numerical stability stress suite (1D confined grid, "
+                        "axisymmetric cylinder points)")
+    so.add_argument("--out", help="output folder (default results/stress/)")
+    so.add_argument("--quick", action="store_true", help="a 9-case selection (~1 min)")
+    so.add_argument("--workers", type=int, default=1, help="parallel processes (default 1)")
+    so.add_argument("--cap", type=float, default=60.0,
+                    help="wall-time cap per 1D case in s (cylinder: 4x; default 60)")
+    so.add_argument("--quiet", action="store_true")
+    so.set_defaults(func=cmd_stress)
+    fp = sub.add_parser("fit", help="fit gel parameters to swelling data (paper Sec. 5.2)")
+    fsub = fp.add_subparsers(dest="kind", required=True)
+    for kind, cols, params in (
+            ("equilibrium", "I_mM and J (or J_prepared)", "N_Omega,chi,C_f_mM"),
+            ("kinetics", "t_h and volume_ratio (or volume_ratio_prepared)", "D1,D_ion")):
+        f = fsub.add_parser(kind, help=f"fit {params} to a CSV with columns {cols}")
+        f.add_argument("data", help=f"CSV file with columns {cols}")
+        f.add_argument("--fit", help=f"comma-separated parameters to fit (default {params})")
+        conv = f.add_mutually_exclusive_group()
+        conv.add_argument("--prepared-J", type=float,
+                          help="J of the as-prepared state w.r.t. dry, for *_prepared columns")
+        conv.add_argument("--water-content", type=float,
+                          help="water volume fraction of the as-prepared gel (J = 1/(1 - w))")
+        f.add_argument("--set", action="append", metavar="KEY=VALUE",
+                       help="fixed values / start values (equilibrium: gel constants; "
+                            "kinetics: forward-model settings)")
+        f.add_argument("--out", help=f"output folder (default results/fit-{kind}/)")
+        f.add_argument("--quiet", action="store_true")
+        if kind == "kinetics":
+            f.add_argument("--scene", default="cylinder",
+                           help="forward model: a scene or 'sphere' (1D, cheap); default cylinder")
+            f.add_argument("--preset", help="scene preset (default: fast with the coarse "
+                                            "settings of ngsgel.fit.COARSE)")
+            f.add_argument("--gel", help="fit.json of 'fit equilibrium' for N_Omega, chi, C_f_mM")
+            f.add_argument("--fd-step", type=float, default=0.05,
+                           help="finite-difference step in ln D (default 0.05)")
+            f.add_argument("--max-runs", type=int, default=60,
+                           help="limit on forward-model runs (default 60)")
+        f.set_defaults(func=cmd_fit)
     return p
 
 

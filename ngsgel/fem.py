@@ -8,14 +8,16 @@ u ∈ H1 order 2 (vector in 2D/3D) × μ_k ∈ H1 order 1 (solvent and every mob
 ``mobility="implicit"`` takes them at step n+1 (energy + residual terms, non-symmetric).
 This module knows gels and meshes, not time stepping (``ngsgel.stepper``).
 """
+import contextlib
 import math
 
 import numpy as np
 import ngsolve as ng
-from ngsolve import BilinearForm, GridFunction, FESpace, H1, VectorH1, Variation, dx, BND
+from ngsolve import BilinearForm, GridFunction, FESpace, H1, VectorH1, Variation, dx
 
 from . import material, boundary
 from .kinematics import make_kinematics
+from ._blas import blas_threads
 
 
 class NewtonFailure(RuntimeError):
@@ -32,7 +34,7 @@ class GelProblem:
 
     def __init__(self, mesh, model, kinematics, bcs, *, order_u=2, order_mu=1,
                  mobility="implicit", inverse="umfpack", newton_tol=1e-9, newton_maxit=25,
-                 compile=True, intorder=None):
+                 compile=True, intorder=None, blas_threads=1, threads=None):
         if mobility not in ("lagged", "implicit"):
             raise ValueError(f"mobility must be 'lagged' or 'implicit', got {mobility!r}")
         self.mesh, self.model = mesh, model
@@ -41,6 +43,10 @@ class GelProblem:
             raise ValueError(f"kinematics '{self.kin.name}' needs a {self.kin.mesh_dim}D mesh, "
                              f"got a {mesh.dim}D mesh")
         self.mobility, self.inverse = mobility, inverse
+        self.blas_threads = blas_threads     # for the factorisation (see ngsgel._blas)
+        # NGSolve's TaskManager for assembly: it costs ~40 ms per entry, worth it only where
+        # an assembly takes far longer (3D P2, or large 2D meshes); None: decide by size
+        self.threads = (mesh.dim == 3 or mesh.ne > 3000) if threads is None else bool(threads)
         self.newton_tol, self.newton_maxit = newton_tol, newton_maxit
         self.permeable, fixed, fixed_bb = boundary.parse(bcs, mesh)
         self.n_mu = 1 + model.n_solutes
@@ -87,8 +93,6 @@ class GelProblem:
         I1, J = self.kin.invariants(u)
         grads = [self.kin.grad(m) for m in mu]
         energy = material.grand_energy(I1, J, mu, model)
-        for k in range(self.n_mu):
-            energy = energy + mu[k] * (self.c_old * C_old[k] + self.c_older * C_older[k])
         if mobility == "lagged":
             phi = material.dissipation_potential(grads, st_mob["C"], st_mob["Minv"], model)
             energy = energy - self.beta_dt * phi
@@ -100,6 +104,14 @@ class GelProblem:
             flux = self._flux_work(C, self.kin.metric_inv(u), grads, list(test[1:]))
             a += self._c(-self.beta_dt * flux * self.w, compile) * self.dx
         self.a = a
+        # the history term Σ μ_k (c_old C_k^n + c_older C_k^{n−1}) of Π_n is linear in μ: its
+        # gradient is a load vector, assembled once per solve instead of being carried (with
+        # its zero Hessian) through every linearisation (half the assembly time)
+        tests = list(self.X.TestFunction()[1:])
+        load = sum((self.c_old * C_old[k] + self.c_older * C_older[k]) * tests[k]
+                   for k in range(self.n_mu))
+        self.history = ng.LinearForm(self.X)
+        self.history += self._c(load * self.w, compile) * self.dx
 
         # reaction flux into the body through the permeable faces (for conservation checks)
         test = self.X.TestFunction()
@@ -227,11 +239,20 @@ class GelProblem:
         """Solve the step for ``self.gf`` (initial guess in it). Returns the iterations.
 
         Converged when every block of the update is below ``newton_tol`` in max norm
-        (u in L0, μ in kT). NaN, divergence or a non-admissible state (J <= 1 gives NaN
-        through ln(1 − 1/J)) raise NewtonFailure; the caller rejects the step.
+        (u in L0, μ in kT), or when ||R|| sits at its round-off floor. NaN, divergence or a
+        non-admissible state (J <= 1 gives NaN through ln(1 − 1/J)) raise NewtonFailure;
+        the caller rejects the step.
         """
+        with ng.TaskManager() if self.threads else contextlib.nullcontext():
+            return self._newton()
+
+    def _newton(self):
         res, du = self._res, self._du
-        self.a.Apply(self.gf.vec, res)
+        self.history.Assemble()
+        # round-off scale of the residual: its rows are differences of terms of the size of
+        # the storage load ∫ C_k s_i, so ||R|| below 1e-12 of that cannot be reduced further
+        floor = 1e-12 * self._free_norm(self.history.vec)
+        self.residual(self.gf.vec, res, assemble_history=False)
         rnorm = self._free_norm(res)
         if not math.isfinite(rnorm):
             raise NewtonFailure("residual of the initial guess is not finite: J <= 1 or a "
@@ -240,8 +261,9 @@ class GelProblem:
         dprev = None
         for it in range(1, self.newton_maxit + 1):
             self.a.AssembleLinearization(self.gf.vec)
-            inv = self.a.mat.Inverse(self.freedofs, inverse=self.inverse)
-            du.data = inv * res
+            with blas_threads(self.blas_threads):
+                inv = self.a.mat.Inverse(self.freedofs, inverse=self.inverse)
+                du.data = inv * res
             dmax = self._update_size(du)
             if not math.isfinite(dmax):
                 raise NewtonFailure(f"Newton update is not finite (iteration {it})")
@@ -250,8 +272,16 @@ class GelProblem:
             alpha = 1.0
             for _ in range(16):
                 self.gf.vec.data -= alpha * du
-                self.a.Apply(self.gf.vec, res)
+                self.residual(self.gf.vec, res, assemble_history=False)
                 new = self._free_norm(res)
+                if alpha == 1.0 and math.isfinite(new) and new > (1 - 1e-4) * rnorm and (
+                        rnorm <= floor or (dmax < 1e3 * self.newton_tol and new < 10 * rnorm)):
+                    # at the round-off floor: ||R|| cannot decrease any more, the update is
+                    # noise along a nearly singular direction (seen at tiny Δt on coarse
+                    # meshes: ||R|| ~ 1e-14 while updates of 1e-8 … 5e-6 raise it). Keep the
+                    # state, not the update.
+                    self.gf.vec.data += du
+                    return it
                 if math.isfinite(new) and (new <= (1 - 1e-4 * alpha) * rnorm or alpha < 1e-3
                                            or dmax * alpha < self.newton_tol):
                     break
@@ -265,13 +295,17 @@ class GelProblem:
             if not math.isfinite(new):
                 raise NewtonFailure(f"no admissible Newton update at iteration {it}")
             rnorm = new
-            # converged when the update, or the error left after it, is below tolerance:
-            # with contraction θ = |du_k|/|du_{k−1}| that error is about θ/(1 − θ)·|du_k|
-            # (quadratic convergence makes θ tiny, saving the last, confirming iteration)
+            # converged when the update, or the error left after it, is below tolerance.
+            # Full steps of exact Newton converge quadratically, |du_{k+1}| ≈ K |du_k|² with
+            # K = |du_k|/|du_{k−1}|², so the error left is ≈ θ²|du_k| with θ = |du_k|/|du_{k−1}|;
+            # once θ < 0.1 shows that regime, converged when θ²|du_k| (or the linear bound
+            # θ/(1 − θ)·|du_k|, if smaller) is below tolerance (measured: 3e-3, 5e-6, then
+            # 4e-11 — the third solve only confirmed what the first two had shown)
             if alpha == 1.0:
                 theta = dmax / dprev if dprev else 1.0
-                if dmax < self.newton_tol or (theta < 0.1 and theta / (1 - theta) * dmax
-                                              < self.newton_tol):
+                left = dmax * min(theta / (1 - theta), theta * theta) if theta < 0.1 \
+                    else math.inf
+                if dmax < self.newton_tol or left < self.newton_tol:
                     return it
             dprev = dmax if alpha == 1.0 else None
             if dmax > 1e4:
@@ -280,6 +314,14 @@ class GelProblem:
         raise NewtonFailure(f"Newton did not converge in {self.newton_maxit} iterations "
                             f"(last update {dmax:.3g}, tolerance {self.newton_tol:g}; "
                             f"{self.where()})")
+
+    def residual(self, vec, out, assemble_history=True):
+        """out = R(vec): gradient of the step's incremental potential (plus the implicit flux
+        terms), the history load included."""
+        if assemble_history:
+            self.history.Assemble()
+        self.a.Apply(vec, out)
+        out.data += self.history.vec
 
     def where(self, du=None):
         """Where the iterate is worst: the element of smallest J (after the update ``du``,

@@ -4,23 +4,73 @@ Output folder (``out``): ``series.csv`` (one row per accepted step: t, dt, Newto
 volume, amounts and cumulative inflow of each species, grand potential, scene probes),
 ``summary.json`` and ``vtk/`` (.pvd + .vtu). Rows are flushed as they are computed, so a run
 that fails keeps everything written up to the last accepted step.
+
+Failure behaviour: a run stopped by the solver (status "failed"), by SIGINT/SIGTERM or by
+``max_steps`` (status "interrupted") keeps series.csv, summary.json and VTK up to the last
+accepted step, and ``checkpoint.npz``: every vector and loop variable the next step needs
+(written every ``checkpoint_every`` accepted steps, at the end and on interruption).
+``run(..., resume=True)`` (``ngsgel run SCENE --resume DIR``) continues from it with the same
+step sequence as an uninterrupted run. Options of runs started deep inside a scene:
+:func:`run_options`.
 """
+from contextlib import contextmanager
 import csv
 import json
 import math
 import os
+import signal
 import sys
+import threading
 import time as _time
+
+import numpy as np
 
 import ngsolve as ng
 
 from .equilibrium import solve_equilibrium
 from .fem import GelProblem, NewtonFailure
+from ._blas import blas_threads
 from .stepper import Stepper, TimeStepError
 
 
 class SimulationError(RuntimeError):
     """A run that stopped; its outputs up to the last accepted step are on disk."""
+
+
+class SimulationInterrupted(SimulationError):
+    """A run stopped by a signal or ``max_steps``; ``checkpoint.npz`` lets it resume.
+    ``signum``: the signal (None for max_steps)."""
+
+    def __init__(self, message, signum=None):
+        super().__init__(message)
+        self.signum = signum
+
+
+CHECKPOINT = "checkpoint.npz"
+CHECKPOINT_VERSION = 1
+_RUN_OPTIONS = {"checkpoint_every": 25, "checkpoint_seconds": 30.0, "resume": False,
+                "max_steps": None, "max_wall": None, "handle_signals": True}
+
+
+@contextmanager
+def run_options(**options):
+    """Defaults of every ``Simulation.run`` inside the block (runs that a scene starts):
+    checkpoint_every (accepted steps, 0: only at the end and on interruption),
+    checkpoint_seconds (also after this much wall time), resume (continue from
+    ``out/checkpoint.npz``; "if-present": only runs that have one, the others start afresh,
+    e.g. the figure runs of a scene), max_steps (stop, as interrupted, after this many accepted steps
+    in this session), max_wall (the same after this many seconds of wall time),
+    handle_signals (SIGINT/SIGTERM stop after the current step)."""
+    unknown = set(options) - set(_RUN_OPTIONS)
+    if unknown:
+        raise ValueError(f"unknown run options {sorted(unknown)}; they are {sorted(_RUN_OPTIONS)}")
+    saved = dict(_RUN_OPTIONS)
+    _RUN_OPTIONS.update(options)
+    try:
+        yield
+    finally:
+        _RUN_OPTIONS.clear()
+        _RUN_OPTIONS.update(saved)
 
 
 class _StepperAdapter:
@@ -134,10 +184,11 @@ class Simulation:
         p.set_step(1.0)
         p.set_bath(self.bath_mu_after(-1.0))
         res = p.gf.vec.CreateVector()
-        p.a.Apply(p.gf.vec, res)
+        p.residual(p.gf.vec, res)
         p.a.AssembleLinearization(p.gf.vec)
         du = res.CreateVector()
-        du.data = p.a.mat.Inverse(p.freedofs, inverse=p.inverse) * res
+        with blas_threads(p.blas_threads):
+            du.data = p.a.mat.Inverse(p.freedofs, inverse=p.inverse) * res
         p.gf_du.vec.data = du
         defect = max(p._block_max(p.gf_du, k) for k in range(1 + p.n_mu))
         if not defect < 1e-8:
@@ -173,18 +224,30 @@ class Simulation:
         row.update(self.standard_values_cache)
         for name, fn in self.probes.items():
             row[name] = float(fn(self))
+        self.rows.append(row)
         if not self.columns:
             self.columns = list(row)
-            if self.out:
-                os.makedirs(self.out, exist_ok=True)
-                self._csv_file = open(os.path.join(self.out, "series.csv"), "w", newline="")
-                self._csv = csv.writer(self._csv_file)
-                self._csv.writerow(self.columns)
-        self.rows.append(row)
-        if self._csv:
-            self._csv.writerow([f"{row[c]:.12g}" if isinstance(row[c], float) else row[c]
-                                for c in self.columns])
+            self._open_csv()
+        elif self._csv:
+            self._write_row(row)
             self._csv_file.flush()
+
+    def _open_csv(self):
+        """(Re)write series.csv: the header and every row so far (a resumed run rewrites
+        the rows of its checkpoint, dropping any written after it)."""
+        if not self.out:
+            return
+        os.makedirs(self.out, exist_ok=True)
+        self._csv_file = open(os.path.join(self.out, "series.csv"), "w", newline="")
+        self._csv = csv.writer(self._csv_file)
+        self._csv.writerow(self.columns)
+        for row in self.rows:
+            self._write_row(row)
+        self._csv_file.flush()
+
+    def _write_row(self, row):
+        self._csv.writerow([f"{row[c]:.12g}" if isinstance(row[c], float) else row[c]
+                            for c in self.columns])
 
     def _on_accept(self, t, info):
         self._adapter._mu_from = self._adapter._mu_target
@@ -198,12 +261,12 @@ class Simulation:
         self._cum_inflow_prev, self._cum_inflow = self._cum_inflow, new
         self._record(t, info)
         if any(abs(t - to) <= 1e-12 * max(1, to) for to in self._t_out):
-            if self._vtk is not None:
+            if self._vtk_active:
                 self.write_vtk(t)
             if self._on_output is not None:
                 self._on_output(self, t)
         if self._stop_when is not None and self._stop_when(self):
-            if self._vtk is not None:
+            if self._vtk_active:
                 self.write_vtk(t)
             return True
         return False
@@ -231,41 +294,97 @@ class Simulation:
         if self._vtk is None:
             coefs, labels = self.vtk_fields()
             os.makedirs(os.path.join(self.out, "vtk"), exist_ok=True)
+            # a resumed run writes its own numbered series; vtk/NAME.pvd lists both
+            base = self.name + (f"_resume{self._resumes}" if self._resumes else "")
             self._vtk = ng.VTKOutput(self.mesh, coefs=coefs, names=labels,
-                                     filename=os.path.join(self.out, "vtk", self.name),
+                                     filename=os.path.join(self.out, "vtk", base),
                                      subdivision=self.vtk_subdivision)
+            self._vtk_base, self._vtk_count = base, 0
         if self.vtk_deformed:
             self.mesh.SetDeformation(self.problem.gf.components[0])
         try:
             self._vtk.Do(time=t)
+            f = self._vtk_base + (f"_step{self._vtk_count:05d}" if self._vtk_count else "")
+            self._vtk_count += 1
+            self._vtk_entries.append((t, f + ".vtu"))
+            if self._resumes:
+                self._write_pvd()
         finally:
             if self.vtk_deformed:
                 self.mesh.UnsetDeformation()
 
+    def _write_pvd(self):
+        """vtk/NAME.pvd over every VTK file of the run, the sessions before a resume too."""
+        lines = [f'<DataSet timestep="{t:.17g}" file="{f}"/>' for t, f in self._vtk_entries]
+        with open(os.path.join(self.out, "vtk", self.name + ".pvd"), "w") as fh:
+            fh.write('<?xml version="1.0"?>\n<VTKFile type ="Collection" version="1.0" '
+                     'byte_order="LittleEndian">\n<Collection>\n' + "\n".join(lines) +
+                     "\n</Collection>\n</VTKFile>\n")
+
     # --------------------------------------------------------------------------------
-    def run(self, t_end, t_out=(), stop_when=None, on_output=None):
+    def run(self, t_end, t_out=(), stop_when=None, on_output=None, *, resume=None,
+            checkpoint_every=None, max_steps=None, handle_signals=None):
         """Integrate to ``t_end`` (dimensionless); VTK at ``t_out`` (and t = 0, t_end).
 
         ``stop_when(sim) -> bool`` is asked after every accepted step (e.g. "equilibrium
         reached"); the run ends there with status 'finished'. ``on_output(sim, t)`` is called
-        at t = 0 and at every output time (snapshots for figures)."""
+        at t = 0 and at every output time (snapshots for figures).
+
+        ``resume``: continue from ``out/checkpoint.npz`` (the run must be built with the same
+        settings); ``checkpoint_every``, ``max_steps``, ``handle_signals``: see
+        :func:`run_options` (their defaults). A signal or max_steps raises
+        :class:`SimulationInterrupted`, a solver failure :class:`SimulationError`; both
+        after writing the outputs and the checkpoint."""
+        opt = dict(_RUN_OPTIONS)
+        if not (resume or opt["resume"]):
+            self.stepper.check_span(0.0, t_end)     # before any output is written
+        for k, v in (("resume", resume), ("checkpoint_every", checkpoint_every),
+                     ("max_steps", max_steps), ("handle_signals", handle_signals)):
+            if v is not None:
+                opt[k] = v
+        self._ckpt_every, self._ckpt_seconds = int(opt["checkpoint_every"] or 0), \
+            opt["checkpoint_seconds"]
+        self._max_steps, self._max_wall = opt["max_steps"], opt["max_wall"]
         self._stop_when, self._on_output = stop_when, on_output
         self._t_out = sorted(set(float(t) for t in t_out) | {float(t_end)})
-        if self.vtk_on and self.out and self.mesh.dim > 1:
-            self.write_vtk(0.0)
+        self._t_end = float(t_end)
+        self._signal, self._session_steps = None, 0
+        self._stop_reason = None
+        finished_before = False
+        if opt["resume"] == "if-present":    # run_options of a resumed scene: runs without
+            opt["resume"] = bool(self.out) and os.path.exists(   # a checkpoint start afresh
+                os.path.join(self.out, CHECKPOINT))
+        self._vtk, self._vtk_entries, self._resumes = None, [], 0
+        self._vtk_active = bool(self.vtk_on and self.out and self.mesh.dim > 1)
+        if opt["resume"]:
+            finished_before = self.load_checkpoint()
+            self._open_csv()
         else:
-            self._vtk = None
-        self._record(0.0, {})
-        if on_output is not None:
-            on_output(self, 0.0)
-        wall0 = _time.perf_counter()
-        status, message = "finished", ""
+            if self._vtk_active:
+                self.write_vtk(0.0)
+            self._record(0.0, {})
+            if on_output is not None:
+                on_output(self, 0.0)
+        wall0 = self._ckpt_wall = self._wall0 = _time.perf_counter()
+        status, message, failure = "finished", "", None
+        handlers = self._install_signals() if opt["handle_signals"] else {}
         try:
-            self.stepper.run(t_end, jumps=self.protocol.jump_times, outputs=self._t_out,
-                             on_accept=self._on_accept, progress=self._progress)
+            if not finished_before:
+                self.stepper.run(t_end, jumps=self.protocol.jump_times, outputs=self._t_out,
+                                 on_accept=self._on_accept, progress=self._progress,
+                                 after_accept=self._after_accept, resume=bool(opt["resume"]))
+            if self._stop_reason:
+                status, message = "interrupted", self._stop_reason
         except TimeStepError as err:
-            status, message, self._failure = "failed", str(err), err
+            status, message, failure = "failed", str(err), err
+        except KeyboardInterrupt as err:      # a second signal: stop at once
+            status, message, failure = "interrupted", "interrupted during a step", err
+        except BaseException as err:
+            status, message, failure = "failed", f"{type(err).__name__}: {err}", err
+            raise
         finally:
+            for sig, h in handlers.items():
+                signal.signal(sig, h)
             if not self.quiet:
                 print(file=sys.stderr)
             self.wall = _time.perf_counter() - wall0
@@ -274,12 +393,112 @@ class Simulation:
                 self._csv = None
             self.summary = self.make_summary(status, message)
             if self.out:
+                self.write_checkpoint(finished=status == "finished")
                 with open(os.path.join(self.out, "summary.json"), "w") as f:
                     json.dump(self.summary, f, indent=2, default=float)
+        kept = f"; outputs kept in {self.out}" if self.out else ""
+        where = f"{self.name} stopped at t = {self.t:.6g} (last accepted step{kept})"
         if status == "failed":
-            raise SimulationError(f"{self.name} stopped at t = {self.t:.6g} (last accepted step; "
-                                  f"outputs kept in {self.out}): {message}") from self._failure
+            raise SimulationError(f"{where}: {message}") from failure
+        if status == "interrupted":
+            hint = f"; resume with --resume {self.out}" if self.out else ""
+            raise SimulationInterrupted(f"{where}: {message}{hint}",
+                                        self._signal) from failure
         return self
+
+    # --------------------------------------------------------------------------------
+    def _install_signals(self):
+        """SIGINT/SIGTERM set a flag: the run stops after the current step (a second one
+        interrupts the step). Only in the main thread (Python's rule)."""
+        if threading.current_thread() is not threading.main_thread():
+            return {}
+        handlers = {}
+
+        def handler(signum, frame):
+            if self._signal is not None:
+                raise KeyboardInterrupt
+            self._signal = signum
+
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            handlers[sig] = signal.signal(sig, handler)
+        return handlers
+
+    def _after_accept(self, stepper):
+        """After a complete step: periodic checkpoint; stop on a signal or max_steps."""
+        self._session_steps += 1
+        if self._signal is not None:
+            self._stop_reason = f"interrupted by {signal.Signals(self._signal).name}"
+        elif self._max_steps is not None and self._session_steps >= self._max_steps:
+            self._stop_reason = f"stopped after {self._session_steps} steps (max_steps)"
+        now = _time.perf_counter()
+        if self._max_wall is not None and now - self._wall0 > self._max_wall:
+            self._stop_reason = f"stopped at the wall-time cap of {self._max_wall:g} s (max_wall)"
+        if self._stop_reason:
+            return True
+        if self.out and ((self._ckpt_every and stepper.stats.accepted % self._ckpt_every == 0)
+                         or (self._ckpt_seconds and now - self._ckpt_wall > self._ckpt_seconds)):
+            self.write_checkpoint()
+            self._ckpt_wall = now
+        return False
+
+    def checkpoint_state(self):
+        """Everything the next step needs, as plain data (see :meth:`write_checkpoint`)."""
+        st = self.stepper.state_dict()
+        vectors = st.pop("vectors")
+        meta = {"version": CHECKPOINT_VERSION, "name": self.name, "ndof": self.problem.ndof,
+                "t": self.t, "stepper": st, "columns": self.columns, "rows": self.rows,
+                "cum_inflow": self._cum_inflow, "cum_inflow_prev": self._cum_inflow_prev,
+                "B0": self._B0, "mu_from": self._adapter._mu_from,
+                "mu_target": self._adapter._mu_target,
+                "continuation_steps": self._adapter.continuation_steps,
+                "vtk_entries": self._vtk_entries, "resumes": self._resumes}
+        return meta, vectors
+
+    def write_checkpoint(self, finished=False):
+        """``out/checkpoint.npz``: the stepper's vectors (x, x_old, x_older, x_{n−2}, x_ref)
+        and, as JSON (floats round-trip exactly), its loop state and statistics, the rows so
+        far, the cumulative inflows and the bath values. Atomic (written aside, renamed).
+        Skipped (the previous one stays) while a step is being stored."""
+        if not self.out or not self.stepper.consistent():
+            return False
+        meta, vectors = self.checkpoint_state()
+        meta["finished"] = bool(finished)
+        path = os.path.join(self.out, CHECKPOINT)
+        tmp = path + ".tmp.npz"
+        np.savez(tmp, meta=np.array(json.dumps(meta)), **vectors)
+        os.replace(tmp, path)
+        return True
+
+    def load_checkpoint(self, path=None):
+        """Restore ``out/checkpoint.npz``; returns whether that run had finished."""
+        path = path or os.path.join(self.out or ".", CHECKPOINT)
+        if not os.path.exists(path):
+            raise FileNotFoundError(f"no checkpoint to resume from: {path} does not exist")
+        with np.load(path) as data:
+            meta = json.loads(str(data["meta"]))
+            vectors = {k: np.array(data[k]) for k in data.files if k != "meta"}
+        if meta.get("version") != CHECKPOINT_VERSION or meta["ndof"] != self.problem.ndof:
+            raise ValueError(f"checkpoint {path} does not fit this run (version "
+                             f"{meta.get('version')}, {meta['ndof']} dofs, this run "
+                             f"{self.problem.ndof}): resume with the settings it was made with")
+        self.stepper.load_state(dict(meta["stepper"], vectors=vectors))
+        p = self.problem
+        self.t = meta["t"]
+        self.columns, self.rows = meta["columns"], meta["rows"]
+        self._cum_inflow, self._cum_inflow_prev = meta["cum_inflow"], meta["cum_inflow_prev"]
+        self._B0 = meta["B0"]
+        a = self._adapter
+        a._mu_from, a._mu_target = meta["mu_from"], meta["mu_target"]
+        a.continuation_steps = meta["continuation_steps"]
+        # VTK files written after the checkpoint (a run killed hard) are left out of the .pvd
+        self._vtk_entries = [tuple(e) for e in meta["vtk_entries"] if e[0] <= self.t]
+        self._resumes = meta["resumes"] + 1
+        p.set_bath(a._mu_target)
+        # the state the last row was computed from: the accepted state x_old
+        p.gf.vec.data = p.gf_old.vec
+        self.standard_values_cache = {k: v for k, v in self.rows[-1].items()
+                                      if k not in ("t", "dt", "newton")}
+        return bool(meta.get("finished"))
 
     def series(self, name):
         import numpy as np
@@ -305,5 +524,6 @@ class Simulation:
             "dt_max_used": st.dt_max_used, "wall_s": getattr(self, "wall", None),
             "initial_equilibrium_defect": self.equilibrium_defect,
             "initial_J": self.eq0.J,
+            "resumes": getattr(self, "_resumes", 0),
             "final": self.rows[-1] if self.rows else None,
         }

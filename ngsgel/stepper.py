@@ -72,6 +72,8 @@ class Stepper:
         self._ref = x.CreateVector()
         self._err = x.CreateVector()
         self._tmp = x.CreateVector()
+        self._loop = (0.0, self.fixed_dt or dt0, [], False)
+        self._in_accept = False
 
     # ----------------------------------------------------------------------------------
     def _predict(self, n_hist, h, h1, h2):
@@ -111,23 +113,32 @@ class Stepper:
 
     # ----------------------------------------------------------------------------------
     def run(self, t_end, *, jumps=(), outputs=(), on_accept=None, on_jump=None, t0=0.0,
-            progress=None):
+            progress=None, after_accept=None, resume=False):
         """Integrate from t0 to t_end. ``on_accept(t, info)`` after every accepted step (it
-        may return True to stop), ``on_jump(t)`` when a jump time is reached."""
+        may return True to stop), ``on_jump(t)`` when a jump time is reached,
+        ``after_accept(stepper)`` once the step is complete (next Δt chosen: the state a
+        checkpoint needs; True stops). ``resume``: continue from the state of
+        :meth:`load_state` instead of starting at t0 (the same step sequence follows)."""
         p, st = self.p, self.stats
-        if not (t_end > t0):
-            raise ValueError(f"t_end must be > t0 = {t0:g}, got {t_end!r}")
+        if resume:
+            t, dt, hist, post_jump = self.loop_state()
+            t0 = t
+        else:
+            t, dt = t0, self.fixed_dt or self.dt0
+            hist = []            # accepted step sizes since the last jump (newest last)
+        if not resume:
+            self.check_span(t0, t_end)
         events = sorted({float(e) for e in list(jumps) + list(outputs) + [t_end]
                          if t0 < e <= t_end})
         jump_set = {float(j) for j in jumps}
-        t, dt = t0, self.fixed_dt or self.dt0
-        hist = []            # accepted step sizes since the last jump (newest last)
-        post_jump = t0 in jump_set
-        p.x_older.data = p.x_old
-        self._older2.data = p.x_old
-        self._ref.data = p.x_old
-        if post_jump and on_jump:
-            on_jump(t0)
+        if not resume:
+            post_jump = t0 in jump_set
+            p.x_older.data = p.x_old
+            self._older2.data = p.x_old
+            self._ref.data = p.x_old
+            if post_jump and on_jump:
+                on_jump(t0)
+        self._loop = (t, dt, list(hist), post_jump)
         start = _time.perf_counter()
         while t < t_end * (1 - 1e-14):
             next_event = next(e for e in events if e > t * (1 + 1e-14))
@@ -173,6 +184,7 @@ class Stepper:
                     self._check_dt(dt, t, f"error estimate {err_est:.3g} > 1")
                     continue
             # accept
+            self._in_accept = True
             coeffs = bdf_coefficients(order, dt_try, h1 or dt_try)
             self._older2.data = p.x_older
             p.x_older.data = p.x_old
@@ -189,6 +201,8 @@ class Stepper:
             if progress:
                 progress(t, t_end, dt_try, its)
             if stop:            # the caller has what it needs (e.g. equilibrium reached)
+                self._loop = (t, dt, list(hist), post_jump)
+                self._in_accept = False
                 break
             if self.fixed_dt is not None:
                 dt = self.fixed_dt
@@ -203,8 +217,59 @@ class Stepper:
                 self._ref.data = p.x_old
                 hist, post_jump = [], True
                 dt = self.fixed_dt or self.dt0
+            self._loop = (t, dt, list(hist), post_jump)
+            self._in_accept = False
+            if after_accept is not None and after_accept(self) is True:
+                break
         st.wall += _time.perf_counter() - start
         return st
+
+    def check_span(self, t0, t_end):
+        """The run t0 → t_end must be possible with these steps (ValueError otherwise)."""
+        if not (isinstance(t_end, (int, float)) and math.isfinite(t_end) and t_end > t0):
+            raise ValueError(f"t_end must be a finite number > t0 = {t0:g}, got {t_end!r}")
+        first = self.fixed_dt or self.dt0
+        if first > t_end - t0:
+            raise ValueError(f"the first step {'fixed_dt' if self.fixed_dt else 'dt0'} = "
+                             f"{first:g} exceeds the run length t_end - t0 = {t_end - t0:g}")
+
+    # ----------------------------------------------------------------------------------
+    # checkpoint / resume: everything the loop carries from one step to the next
+    def loop_state(self):
+        """(t, dt, step sizes since the last jump, post_jump) after the last complete step."""
+        return self._loop
+
+    def consistent(self):
+        """False while an accepted step is being stored (a checkpoint must wait)."""
+        return not self._in_accept
+
+    def state_dict(self):
+        """The stepper's state as plain data: loop variables, statistics and the vectors
+        x, x_old, x_older, x_{n−2} (predictor) and x_ref (error scale), as numpy copies."""
+        import numpy as np
+        from dataclasses import asdict
+        t, dt, hist, post_jump = self._loop
+        p = self.p
+        vecs = {"x": p.x, "x_old": p.x_old, "x_older": p.x_older, "older2": self._older2,
+                "ref": self._ref}
+        return {"t": t, "dt": dt, "hist": list(hist), "post_jump": bool(post_jump),
+                "stats": asdict(self.stats),
+                "vectors": {k: np.array(v.FV().NumPy(), copy=True) for k, v in vecs.items()}}
+
+    def load_state(self, state):
+        """Restore :meth:`state_dict` (then ``run(..., resume=True)``)."""
+        p = self.p
+        vecs = {"x": p.x, "x_old": p.x_old, "x_older": p.x_older, "older2": self._older2,
+                "ref": self._ref}
+        for k, v in vecs.items():
+            a = state["vectors"][k]
+            if len(a) != len(v):
+                raise ValueError(f"checkpoint vector {k} has {len(a)} entries, the problem "
+                                 f"{len(v)}: it belongs to another mesh or model")
+            v.FV().NumPy()[:] = a
+        self.stats = StepStats(**state["stats"])
+        self._loop = (float(state["t"]), float(state["dt"]), [float(h) for h in state["hist"]],
+                      bool(state["post_jump"]))
 
     def _solve(self, dt, order, omega, t_new, guess_is_pred):
         p = self.p

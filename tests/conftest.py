@@ -50,3 +50,15 @@ def axon_model():
 def model_factory():
     """``model_factory(kind, cross_diffusion=True)``, see :func:`make_model`."""
     return make_model
+
+
+def read_run(out):
+    """(summary.json, {column: array} of series.csv, column order) of a run's folder."""
+    import csv
+    import json
+    import numpy as np
+    with open(out / "series.csv") as f:
+        rows = list(csv.DictReader(f))
+    series = {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
+    with open(out / "summary.json") as f:
+        return json.load(f), series, list(rows[0])

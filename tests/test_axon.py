@@ -4,13 +4,12 @@ THEORY.md §8 numbers (λ0 = 2.0003, λ∞ = 2.6973, nominal Na+ 50.1 → 82.4 m
 706.5 mM), the overshoot of paper Fig. 4, the FEM against the radial FD reference and the 1D
 radial FEM against the 2D disk.  Tolerances come from benchmarks/axon.md (measured there).
 """
-import csv
-import json
 import subprocess
 import sys
 
 import numpy as np
 import pytest
+from conftest import read_run
 
 from ngsgel import solve_equilibrium
 from ngsgel.scenes import axon as ax
@@ -27,14 +26,6 @@ FD_FEM_TOL_FAST = 2.5e-3
 RADIAL_2D_TOL_FAST = 2.5e-3
 
 
-def _read(out):
-    with open(out / "series.csv") as f:
-        rows = list(csv.DictReader(f))
-    series = {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
-    with open(out / "summary.json") as f:
-        return json.load(f), series, list(rows[0])
-
-
 @pytest.fixture(scope="module")
 def fast(tmp_path_factory):
     """`ngsgel run axon --preset fast` as a user types it (2D disk + FD reference)."""
@@ -43,7 +34,7 @@ def fast(tmp_path_factory):
                         "--no-vtk", "--quiet", "--out", str(out)],
                        capture_output=True, text=True, timeout=600, cwd=out)
     assert r.returncode == 0, r.stderr
-    return _read(out)
+    return read_run(out)
 
 
 @pytest.fixture(scope="module")

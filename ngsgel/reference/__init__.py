@@ -11,8 +11,6 @@ control and Newton on a coloured complex-step band Jacobian:
 
 Everything is dimensionless (lengths / L0 or R0, time / (L0²/D1)).
 """
-import numpy as np
-
 from .confined1d import (solve_confined1d, Confined1DResult, integrate, graded_nodes,
                          StepFailure, Stats)
 from .radial import solve_radial, RadialResult

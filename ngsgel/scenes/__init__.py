@@ -1,7 +1,8 @@
 """The paper's benchmarks as scenes: ``ngsgel run SCENE``."""
 from importlib import import_module
 
-_MODULES = {"constrained": "constrained", "axon": "axon", "cylinder": "cylinder"}
+_MODULES = {"constrained": "constrained", "axon": "axon", "cylinder": "cylinder",
+            "beam": "beam"}
 
 
 def get(name):

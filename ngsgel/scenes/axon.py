@@ -14,9 +14,7 @@ The run also solves the problem with the independent radial method-of-lines solv
 (:func:`ngsgel.reference.radial.solve_radial`, "FD") from the same first step, evaluated at
 the FEM's accepted times, and reports ``fd_fem_max_rel_diff`` = max_t |λ_FEM − λ_FD| / λ_FD.
 """
-import contextlib
 import csv
-import ctypes
 import os
 import time
 
@@ -28,6 +26,7 @@ from ..simulation import Simulation
 from ..equilibrium import solve_equilibrium
 from ..curves import extremum
 from ._base import Scene, Setting, write_json
+from .._blas import single_blas_thread   # also for the scipy reference solver
 
 IONS_mM = {"Na": 10.0, "K": 100.0, "Cl": 110.0}
 IS_mM = 402.7
@@ -44,66 +43,11 @@ def axon_baths(is_mM=IS_mM):
     return Bath(dict(IONS_mM), {"IS": is_mM}), Bath(dict(IONS_mM))
 
 
-@contextlib.contextmanager
-def single_blas_thread():
-    """Run with one OpenBLAS thread (the library NGSolve's UMFPACK calls), then restore.
-
-    Measured here: factorising the ~1.5e3-dof axon matrix takes 17 ms with one thread and
-    150–230 ms with the default two (threads spinning for a matrix far too small to share,
-    worst when the cores are busy), i.e. most of a 2D run.  Process-wide, hence restored."""
-    pairs = []
-    try:
-        with open("/proc/self/maps") as f:
-            paths = sorted({ln.split()[-1] for ln in f if "openblas" in ln and ".so" in ln})
-        for path in paths:
-            lib = ctypes.CDLL(path)
-            for get, put in (("openblas_get_num_threads", "openblas_set_num_threads"),
-                             ("scipy_openblas_get_num_threads64_",
-                              "scipy_openblas_set_num_threads64_")):
-                if hasattr(lib, get) and hasattr(lib, put):
-                    pairs.append((getattr(lib, get), getattr(lib, put)))
-    except OSError:
-        pairs = []
-    old = [get() for get, _ in pairs]
-    for _, put in pairs:
-        put(1)
-    try:
-        yield
-    finally:
-        for (_, put), n in zip(pairs, old):
-            put(n)
-
-
 def layer_thicknesses(p):
-    """Cumulative depths of the boundary layers: layer0, layer0 (1 + g), …"""
+    """Thicknesses of the individual boundary layers (netgen's meaning: per layer, not
+    depths): layer0 · (1 + g + … + g^k) for layer k, the partial sums (the meshes of
+    benchmarks/axon.md were measured with exactly these)."""
     return list(np.cumsum(p["layer0"] * p["layer_growth"] ** np.arange(p["layers"])))
-
-
-def quarter_disk_layers(maxh, boundary_maxh, depths):
-    """The quarter disk of :func:`ngsgel.geometries.quarter_disk` (same names: outer, xsym,
-    ysym) with quadrilateral boundary layers grown inward from the arc to the given depths,
-    curved to order 2.  (The layers resolve the radial boundary layer of the first steps
-    without refining along the arc, where the solution does not vary.)"""
-    import math
-    import ngsolve
-    from netgen.occ import ArcOfCircle, Face, OCCGeometry, Segment, Wire
-    from netgen.meshing import BoundaryLayerParameters
-    from ..geometries._common import MATERIAL, name_all, select
-    s = 1.0 / math.sqrt(2.0)
-    face = Face(Wire([Segment((0, 0, 0), (1, 0, 0)), ArcOfCircle((1, 0, 0), (s, s, 0), (0, 1, 0)),
-                      Segment((0, 1, 0), (0, 0, 0))]))
-    face.name = MATERIAL
-    xs, ys = select(face.edges, 1e-6, y=0.0), select(face.edges, 1e-6, x=0.0)
-    name_all(xs, "xsym")
-    name_all(ys, "ysym")
-    outer = [e for e in face.edges if not any(e == o for o in xs + ys)]
-    name_all(outer, "outer", maxh=boundary_maxh)
-    layers = BoundaryLayerParameters(boundary="outer", thickness=[float(d) for d in depths],
-                                     new_material=MATERIAL, domain=MATERIAL, outside=False)
-    mesh = ngsolve.Mesh(OCCGeometry(face, dim=2).GenerateMesh(maxh=float(maxh),
-                                                              boundary_layers=[layers]))
-    mesh.Curve(2)
-    return mesh
 
 
 def radial_mesh(n, grading):
@@ -183,10 +127,8 @@ class Axon(Scene):
     def mesh(self, p):
         from .. import geometries as geo
         if p["model"] == "2d":
-            if p["layers"]:
-                mesh = quarter_disk_layers(p["maxh"], p["boundary_maxh"], layer_thicknesses(p))
-            else:
-                mesh = geo.quarter_disk(1.0, maxh=p["maxh"], boundary_maxh=p["boundary_maxh"])
+            mesh = geo.quarter_disk(1.0, p["maxh"], p["boundary_maxh"],
+                                    boundary_layer=layer_thicknesses(p) if p["layers"] else None)
             bcs = {"outer": "permeable", "xsym": "fix_y", "ysym": "fix_x"}
             return mesh, "plane_strain", bcs, mesh(0.0, 0.0), mesh(1.0, 0.0)
         mesh = radial_mesh(p["n_radial"], p["grading_radial"])
@@ -196,10 +138,6 @@ class Axon(Scene):
         """The FEM run, to equilibrium (``settle``) or p['t_end']. Steps land on ``t_out``
         (default: the decades 1e-3 … 100, which are also the VTK times) and on every step;
         ``sim.series(name)`` gives t, stretch, C_<ion>_center at the accepted steps."""
-        with single_blas_thread():
-            return self._simulate(p, out, vtk, quiet, t_out)
-
-    def _simulate(self, p, out, vtk, quiet, t_out):
         model = axon_model(p["d"], cross_diffusion=p["cross_diffusion"])
         before, after = axon_baths(p["IS"])
         lam_inf = solve_equilibrium(model, after, "plane_strain").free_stretch

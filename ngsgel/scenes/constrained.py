@@ -57,6 +57,8 @@ class Constrained(Scene):
         "d": Setting(1e-2, "-", "D_ion / D1 (both ions)", low=1e-6, high=1e3),
         "lambda_f": Setting(2.0, "-", "lateral stretch imposed by the walls", low=1.0, high=100.0),
         "cross_diffusion": Setting(True, "", "Maxwell-Stefan solvent-ion drag"),
+        "mobility": Setting("implicit", "", "mobilities at the new state (implicit) or the "
+                            "old one (lagged: symmetric energy)", choices=("implicit", "lagged")),
         "model": Setting("1d", "", "1d (the reduction) or 3d (square column, roller walls)",
                          choices=("1d", "3d")),
         "n_cells": Setting(60, "", "cells along Z (1d; also the 3d structured column)", low=4,
@@ -149,7 +151,7 @@ class Constrained(Scene):
                          probes={"u_top": u_top}, out=out, vtk=vtk, quiet=quiet,
                          rtol=p["rtol"], atol_u=atol_u, atol_mu=p["atol_mu"], dt0=p["dt0"],
                          growth=p["growth"], newton_tol=p["newton_tol"],
-                         equilibrium=confined, name="constrained")
+                         mobility=p["mobility"], equilibrium=confined, name="constrained")
         if stop_when == "auto":
             stop_when = "equilibrium" if t_out is None else None
         if stop_when == "equilibrium":

@@ -3,10 +3,13 @@
 AAm/DMAEA-Q gel of Table 1 in NaCl; as prepared 5 mm in diameter and 10 mm long with
 J = 3.215 w.r.t. the dry gel, so the dry cylinder is that size / 3.215^(1/3). Equilibrated
 at 0.05 M, then 0.2 M for 24 h, 0.05 M for 24 h, … All outer surfaces permeable.
-Default: the axisymmetric (r, z) quarter section; ``model=3d`` the paper's 1/8 model.
-Lengths in mm (L0 = 1 mm), times reported in hours.
+``model=axisymmetric`` (default): the (r, z) quarter section; ``model=3d``: the paper's 1/8
+model; ``model=both``: both, in ``out/axisymmetric`` and ``out/3d``, and their comparison.
+Lengths in mm (L0 = 1 mm), times reported in hours.  benchmarks/cylinder.md: the mesh and
+tolerance studies behind the defaults.
 """
 import csv
+import dataclasses
 import os
 
 import numpy as np
@@ -19,84 +22,140 @@ from ._base import Scene, Setting, write_json
 
 J_PREPARED = 3.215
 SNAPSHOTS_H = (0.0, 3.97, 23.85, 24.25, 47.7)
+MODELS = ("axisymmetric", "3d")
+TABLE1 = table1_gel()
+
+
+def _layers(p, n=None):
+    """Thicknesses of the boundary layers: layer0 · growth^k, at most layer_max.
+
+    They must reach the depth the bath change penetrates in the hours of interest (about
+    0.6 mm of the dry gel in 24 h here), finely near the surface: consistent-mass FEM
+    overshoots where an element is thicker than the diffusion length (benchmarks/cylinder.md)."""
+    n = p["layers"] if n is None else n
+    if not n:
+        return None
+    return [min(p["layer0"] * p["layer_growth"] ** k, p["layer_max"]) for k in range(n)]
 
 
 class Cylinder(Scene):
     name = "cylinder"
     title = "cylinder under cyclic ionic strength 0.05 M <-> 0.2 M (paper Sec. 5.2, Figs. 5-7)"
     settings = {
-        "model": Setting("axisymmetric", "", "axisymmetric quarter section or 3d 1/8 model",
-                         choices=("axisymmetric", "3d")),
+        "model": Setting("axisymmetric", "", "axisymmetric quarter section, 3d 1/8 model, or both",
+                         choices=("axisymmetric", "3d", "both")),
         "cycles": Setting(2, "", "number of (0.2 M, 0.05 M) cycles", low=1, high=1000),
         "c_low": Setting(50.0, "mM", "low ionic strength (initial bath)", low=1e-3, high=5000.0),
         "c_high": Setting(200.0, "mM", "high ionic strength", low=1e-3, high=5000.0),
-        "hours_high": Setting(24.0, "h", "time in the high-salt bath", low=1e-6, high=1e5),
-        "hours_low": Setting(24.0, "h", "time in the low-salt bath", low=1e-6, high=1e5),
+        "hours_high": Setting(24.0, "h", "time in the high-salt bath", low=1e-6, high=1e6),
+        "hours_low": Setting(24.0, "h", "time in the low-salt bath", low=1e-6, high=1e6),
         "diameter_mm": Setting(5.0, "mm", "as-prepared diameter", low=1e-3, high=1e4),
         "length_mm": Setting(10.0, "mm", "as-prepared length", low=1e-3, high=1e4),
         "D1": Setting(4.69e-8, "m^2/s", "solvent diffusivity", low=1e-15, high=1.0),
         "D_ion": Setting(5e-10, "m^2/s", "Na+ and Cl- diffusivity", low=1e-15, high=1.0),
         "cross_diffusion": Setting(True, "", "Maxwell-Stefan solvent-ion drag"),
-        "maxh": Setting(0.4, "mm (dry)", "mesh size", low=1e-3, high=10.0),
-        "boundary_maxh": Setting(0.08, "mm (dry)", "mesh size at the permeable faces",
-                                 low=1e-4, high=10.0),
-        "layers": Setting(8, "", "boundary layers (quads, growth 1.6) at the permeable faces",
-                          low=0, high=40),
-        "layer0": Setting(0.002, "mm (dry)", "thickness of the first boundary layer",
+        # gel constants: Table 1 by default (settable, e.g. from `ngsgel fit equilibrium`)
+        "N_Omega": Setting(TABLE1.N_Omega, "", "chain density x Omega", low=1e-12, high=10.0),
+        "chi": Setting(TABLE1.chi, "", "Flory-Huggins parameter", low=-10.0, high=10.0),
+        "C_f_mM": Setting(TABLE1.C_f_mM, "mM", "fixed charge per dry volume", low=0.0,
+                          high=1e5),
+        "maxh": Setting(0.8, "mm (dry)", "mesh size (axisymmetric)", low=1e-3, high=10.0),
+        "boundary_maxh": Setting(0.25, "mm (dry)", "mesh size along the permeable faces "
+                                 "(axisymmetric)", low=1e-4, high=10.0),
+        "maxh_3d": Setting(0.8, "mm (dry)", "mesh size (3d)", low=1e-3, high=10.0),
+        "boundary_maxh_3d": Setting(0.4, "mm (dry)", "mesh size on the permeable faces (3d)",
+                                    low=1e-4, high=10.0),
+        "layers": Setting(8, "", "boundary layers at the permeable faces (quads in 2D, prisms "
+                          "in 3D)", low=0, high=40),
+        "layers_3d": Setting(5, "", "boundary layers (prisms) of the 3d model", low=0, high=40),
+        "layer0": Setting(0.004, "mm (dry)", "thickness of the first boundary layer",
                           low=1e-6, high=1.0),
-        "rtol": Setting(1e-3, "", "relative time-error tolerance", low=1e-10, high=0.5),
-        "atol_u": Setting(1e-4, "mm", "absolute displacement tolerance", low=1e-14, high=1.0),
-        "atol_mu": Setting(1e-4, "kT", "absolute chemical-potential tolerance", low=1e-14, high=1.0),
-        "dt0_s": Setting(0.02, "s", "first step after each bath change", low=1e-12, high=1e4),
+        "layer_growth": Setting(2.0, "", "thickness ratio of successive boundary layers",
+                                low=1.0, high=10.0),
+        "layer_max": Setting(0.125, "mm (dry)", "largest boundary-layer thickness",
+                             low=1e-6, high=1.0),
+        "rtol": Setting(1e-2, "", "relative time-error tolerance", low=1e-10, high=0.5),
+        "atol_u": Setting(1e-3, "mm", "absolute displacement tolerance", low=1e-14, high=1.0),
+        "atol_mu": Setting(1e-3, "kT", "absolute chemical-potential tolerance", low=1e-14, high=1.0),
+        "newton_tol": Setting(1e-9, "kT, mm", "Newton tolerance (max-norm of the error left)",
+                              low=1e-14, high=1e-3),
+        "dt0_s": Setting(0.3, "s", "first step after each bath change", low=1e-12, high=1e4),
     }
-    presets = {"fast": {"maxh": 0.8, "boundary_maxh": 0.25, "rtol": 3e-3, "cycles": 1,
-                        "layers": 6, "layer0": 0.004},
-               "paper": {}}
+    presets = {"fast": {"cycles": 1, "hours_high": 6.0, "hours_low": 6.0, "maxh": 1.2,
+                        "boundary_maxh": 0.5, "layers": 4, "layer_growth": 2.5},
+               "paper": {},
+               "fine": {"maxh": 0.4, "boundary_maxh": 0.1, "layers": 10, "layer0": 0.002,
+                        "layer_growth": 1.6, "layer_max": 0.05, "rtol": 1e-3, "atol_u": 1e-4,
+                        "atol_mu": 1e-4, "dt0_s": 0.05, "maxh_3d": 0.5,
+                        "boundary_maxh_3d": 0.25}}
 
     def model(self, p):
-        return Model(table1_gel(D1=p["D1"]), nacl(p["D_ion"], p["D_ion"]), L0=1e-3,
+        gel = dataclasses.replace(TABLE1, D1=p["D1"], N_Omega=p["N_Omega"], chi=p["chi"],
+                                  C_f_mM=p["C_f_mM"])
+        return Model(gel, nacl(p["D_ion"], p["D_ion"]), L0=1e-3,
                      cross_diffusion=p["cross_diffusion"])
 
-    def simulate(self, p, out=None, vtk=False, quiet=True, snapshots=True):
-        from .. import geometries as geo
-        model = self.model(p)
-        sc = model.scales
+    @staticmethod
+    def dry_size(p):
+        """Dry radius and half length in mm."""
         shrink = J_PREPARED ** (1.0 / 3.0)
-        R, H2 = 0.5 * p["diameter_mm"] / shrink, 0.5 * p["length_mm"] / shrink   # dry, mm
-        low, high = salt_bath(p["c_low"]), salt_bath(p["c_high"])
-        prot = Protocol.cycle(low, high, low, sc.time_from_h(p["hours_high"]),
-                              sc.time_from_h(p["hours_low"]), p["cycles"])
-        if p["model"] == "axisymmetric":
-            layers = list(np.cumsum(p["layer0"] * 1.6 ** np.arange(p["layers"]))) \
-                if p["layers"] else None
+        return 0.5 * p["diameter_mm"] / shrink, 0.5 * p["length_mm"] / shrink
+
+    def mesh(self, p, kind):
+        """Mesh, boundary conditions, the section's centre and corner points of one model."""
+        from .. import geometries as geo
+        R, H2 = self.dry_size(p)
+        layers = _layers(p)
+        if kind == "axisymmetric":
             mesh = geo.cylinder_section(R, H2, maxh=p["maxh"], boundary_maxh=p["boundary_maxh"],
                                         boundary_layer=layers)
             bcs = {"axis": "fix_x", "midplane": "fix_y", "side": "permeable", "end": "permeable"}
-        else:
-            mesh = geo.cylinder_eighth(R, H2, maxh=p["maxh"], boundary_maxh=p["boundary_maxh"])
-            bcs = {"x0": "fix_x", "y0": "fix_y", "z0": "fix_z", "side": "permeable",
-                   "end": "permeable"}
-        sim = Simulation(mesh, model, p["model"], bcs, prot, out=out, vtk=vtk, quiet=quiet,
+            return mesh, bcs, (0.0, 0.0), (R, H2)
+        mesh = geo.cylinder_eighth(R, H2, maxh=p["maxh_3d"], boundary_maxh=p["boundary_maxh_3d"],
+                                   boundary_layer=_layers(p, p["layers_3d"]))
+        bcs = {"x0": "fix_x", "y0": "fix_y", "z0": "fix_z", "side": "permeable",
+               "end": "permeable"}
+        return mesh, bcs, (0.0, 0.0, 0.0), (R, 0.0, H2)
+
+    def protocol(self, p, sc):
+        low, high = salt_bath(p["c_low"]), salt_bath(p["c_high"])
+        return Protocol.cycle(low, high, low, sc.time_from_h(p["hours_high"]),
+                              sc.time_from_h(p["hours_low"]), p["cycles"])
+
+    def simulate(self, p, kind=None, out=None, vtk=False, quiet=True, snapshots=True):
+        """One model's run; ``sim.series('t_h')``, ``sim.series('volume_ratio')``;
+        ``sim.snapshots``: {hours: (deformed section points, J)} at the Fig. 6 times."""
+        kind = kind or (p["model"] if p["model"] != "both" else "axisymmetric")
+        model = self.model(p)
+        sc = model.scales
+        mesh, bcs, centre, corner = self.mesh(p, kind)
+        prot = self.protocol(p, sc)
+        sim = Simulation(mesh, model, kind, bcs, prot, out=out, vtk=vtk, quiet=quiet,
                          rtol=p["rtol"], atol_u=p["atol_u"], atol_mu=p["atol_mu"],
-                         dt0=sc.time_from_s(p["dt0_s"]), name="cylinder")
+                         dt0=sc.time_from_s(p["dt0_s"]), newton_tol=p["newton_tol"],
+                         name=f"cylinder_{kind}")
         dry_volume = sim.problem.integrate(1.0)
         sim.probes["t_h"] = lambda s: sc.time_to_h(s.t)
         sim.probes["volume_ratio"] = lambda s: s.standard_values_cache["volume"] / dry_volume
         sim.probes["volume_ratio_prepared"] = lambda s: s.probes["volume_ratio"](s) / J_PREPARED
-        sim.snapshots = {}
+        J = sim.problem.state_cf(sim.problem.gf)["J"]
+        points = {"centre": mesh(*centre), "corner": mesh(*corner)}
+        sim.snapshots, sim.snapshot_J = {}, {}
         t_end = prot.jump_times[-1] + sc.time_from_h(p["hours_low"])
         t_snap = [sc.time_from_h(h) for h in SNAPSHOTS_H if sc.time_from_h(h) < t_end]
 
         def snapshot(s, t):
             if snapshots and any(abs(t - ts) <= 1e-9 * max(1.0, ts) for ts in t_snap):
-                s.snapshots[round(sc.time_to_h(t), 6)] = self._section_J(s)
+                h = round(sc.time_to_h(t), 6)
+                s.snapshots[h] = self._section_J(s)
+                s.snapshot_J[h] = {k: float(J(mp)) for k, mp in points.items()}
 
         sim.run(t_end, t_out=t_snap + prot.jump_times[1:], on_output=snapshot)
         return sim
 
     @staticmethod
     def _section_J(sim):
-        """Deformed positions and J at the vertices of the (r, z) section (or z = 0 face in 3D)."""
+        """Deformed positions and J at the vertices of the (r, z) section (y = 0 face in 3D)."""
         mesh = sim.mesh
         u = sim.problem.gf.components[0]
         J = sim.problem.state_cf(sim.problem.gf)["J"]
@@ -107,44 +166,86 @@ class Cylinder(Scene):
                 continue
             mp = mesh(*p)
             d = u(mp)
-            if mesh.dim == 2:
-                pts.append((p[0] + d[0], p[1] + d[1]))
-            else:
-                pts.append((p[0] + d[0], p[2] + d[2]))
+            pts.append((p[0] + d[0], p[-1] + d[-1]))
             vals.append(J(mp))
         return np.array(pts), np.array(vals)
 
+    # ------------------------------------------------------------------------------------
     def run(self, p, out, *, vtk=True, quiet=True):
-        sim = self.simulate(p, out=out, vtk=vtk, quiet=quiet)
-        model = sim.model
+        kinds = MODELS if p["model"] == "both" else (p["model"],)
+        model = self.model(p)
         J_low = solve_equilibrium(model, salt_bath(p["c_low"])).J
         J_high = solve_equilibrium(model, salt_bath(p["c_high"])).J
-        th, V = sim.series("t_h"), sim.series("volume_ratio")
-        jumps_h = [model.scales.time_to_h(t) for t in sim.protocol.jump_times]
-        ends = {}
-        for k, tj in enumerate(jumps_h[1:] + [th[-1]]):     # value just before each change
-            i = int(np.argmin(abs(th - tj)))
-            ends[f"end_of_segment_{k + 1}_h{tj:g}"] = float(V[i])
-        s = sim.summary
-        s.update({"settings": p, "J_equilibrium_low": J_low, "J_equilibrium_high": J_high,
-                  "volume_ratio_initial": float(V[0]), "volume_ratio_final": float(V[-1]),
-                  "volume_ratio_min": float(V.min()), "volume_ratio_max": float(V.max()),
-                  "segment_end_values": ends})
-        write_json(os.path.join(out, "summary.json"), s)
-        self.figures(sim, out, J_low, J_high)
-        return s
-
-    def figures(self, sim, out, J_low, J_high):
-        from ..plotting import plt
+        sims, summaries = {}, {}
+        for kind in kinds:
+            sub = out if len(kinds) == 1 else os.path.join(out, kind)
+            sim = self.simulate(p, kind, out=sub, vtk=vtk, quiet=quiet)
+            s = sim.summary
+            s.update({"settings": p, "J_equilibrium_low": J_low, "J_equilibrium_high": J_high},
+                     **self.numbers(sim, p))
+            write_json(os.path.join(sub, "summary.json"), s)
+            self.fig6(sim, sub)
+            sims[kind], summaries[kind] = sim, s
+        if len(kinds) == 1:
+            summary = summaries[kinds[0]]
+        else:
+            summary = {"models": summaries, **self.compare(sims["axisymmetric"], sims["3d"])}
+            write_json(os.path.join(out, "summary.json"), summary)
+        self.fig7(sims, out, J_low, J_high)
         from ..cli import cmd_equilibrium   # Fig. 5 belongs to this benchmark's figure set
         import argparse
         cmd_equilibrium(argparse.Namespace(out=out, c_min=1.0, c_max=1000.0, n=61,
                                            prepared_J=J_PREPARED, quiet=True))
+        return summary
+
+    def numbers(self, sim, p):
+        """End-of-segment volumes, the repeat of the cycles and who leads in Fig. 6."""
         th, V = sim.series("t_h"), sim.series("volume_ratio")
+        jumps_h = [sim.model.scales.time_to_h(t) for t in sim.protocol.jump_times]
+        ends = [float(V[int(np.argmin(abs(th - tj)))]) for tj in jumps_h[1:] + [th[-1]]]
+        period = p["hours_high"] + p["hours_low"]
+        repeat = None
+        if p["cycles"] >= 2:       # cycle 2 against cycle 1 at the same phase
+            second = th >= period
+            V1 = np.interp(th[second] - period, th, V)
+            repeat = float(np.max(np.abs(V[second] - V1) / V1))
+        # Fig. 6: the corner leads when its J has moved further toward the new bath's value
+        # than the centre's since the transfer (0 h → 3.97 h shrinking, 23.85 h → 24.25 h
+        # swelling); the centre starts elsewhere (it swells while the surface shrinks)
+        lead = {}
+        snapJ = sim.snapshot_J
+        for h0, h, phase, sign in ((0.0, 3.97, "shrinking", -1), (23.85, 24.25, "swelling", 1)):
+            if h0 in snapJ and h in snapJ:
+                dc = snapJ[h]["centre"] - snapJ[h0]["centre"]
+                de = snapJ[h]["corner"] - snapJ[h0]["corner"]
+                lead[phase] = {"from_h": h0, "t_h": h, "J_centre": snapJ[h]["centre"],
+                               "J_corner": snapJ[h]["corner"], "dJ_centre": dc, "dJ_corner": de,
+                               "corner_leads": bool(sign * de > sign * dc)}
+        return {"volume_ratio_initial": float(V[0]), "volume_ratio_final": float(V[-1]),
+                "volume_ratio_min": float(V.min()), "volume_ratio_max": float(V.max()),
+                "segment_end_volume_ratio": ends, "cycle_repeat_max_rel_diff": repeat,
+                "snapshot_J": {str(h): v for h, v in snapJ.items()}, "corner_lead": lead}
+
+    @staticmethod
+    def compare(axi, full):
+        """Max relative difference of V/V_dry, 3d against axisymmetric, on the 3d's steps."""
+        th, V = full.series("t_h"), full.series("volume_ratio")
+        Va = np.interp(th, axi.series("t_h"), axi.series("volume_ratio"))
+        return {"max_rel_diff_3d_vs_axisymmetric": float(np.max(np.abs(V - Va) / Va)),
+                "ndof": {"axisymmetric": axi.problem.ndof, "3d": full.problem.ndof},
+                "elements": {"axisymmetric": axi.mesh.ne, "3d": full.mesh.ne},
+                "wall_s": {"axisymmetric": axi.wall, "3d": full.wall},
+                "cost_ratio_3d_over_axisymmetric": full.wall / axi.wall}
+
+    # ------------------------------------------------------------------------------------
+    @staticmethod
+    def fig7(sims, out, J_low, J_high):
+        from ..plotting import plt
         fig, ax = plt.subplots(figsize=(6, 4))
-        ax.plot(th, V, "-", label=f"{sim.problem.kin.name}")
+        for (kind, sim), style in zip(sims.items(), ("-", "--")):
+            ax.plot(sim.series("t_h"), sim.series("volume_ratio"), style, label=kind)
         ax.axhline(J_low, color="0.5", ls=":", lw=1, label=f"J(c_low) = {J_low:.2f}")
-        ax.axhline(J_high, color="0.5", ls="--", lw=1, label=f"J(c_high) = {J_high:.2f}")
+        ax.axhline(J_high, color="0.5", ls="-.", lw=1, label=f"J(c_high) = {J_high:.2f}")
         ax.set_xlabel("t [h]")
         ax.set_ylabel("V / V_dry")
         ax.set_title("Fig. 7: volume under cycling")
@@ -152,29 +253,34 @@ class Cylinder(Scene):
         fig.tight_layout()
         fig.savefig(os.path.join(out, "fig7.png"), dpi=130)
         plt.close(fig)
+
+    @staticmethod
+    def fig6(sim, out):
         snaps = sim.snapshots
-        if snaps:
-            import matplotlib.tri as mtri
-            vmin = min(v.min() for _, v in snaps.values())
-            vmax = max(v.max() for _, v in snaps.values())
-            fig, axes = plt.subplots(1, len(snaps), figsize=(3 * len(snaps), 4.2), squeeze=False)
-            for ax, (h, (pts, vals)) in zip(axes[0], sorted(snaps.items())):
-                tri = mtri.Triangulation(pts[:, 0], pts[:, 1])
-                im = ax.tripcolor(tri, vals, shading="gouraud", vmin=vmin, vmax=vmax, cmap="viridis")
-                ax.set_aspect("equal")
-                ax.set_title(f"t = {h:g} h", fontsize=9)
-                ax.set_xlabel("r [mm]")
-            axes[0][0].set_ylabel("z [mm]")
-            fig.colorbar(im, ax=list(axes[0]), label="swelling ratio J")
-            fig.suptitle("Fig. 6: J on the (r, z) section, deformed")
-            fig.savefig(os.path.join(out, "fig6.png"), dpi=130)
-            plt.close(fig)
-            with open(os.path.join(out, "fig6.csv"), "w", newline="") as f:
-                w = csv.writer(f)
-                w.writerow(["t_h", "r_mm", "z_mm", "J"])
-                for h, (pts, vals) in sorted(snaps.items()):
-                    for (r, z), J in zip(pts, vals):
-                        w.writerow([h, f"{r:.6g}", f"{z:.6g}", f"{J:.6g}"])
+        if not snaps:
+            return
+        import matplotlib.tri as mtri
+        from ..plotting import plt
+        vmin = min(v.min() for _, v in snaps.values())
+        vmax = max(v.max() for _, v in snaps.values())
+        fig, axes = plt.subplots(1, len(snaps), figsize=(3 * len(snaps), 4.2), squeeze=False)
+        for ax, (h, (pts, vals)) in zip(axes[0], sorted(snaps.items())):
+            tri = mtri.Triangulation(pts[:, 0], pts[:, 1])
+            im = ax.tripcolor(tri, vals, shading="gouraud", vmin=vmin, vmax=vmax, cmap="viridis")
+            ax.set_aspect("equal")
+            ax.set_title(f"t = {h:g} h", fontsize=9)
+            ax.set_xlabel("r [mm]")
+        axes[0][0].set_ylabel("z [mm]")
+        fig.colorbar(im, ax=list(axes[0]), label="swelling ratio J")
+        fig.suptitle(f"Fig. 6: J on the mid (r, z) section, deformed ({sim.problem.kin.name})")
+        fig.savefig(os.path.join(out, "fig6.png"), dpi=130)
+        plt.close(fig)
+        with open(os.path.join(out, "fig6.csv"), "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["t_h", "r_mm", "z_mm", "J"])
+            for h, (pts, vals) in sorted(snaps.items()):
+                for (r, z), J in zip(pts, vals):
+                    w.writerow([h, f"{r:.6g}", f"{z:.6g}", f"{J:.6g}"])
 
 
 SCENE = Cylinder()

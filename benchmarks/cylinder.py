@@ -1,0 +1,187 @@
+"""Issue 6 (cylinder benchmark, paper Sec. 5.2, Figs. 5–7): the studies behind the presets.
+
+Run:  /opt/venv/bin/python benchmarks/cylinder.py [--skip-3d] [--quick]
+Writes benchmarks/cylinder.md (tables of what was measured), CSV and PNG into
+benchmarks/results/cylinder/.
+
+A. mesh (axisymmetric): one 24 h bath at 0.2 M + 1 h back at 0.05 M, each mesh against the
+   finest (error = max_t |V − V_ref| / V_ref on the reference's steps);
+B. time tolerance on the default mesh, same protocol;
+C. the default run (`ngsgel run cylinder`: 2 cycles, 96 h): wall, steps, end-of-bath volumes,
+   cycle-to-cycle repeat, who leads in Fig. 6;
+D. the long-time limits: one 5000 h bath each way against the equilibrium solver;
+E. the 3D 1/8 model against the axisymmetric section (2 cycles), cost ratio.
+Times: wall (perf_counter) and CPU (process_time); the load average is recorded (other jobs
+may share the 2 cores).
+"""
+import argparse
+import os
+import pathlib
+import sys
+import time
+
+import numpy as np
+
+from _report import LINES, out, table, e   # noqa: E402  (benchmarks/ is on sys.path)
+
+HERE = pathlib.Path(__file__).resolve().parent
+RESULTS = HERE / "results" / "cylinder"
+from ngsgel import solve_equilibrium, salt_bath   # noqa: E402
+from ngsgel.scenes import cylinder as cy           # noqa: E402
+import ngsolve                                     # noqa: E402
+
+S = cy.SCENE
+STUDY = {"cycles": 1, "hours_high": 24.0, "hours_low": 1.0}
+MESHES = {   # name: settings (axisymmetric); "ref" is the reference of study A
+    "coarse": {"maxh": 1.2, "boundary_maxh": 0.5, "layers": 4, "layer_growth": 2.5},
+    "default": {},
+    "fine": {"maxh": 0.4, "boundary_maxh": 0.1, "layers": 10, "layer0": 0.002,
+             "layer_growth": 1.6, "layer_max": 0.05},
+    "ref": {"maxh": 0.25, "boundary_maxh": 0.05, "layers": 14, "layer0": 0.001,
+            "layer_growth": 1.5, "layer_max": 0.025, "rtol": 1e-3, "atol_u": 1e-4,
+            "atol_mu": 1e-4, "dt0_s": 0.05},
+}
+
+
+def load():
+    with open("/proc/loadavg") as f:
+        return " ".join(f.read().split()[:3])
+
+
+def run(over, kind="axisymmetric", preset="paper"):
+    p = S.resolve(preset, over)
+    w, c = time.perf_counter(), time.process_time()
+    sim = S.simulate(p, kind, snapshots=over.get("cycles", p["cycles"]) >= 1)
+    w, c = time.perf_counter() - w, time.process_time() - c
+    st = sim.stepper.stats
+    return {"p": p, "sim": sim, "wall": w, "cpu": c, "ndof": sim.problem.ndof,
+            "ne": sim.mesh.ne, "steps": st.accepted, "its": st.newton_iterations,
+            "rejected": st.rejected_error + st.rejected_newton,
+            "t": sim.series("t_h"), "V": sim.series("volume_ratio")}
+
+
+def err(r, ref):
+    Vi = np.interp(ref["t"], r["t"], r["V"])
+    return float(np.max(np.abs(Vi - ref["V"]) / ref["V"]))
+
+
+def save_csv(name, runs):
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    with open(RESULTS / f"{name}.csv", "w") as f:
+        f.write("run,t_h,volume_ratio\n")
+        for k, r in runs.items():
+            for t, v in zip(r["t"], r["V"]):
+                f.write(f"{k},{t:.8g},{v:.10g}\n")
+
+
+def plot(name, runs, title):
+    from ngsgel.plotting import plt
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for k, r in runs.items():
+        ax.plot(r["t"], r["V"], label=k)
+    ax.set_xlabel("t [h]")
+    ax.set_ylabel("V / V_dry")
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(RESULTS / f"{name}.png", dpi=120)
+    plt.close(fig)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--skip-3d", action="store_true")
+    ap.add_argument("--quick", action="store_true", help="skip the reference mesh of A")
+    a = ap.parse_args()
+    out("# Benchmark 2: cylinder under cyclic ionic strength — measured")
+    out()
+    out(f"NGSolve {ngsolve.__version__}, {os.cpu_count()} cores; load average at start {load()}. "
+        f"Regenerate: `/opt/venv/bin/python benchmarks/cylinder.py`.")
+    out()
+    model = S.model(S.resolve())
+    J_low = solve_equilibrium(model, salt_bath(50.0)).J
+    J_high = solve_equilibrium(model, salt_bath(200.0)).J
+    out(f"Equilibrium solver: J(50 mM) = {J_low:.6f}, J(200 mM) = {J_high:.6f}.")
+    out()
+
+    out("## A. Mesh (axisymmetric), 24 h at 0.2 M then 1 h at 0.05 M")
+    out()
+    runs = {k: run(dict(STUDY, **m)) for k, m in MESHES.items() if not (a.quick and k == "ref")}
+    ref = runs.get("ref", runs["fine"])
+    rows = [[k, r["ne"], r["ndof"], r["steps"], r["its"], r["rejected"], f"{r['wall']:.1f}",
+             f"{r['cpu']:.1f}", e(err(r, ref)) if r is not ref else "reference"]
+            for k, r in runs.items()]
+    table(["mesh", "elements", "dofs", "steps", "Newton", "rejected", "wall s", "CPU s",
+           "max rel error of V"], rows)
+    save_csv("mesh", runs)
+    plot("mesh", runs, "mesh study, axisymmetric")
+
+    out("## B. Time tolerance (default mesh)")
+    out()
+    tol = {"rtol 1e-2 (default)": runs["default"],
+           "rtol 1e-3": run(dict(STUDY, rtol=1e-3, atol_u=1e-4, atol_mu=1e-4, dt0_s=0.05)),
+           "rtol 3e-2": run(dict(STUDY, rtol=3e-2, atol_u=3e-3, atol_mu=3e-3))}
+    tref = tol["rtol 1e-3"]
+    table(["tolerance", "steps", "Newton", "wall s", "max rel diff to rtol 1e-3"],
+          [[k, r["steps"], r["its"], f"{r['wall']:.1f}",
+            e(err(r, tref)) if r is not tref else "-"] for k, r in tol.items()])
+
+    out("## C. Default run: `ngsgel run cylinder` (axisymmetric, 2 cycles, 96 h)")
+    out()
+    d = run({})
+    nums = S.numbers(d["sim"], d["p"])
+    out(f"wall {d['wall']:.1f} s (CPU {d['cpu']:.1f} s), {d['ne']} elements, {d['ndof']} dofs, "
+        f"{d['steps']} steps, {d['its']} Newton iterations ({d['its'] / d['steps']:.2f} per "
+        f"step), {d['rejected']} rejected; load {load()}.")
+    out()
+    ends = nums["segment_end_volume_ratio"]
+    table(["", "0.2 M, 24 h", "0.05 M, 48 h", "0.2 M, 72 h", "0.05 M, 96 h"],
+          [["V/V_dry at the end"] + [f"{v:.3f}" for v in ends],
+           ["equilibrium J"] + [f"{J_high:.3f}", f"{J_low:.3f}"] * 2])
+    out(f"V/V_dry(0) = {nums['volume_ratio_initial']:.6f} (J(50 mM) = {J_low:.6f}). "
+        f"Cycle 2 against cycle 1 (same phase): max rel diff "
+        f"{e(nums['cycle_repeat_max_rel_diff'])}.")
+    out()
+    rows = [[ph, f"{v['from_h']:g} → {v['t_h']:g}", f"{v['J_centre']:.2f}",
+             f"{v['dJ_centre']:+.2f}", f"{v['J_corner']:.2f}", f"{v['dJ_corner']:+.2f}",
+             v["corner_leads"]] for ph, v in nums["corner_lead"].items()]
+    table(["Fig. 6", "t [h]", "J centre", "ΔJ centre", "J corner (r = R, z = H/2)",
+           "ΔJ corner", "corner leads"], rows)
+
+    out("## D. Long-time limits: one 5000 h bath each way (default mesh)")
+    out()
+    lr = run({"cycles": 1, "hours_high": 5000.0, "hours_low": 5000.0})
+    lend = S.numbers(lr["sim"], lr["p"])["segment_end_volume_ratio"]
+    table(["bath", "V/V_dry at the end", "equilibrium J", "rel diff", "steps"],
+          [["0.2 M", f"{lend[0]:.5f}", f"{J_high:.5f}", e(abs(lend[0] / J_high - 1)), lr["steps"]],
+           ["0.05 M", f"{lend[1]:.5f}", f"{J_low:.5f}", e(abs(lend[1] / J_low - 1)), ""]])
+    t99 = None
+    above = np.nonzero(np.abs(lr["V"] - J_high) > 0.01 * (J_low - J_high))[0]
+    if len(above):
+        t99 = lr["t"][min(above[-1] + 1, len(lr["t"]) - 1)] if lr["t"][above[-1]] < 5000 else None
+    out(f"Time to get within 1 % of the 0.2 M equilibrium (of the change): "
+        f"{t99:.0f} h." if t99 else "")
+    out()
+
+    allruns = {"axisymmetric (default)": d}
+    if not a.skip_3d:
+        out("## E. 3D 1/8 model (default 3d mesh) against the axisymmetric section, 24 h + 1 h")
+        out()
+        f3 = run(dict(STUDY), kind="3d")
+        a0 = runs["default"]
+        table(["model", "elements", "dofs", "steps", "Newton", "wall s", "CPU s",
+               "max rel diff to the axisymmetric reference"],
+              [[k, r["ne"], r["ndof"], r["steps"], r["its"], f"{r['wall']:.1f}",
+                f"{r['cpu']:.1f}", e(err(r, ref))] for k, r in (("axisymmetric", a0), ("3d", f3))])
+        out(f"3d vs axisymmetric (default meshes): max rel diff of V/V_dry "
+            f"{e(S.compare(a0['sim'], f3['sim'])['max_rel_diff_3d_vs_axisymmetric'])}; "
+            f"cost ratio (wall) {f3['wall'] / a0['wall']:.1f}, (CPU) {f3['cpu'] / a0['cpu']:.1f}.")
+        out()
+    save_csv("cycles", allruns)
+    plot("cycles", allruns, "Fig. 7: two cycles")
+    out(f"Load average at the end: {load()}.")
+    (HERE / "cylinder.md").write_text("\n".join(LINES) + "\n")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

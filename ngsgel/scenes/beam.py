@@ -1,0 +1,305 @@
+"""Benchmark 4: beam bending in reversed directions due to cross-diffusion (paper Sec. 5.4,
+Figs. 11–12).
+
+A beam of the Table 1 gel, dry width W in Y (the bending direction, the length unit: L0 = W),
+depth in X, length along Z; only the face Y = W is permeable, all faces are traction free
+apart from the support: u_z = 0 on the bottom face Z = 0 and u_y = 0 on its edge at Y = 0 (a
+uniform swelling or shrinking keeps the left face at Y = 0, so a straight beam has u2 = 0).
+Equilibrated with c_ion NaCl, the bath becomes ratio·c_ion at t = 0+ (paper: 0.2 → 0.24 M).
+Probe: u2 = Y displacement of the top-left corner (Y = 0, Z = length) over W, against
+t = D1 t / W².  u2 < 0 is "left" (away from the permeable face).
+
+``model=plane_strain`` (default, the fast path): the Y–Z section, X stretch held at the dry
+value 1 (plane strain, as the paper's axon); ``model=3d``: the paper's beam, half of it in X
+(symmetry plane X = 0, u2 taken at the free corner X = depth/2).  Both on structured meshes
+graded toward the permeable face (benchmarks/beam.md: convergence and the comparison).
+"""
+import csv
+import os
+import time
+
+import numpy as np
+
+from ..inputs import Model, table1_gel, nacl, salt_bath
+from ..protocol import Protocol
+from ..simulation import Simulation
+from ..equilibrium import solve_equilibrium
+from ..curves import extremum
+from .._blas import single_blas_thread
+from ._base import Scene, Setting, write_json
+
+D1 = 4.69e-8   # m²/s, Table 1
+SERIES = ("t", "u2_over_W")
+
+
+def model_for(d, cross_diffusion=True, W_mm=1.0):
+    """Table 1 gel with Na+/Cl− of diffusivity d·D1; lengths in units of the dry width W."""
+    return Model(table1_gel(D1=D1), nacl(d * D1, d * D1), L0=W_mm * 1e-3,
+                 cross_diffusion=cross_diffusion)
+
+
+def sign_sequence(u, floor):
+    """Signs ("-" left, "+" right) of the successive extrema of the sampled curve ``u`` whose
+    size exceeds ``floor``: the local extrema, those below the floor dropped and neighbours of
+    one sign merged (e.g. "-+" for left, then right, then back to straight)."""
+    u = np.asarray(u, float)
+    signs = []
+    for i in range(1, len(u) - 1):
+        turning = (u[i] - u[i - 1]) * (u[i + 1] - u[i]) <= 0 and u[i] != u[i - 1]
+        if turning and abs(u[i]) > floor:
+            s = "-" if u[i] < 0 else "+"
+            if not signs or signs[-1] != s:
+                signs.append(s)
+    return "".join(signs)
+
+
+class _Tracker:
+    """Called after every accepted step: keeps the deformed section at the leftmost and
+    rightmost moments, writes VTK when t passes the next output time, decides the stop
+    (|u2| < settle on two steps in a row after the beam has bent, and the volume within
+    ``settle`` of the final equilibrium)."""
+
+    def __init__(self, scene, p, V_inf, vtk_times):
+        self.scene, self.p, self.V_inf = scene, p, V_inf
+        self.vtk_times = list(vtk_times)
+        self.snap = {}            # "left"/"right" -> (t, u2, points, J, cells)
+        self.u_min, self.u_max = 0.0, 0.0
+
+    def __call__(self, sim):
+        r = sim.rows[-1]
+        u = r["u2_over_W"]
+        if u < self.u_min:
+            self.u_min = u
+            self.snap["left"] = (sim.t, u) + self.scene.section(sim)
+        if u > self.u_max:
+            self.u_max = u
+            self.snap["right"] = (sim.t, u) + self.scene.section(sim)
+        while self.vtk_times and sim.t >= self.vtk_times[0]:
+            self.vtk_times.pop(0)
+            if sim.vtk_on and sim.out:
+                sim.write_vtk(sim.t)
+        return self.settled(sim)
+
+    def settled(self, sim):
+        s = self.p["settle"]
+        if len(sim.rows) < 3 or max(-self.u_min, self.u_max) < 100 * s:
+            return False
+        vol = sim.standard_values_cache["volume"]
+        return (abs(sim.rows[-1]["u2_over_W"]) < s and abs(sim.rows[-2]["u2_over_W"]) < s
+                and abs(vol / self.V_inf - 1.0) < s)
+
+
+class Beam(Scene):
+    name = "beam"
+    title = "beam bending reversed by cross-diffusion (paper Sec. 5.4, Figs. 11-12)"
+    settings = {
+        "model": Setting("plane_strain", "", "plane_strain: Y-Z section, X stretch 1 (fast "
+                         "path); 3d: the beam, half in X", choices=("plane_strain", "3d")),
+        "c_ion": Setting(200.0, "mM", "initial NaCl concentration", low=1e-3, high=5000.0),
+        "ratio": Setting(1.2, "-", "bath salt factor at t = 0+", low=1e-3, high=1e3),
+        "d": Setting(1e-3, "-", "D_ion / D1 (both ions)", low=1e-6, high=1e3),
+        "cross_diffusion": Setting(True, "", "Maxwell-Stefan solvent-ion drag"),
+        "W_mm": Setting(1.0, "mm", "dry width W in Y (the length unit; only SI outputs "
+                        "depend on it)", low=1e-6, high=1e4),
+        "depth": Setting(1.0, "W", "dry depth in X (3d)", low=1e-3, high=1e3),
+        "length": Setting(10.0, "W", "dry length in Z", low=1e-2, high=1e3),
+        "ny": Setting(30, "", "cells across the width, geometric toward Y = W", low=2,
+                      high=10000),
+        "grading": Setting(2000.0, "", "largest / smallest cell across the width", low=1.0,
+                           high=1e8),
+        "nz": Setting(10, "", "uniform cells along the length", low=1, high=10000),
+        "nx": Setting(1, "", "uniform cells across the half depth (3d)", low=1, high=1000),
+        "rtol": Setting(1e-3, "", "relative time-error tolerance", low=1e-10, high=0.5),
+        "atol_u": Setting(1e-4, "W", "absolute displacement tolerance", low=1e-14, high=1.0),
+        "atol_mu": Setting(1e-3, "kT", "absolute chemical-potential tolerance", low=1e-14,
+                           high=1.0),
+        "dt0": Setting(1e-6, "W^2/D1", "first step after the jump", low=1e-16, high=1.0),
+        "t_end": Setting(1e7, "W^2/D1", "latest end time (runs stop when straight again)",
+                         low=1e-12, high=1e12),
+        "settle": Setting(1e-4, "W", "stop when |u2| < settle on two steps and the volume is "
+                          "within settle (relative) of the final equilibrium", low=1e-12,
+                          high=1e-2),
+        "sign_floor": Setting(1e-3, "W", "extrema smaller than this do not count in the sign "
+                              "sequence (the first step's discretisation bump is ~5 smallest "
+                              "cells, 6e-4 W at the default mesh)", low=0.0, high=1.0),
+        "n_vtk": Setting(25, "", "VTK frames, log-spaced in 1e-3 ... 1e5 (written at the "
+                         "first step past each time: no extra steps)", low=0, high=10000),
+        "figures": Setting(True, "", "also run without cross-diffusion (reference curve)"),
+    }
+    # benchmarks/beam.md: mesh / tolerance convergence behind these choices
+    presets = {"fast": {"ny": 12, "grading": 1e4, "nz": 2, "rtol": 3e-3, "atol_u": 3e-4,
+                        "atol_mu": 3e-3, "figures": False},
+               "paper": {}}
+
+    # ------------------------------------------------------------------------------------
+    def mesh(self, p):
+        """(mesh, kinematics, bcs, tip point coordinates)."""
+        from ..geometries._beam import beam_section_structured, beam3d_structured
+        L = p["length"]
+        if p["model"] == "plane_strain":
+            mesh = beam_section_structured(1.0, L, p["ny"], p["nz"], p["grading"])
+            bcs = {"bottom": "fix_y", "right": "permeable", "support": "fix_x"}
+            return mesh, "plane_strain", bcs, (0.0, L)
+        mesh = beam3d_structured(1.0, p["depth"], L, p["nx"], p["ny"], p["nz"], p["grading"])
+        bcs = {"bottom": "fix_z", "right": "permeable", "support": "fix_y", "xsym": "fix_x"}
+        return mesh, "3d", bcs, (0.5 * p["depth"], 0.0, L)
+
+    def simulate(self, p, out=None, vtk=False, quiet=True):
+        """One run until the beam is straight again (or t_end); ``sim.tracker.snap`` holds the
+        deformed section at the leftmost / rightmost moments."""
+        with single_blas_thread():
+            return self._simulate(p, out, vtk, quiet)
+
+    def _simulate(self, p, out, vtk, quiet):
+        model = model_for(p["d"], p["cross_diffusion"], p["W_mm"])
+        before, after = salt_bath(p["c_ion"]), salt_bath(p["ratio"] * p["c_ion"])
+        mesh, kin, bcs, tip = self.mesh(p)
+        tip_point = mesh(*tip)
+        # the left face stays at Y = 0 in the homogeneous states: u2 is u_Y itself
+
+        def u2(sim):
+            return sim.problem.gf.components[0](tip_point)[0 if mesh.dim == 2 else 1]
+
+        sim = Simulation(mesh, model, kin, bcs, Protocol.step(before, after),
+                         probes={"u2_over_W": u2}, out=out, vtk=vtk, quiet=quiet,
+                         rtol=p["rtol"], atol_u=p["atol_u"], atol_mu=p["atol_mu"],
+                         dt0=p["dt0"], name="beam")
+        eq1 = solve_equilibrium(model, sim.baths[id(after)], sim.problem.kin)
+        V_inf = eq1.J * sim.problem.integrate(1.0)
+        vtk_times = np.logspace(-3, 5, p["n_vtk"]) if p["n_vtk"] else []
+        sim.tracker = _Tracker(self, p, V_inf, vtk_times)
+        sim.eq1 = eq1
+        sim.run(p["t_end"], stop_when=sim.tracker)
+        return sim
+
+    @staticmethod
+    def section(sim):
+        """(deformed vertex coordinates in the Y-Z plane, J there, cells) of the 2D mesh, or
+        of the 3D mesh's free face X = depth/2 (quadrilaterals as vertex index lists)."""
+        from ngsolve import BND
+        mesh = sim.mesh
+        u = sim.problem.gf.components[0]
+        J = sim.problem.state_cf(sim.problem.gf)["J"]
+        pts = np.array([v.point for v in mesh.vertices])
+        if mesh.dim == 2:
+            keep = np.arange(len(pts))
+            cells = [[v.nr for v in el.vertices] for el in mesh.Elements()]
+        else:
+            xmax = pts[:, 0].max()
+            keep = np.nonzero(abs(pts[:, 0] - xmax) < 1e-9)[0]
+            index = {int(k): i for i, k in enumerate(keep)}
+            cells = []
+            for el in mesh.Elements(BND):
+                vs = [v.nr for v in el.vertices]
+                if all(v in index for v in vs):
+                    cells.append([index[v] for v in vs])
+        P = pts[keep]
+        mips = [mesh(*q) for q in P]
+        disp = np.array([u(m) for m in mips])
+        vals = np.array([J(m) for m in mips])
+        if mesh.dim == 2:
+            yz = P + disp
+        else:
+            yz = P[:, 1:] + disp[:, 1:]
+        return yz, vals, cells
+
+    # ------------------------------------------------------------------------------------
+    @staticmethod
+    def numbers(t, u, floor):
+        """u2_min, u2_max (parabola-refined, with times), the sign sequence of the extrema and
+        the final value."""
+        t_min, u_min = extremum(t, u, "min")
+        t_max, u_max = extremum(t, u, "max")
+        return {"u2_min": min(u_min, 0.0), "t_u2_min": t_min if u_min < 0 else 0.0,
+                "u2_max": max(u_max, 0.0), "t_u2_max": t_max if u_max > 0 else 0.0,
+                "signs": sign_sequence(u, floor), "u2_final": float(u[-1]),
+                "t_final": float(t[-1])}
+
+    def run(self, p, out, *, vtk=True, quiet=True):
+        wall0, cpu0 = time.perf_counter(), time.process_time()
+        sim = self.simulate(p, out=out, vtk=vtk, quiet=quiet)
+        t, u = sim.series("t"), sim.series("u2_over_W")
+        s = sim.summary
+        s.update({"settings": p, "J_initial": sim.eq0.J, "J_final_equilibrium": sim.eq1.J,
+                  "settled": bool(sim.tracker.settled(sim)), "fem_wall_s": sim.wall})
+        s.update(self.numbers(t, u, p["sign_floor"]))
+        curves = {p["cross_diffusion"]: (t, u)}
+        if p["figures"]:
+            q = dict(p, cross_diffusion=not p["cross_diffusion"])
+            sim2 = self.simulate(q)
+            t2, u2 = sim2.series("t"), sim2.series("u2_over_W")
+            curves[q["cross_diffusion"]] = (t2, u2)
+            key = "cross" if q["cross_diffusion"] else "no_cross"
+            s[key] = self.numbers(t2, u2, p["sign_floor"])
+        self.write_series(sim, out)
+        self.figure_curves(curves, p, os.path.join(out, "u2.png"))
+        self.figure_deformed(sim.tracker.snap, p, os.path.join(out, "deformed.png"))
+        s["wall_total_s"] = time.perf_counter() - wall0
+        s["cpu_total_s"] = time.process_time() - cpu0
+        write_json(os.path.join(out, "summary.json"), s)
+        return s
+
+    @staticmethod
+    def write_series(sim, out):
+        """series.csv: the issue's columns first, then the simulation's own."""
+        cols = list(SERIES) + [c for c in sim.columns if c not in SERIES]
+        with open(os.path.join(out, "series.csv"), "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(cols)
+            for r in sim.rows:
+                w.writerow([f"{float(r[c]):.12g}" for c in cols])
+
+    # ------------------------------------------------------------------------------------
+    @staticmethod
+    def figure_curves(curves, p, path, title=None):
+        """u2/W against t; ``curves``: label or cross-diffusion flag -> (t, u)."""
+        from ..plotting import plt
+        fig, ax = plt.subplots(figsize=(6, 4))
+        for j, (key, (t, u)) in enumerate(curves.items()):
+            if isinstance(key, bool):
+                key = "with cross-diffusion" if key else "without cross-diffusion"
+            ls = "--" if "without" in key else "-"
+            ax.semilogx(t[1:], u[1:], ls, color=f"C{j}", label=key)
+        ax.axhline(0, color="0.6", lw=0.8)
+        ax.set_xlabel("D1 t / W²")
+        ax.set_ylabel("u2 / W")
+        ax.set_title(title or f"{p['model']}: c = {p['c_ion']:g} mM → {p['ratio']:g}×, "
+                     f"d = {p['d']:g}", fontsize=9)
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(path, dpi=130)
+        plt.close(fig)
+
+    @staticmethod
+    def figure_deformed(snap, p, path):
+        """The deformed beam (Y-Z section, colour: J) at the leftmost and rightmost moments."""
+        from ..plotting import plt
+        from matplotlib.collections import PolyCollection
+        keys = [k for k in ("left", "right") if k in snap]
+        if not keys:
+            return
+        vmin = min(snap[k][3].min() for k in keys)
+        vmax = max(snap[k][3].max() for k in keys)
+        allyz = np.vstack([snap[k][2] for k in keys])
+        lo, hi = allyz.min(axis=0), allyz.max(axis=0)
+        fig, axes = plt.subplots(1, len(keys), figsize=(3.0 * len(keys) + 1.5, 6.5),
+                                 squeeze=False, sharex=True, sharey=True)
+        for ax, k in zip(axes[0], keys):
+            t, u, yz, J, cells = snap[k]
+            pc = PolyCollection([yz[c] for c in cells], cmap="viridis", edgecolors="none",
+                                array=np.array([J[c].mean() for c in cells]))
+            pc.set_clim(vmin, vmax)
+            ax.add_collection(pc)
+            ax.set_xlim(lo[0] - 0.5, hi[0] + 0.5)
+            ax.set_ylim(lo[1] - 0.5, hi[1] + 0.5)
+            ax.set_aspect("equal")
+            ax.axvline(0, color="0.5", lw=0.6, ls=":")
+            ax.set_title(f"{k}most\nt = {t:.3g}, u2/W = {u:+.3g}", fontsize=9)
+            ax.set_xlabel("y / W")
+        axes[0][0].set_ylabel("z / W   (permeable face: right)")
+        fig.colorbar(pc, ax=list(axes[0]), label="J")
+        fig.savefig(path, dpi=130)
+        plt.close(fig)
+
+
+SCENE = Beam()

@@ -1,0 +1,276 @@
+"""Numerical stability stress suite (issue 9): ``ngsgel stress [--out DIR] [--quick]``.
+
+A sparse design around the Table 1 gel on the 1D confined scene (one factor at a time:
+salt 1 mM – 1 M, d = D_ion/D1 1e-4 – 1, bath jump ratio 0.1× – 10×, χ 0 – 0.6, NΩ 1e-4 – 0.1,
+first step 1e-8 – 1 in L0²/D1; plus corners that combine the hard ends) and a few points of
+the axisymmetric cylinder on a very coarse section. Every case runs long enough to
+equilibrate and records: outcome, message, steps, rejections, Newton iterations, the
+conservation error max_k max_t |amount_k − amount_k(0) − inflow_k| / max |amount_k|, the
+largest rise of the grand potential within a constant bath (relative to max |G|), the distance
+of the final state from ``solve_equilibrium`` (volume ratio relative, μ in kT) and non-finite
+values.
+
+Outcomes: ``ok`` (finished; equilibrium to 1e-4, conservation to 1e-8, G never rises beyond
+1e-10 max |G|), ``error`` (stopped with an error message naming the cause), ``inaccurate``
+(finished, a check failed), ``nan`` (a non-finite value was recorded), ``timeout`` (the
+case's wall-time cap, not a solver verdict).
+"""
+import csv
+import dataclasses
+import math
+import os
+import time
+
+import numpy as np
+
+EQ_TOL, CONS_TOL, DISS_TOL = 1e-4, 1e-8, 1e-10
+BASE = {"c_ion": 200.0, "d": 1e-2, "ratio": 3.0, "chi": None, "N_Omega": None, "dt0": 1e-8}
+LEVELS = {"c_ion": [1.0, 10.0, 100.0, 1000.0], "d": [1e-4, 1e-3, 0.1, 1.0],
+          "ratio": [0.1, 0.3, 1.0, 10.0], "chi": [0.0, 0.3, 0.5, 0.6],
+          "N_Omega": [1e-4, 1e-3, 1e-2, 0.1], "dt0": [1e-6, 1e-3, 1e-1, 1.0]}
+CORNERS = [dict(c_ion=1.0, d=1e-4, ratio=10.0), dict(c_ion=1000.0, d=1.0, ratio=0.1),
+           dict(c_ion=1.0, ratio=0.1, chi=0.6), dict(c_ion=1.0, N_Omega=1e-4, ratio=10.0),
+           dict(c_ion=1000.0, chi=0.6, N_Omega=0.1, ratio=10.0),
+           dict(c_ion=1.0, ratio=10.0, dt0=1.0), dict(c_ion=1000.0, ratio=0.1, d=1e-4, dt0=1.0)]
+# the cylinder on a very coarse section (tests/test_cylinder.py), one long bath each way
+CYL_COARSE = {"maxh": 1.2, "boundary_maxh": 0.6, "layers": 3, "layer0": 0.004,
+              "layer_growth": 4.0, "cycles": 1, "hours_high": 20000.0, "hours_low": 20000.0}
+CYL_CASES = [dict(), dict(c_low=50.0, c_high=500.0), dict(c_low=1.0, c_high=10.0),
+             dict(D_ion=5e-12), dict(dt0_s=1e3)]
+QUICK = ["base", "c_ion=1", "d=0.0001", "ratio=10", "chi=0.6", "N_Omega=0.1", "dt0=1",
+         "corner 1", "cylinder base"]
+COLUMNS = ["case", "scene", "factor", "value", "outcome", "message", "t_reached", "steps",
+           "rejected_error", "rejected_newton", "newton_iterations", "conservation",
+           "dissipation", "eq_volume", "eq_mu", "J_eq", "nonfinite", "wall_s"]
+
+
+def design(quick=False):
+    """The cases: (name, scene, factor, value, overrides)."""
+    cases = [("base", "constrained", "base", "", {})]
+    for factor, levels in LEVELS.items():
+        cases += [(f"{factor}={v:g}", "constrained", factor, f"{v:g}", {factor: v})
+                  for v in levels]
+    cases += [(f"corner {i + 1}", "constrained", "corner",
+               " ".join(f"{k}={v:g}" for k, v in c.items()), c) for i, c in enumerate(CORNERS)]
+    names = ["base", "ratio 10x", "low salt", "slow ions", "dt0 1e3 s"]
+    cases += [(f"cylinder {n}", "cylinder", "cylinder", n,
+               c) for n, c in zip(names, CYL_CASES)]
+    if quick:
+        cases = [c for c in cases if c[0] in QUICK]
+    return cases
+
+
+# ----------------------------------------------------------------------------------------
+def _confined(case, cap):
+    """Table 1 gel between walls (λf = 2), the fast preset's mesh and time tolerances (Newton to 1e-9, the default:
+    conservation to 1e-8 needs it), run to
+    t = 1e8 L0²/D1 (many ion diffusion times even at d = 1e-4)."""
+    from .inputs import Model, table1_gel, nacl, salt_bath
+    from .kinematics import Confined1D
+    from .protocol import Protocol
+    from .simulation import Simulation, run_options
+    from .equilibrium import solve_equilibrium
+    from .scenes.constrained import D1
+    from . import geometries as geo
+    q = dict(BASE, **case)
+    gel = table1_gel(D1=D1)
+    gel = dataclasses.replace(gel, **{k: q[k] for k in ("chi", "N_Omega") if q[k] is not None})
+    model = Model(gel, nacl(q["d"] * D1, q["d"] * D1), L0=1e-3)
+    before, after = salt_bath(q["c_ion"]), salt_bath(q["ratio"] * q["c_ion"])
+    kin = Confined1D(2.0)
+    eq0, eq1 = solve_equilibrium(model, before, kin), solve_equilibrium(model, after, kin)
+    u_inf = eq1.stretches[2] - eq0.stretches[2]
+    atol_u = 3e-4 * abs(u_inf) if abs(u_inf) > 1e-12 else 1e-5
+    sim = Simulation(geo.interval(1.0, 30, 100.0), model, kin, {"bottom": "fix",
+                     "top": "permeable"}, Protocol.step(before, after), rtol=1e-6,
+                     atol_u=atol_u, atol_mu=1e-2, dt0=q["dt0"], newton_tol=1e-9,
+                     equilibrium=kin, name="stress")
+    with run_options(max_wall=cap, handle_signals=False, checkpoint_every=0):
+        sim.run(1e8, stop_when=lambda s: s.t > max(1.0, 1.0 / q["d"]) and stationary(s))
+    return sim, [(sim.t, eq1)]
+
+
+def stationary(sim):
+    """Stop once the state no longer changes: the volume moved less than 1e-8 of itself
+    over a step at least t/4 long, twice in a row, after one ion diffusion time over the dry
+    length (t > max(1, 1/d): earlier, small steps change little; decided without the equilibrium solver,
+    which then judges the final state). Integrating on to t = 1e8 instead accumulates a
+    conservation drift that grows with Δt (measured: 1e-12 at t = 1e5, 5e-8 at 1e8 at
+    growth 4, newton_tol 1e-9 or 1e-11 alike; see benchmarks/stress.md)."""
+    rows = sim.rows
+    if len(rows) < 4:
+        return False
+    return all(abs(rows[i]["volume"] - rows[i - 1]["volume"]) < 1e-8 * rows[i]["volume"]
+               and rows[i]["dt"] >= 0.25 * rows[i]["t"] for i in (-1, -2))
+
+
+def _cylinder(case, cap):
+    from .scenes.cylinder import SCENE
+    from .simulation import run_options
+    from .inputs import salt_bath
+    from .equilibrium import solve_equilibrium
+    p = SCENE.resolve("paper", dict(CYL_COARSE, **case))
+    model = SCENE.model(p)
+    with run_options(max_wall=cap, handle_signals=False, checkpoint_every=0):
+        sim = SCENE.simulate(p, "axisymmetric", snapshots=False)
+    t_jump = sim.protocol.jump_times[1]
+    return sim, [(t_jump, solve_equilibrium(model, salt_bath(p["c_high"]))),
+                 (sim.t, solve_equilibrium(model, salt_bath(p["c_low"])))]
+
+
+def checks(sim, targets):
+    """Conservation, dissipation, equilibrium and finiteness numbers of a run."""
+    rows = sim.rows
+    cols = {k: np.array([r[k] for r in rows], float) for k in rows[0]}
+    nonfinite = int(sum(np.count_nonzero(~np.isfinite(v)) for v in cols.values()))
+    cons = 0.0
+    for k in ["solvent"] + list(sim.model.names):
+        a, q = cols[f"amount_{k}"], cols[f"inflow_{k}"]
+        cons = max(cons, float(np.max(np.abs(a - a[0] - q)) / np.max(np.abs(a))))
+    t, G = cols["t"], cols["grand_potential"]
+    jumps = sim.protocol.jump_times
+    # the step from row i−1 to row i is within one bath unless a jump lies in [t_{i−1}, t_i)
+    same = np.array([not any(t[i - 1] <= tj < t[i] for tj in jumps) for i in range(1, len(t))],
+                    bool)
+    rise = np.diff(G)[same] if len(t) > 1 else np.zeros(0)
+    diss = float(max(rise.max(initial=0.0), 0.0) / max(np.abs(G).max(), 1e-300))
+    dry = sim.problem.integrate(1.0)
+    eq_vol, eq_mu, J_eq = 0.0, 0.0, targets[-1][1].J
+    for t_target, eq in targets:
+        i = int(np.argmin(np.abs(t - t_target)))
+        if abs(t[i] - t_target) > 1e-9 * max(1.0, t_target):
+            return cons, diss, math.inf, math.inf, J_eq, nonfinite     # never got there
+        eq_vol = max(eq_vol, abs(cols["volume"][i] / dry - eq.J) / eq.J)
+    # μ at the end: every dof at the last bath's value (the gauge direction removed)
+    p = sim.problem
+    mu_bar = sim.bath_mu_after(sim._t_last_jump_before(sim.t))
+    diff = p.gf.vec.CreateVector()
+    diff.FV().NumPy()[:] = 0.0
+    for k in range(p.n_mu):
+        r = p.X.Range(1 + k)
+        diff.FV().NumPy()[r.start:r.stop] = p.gf.vec.FV().NumPy()[r.start:r.stop] - mu_bar[k]
+    eq_mu = max(p.block_norm(diff, 1 + k) for k in range(p.n_mu))
+    return cons, diss, eq_vol, float(eq_mu), J_eq, nonfinite
+
+
+def run_case(case, cap=60.0):
+    """One case -> a row of stress.csv."""
+    name, scene, factor, value, overrides = case
+    row = {"case": name, "scene": scene, "factor": factor, "value": value, "message": ""}
+    w0 = time.perf_counter()
+    from .simulation import SimulationError, SimulationInterrupted
+    sim = None
+    try:
+        runner = _confined if scene == "constrained" else _cylinder
+        sim, targets = runner(overrides, cap)
+        outcome = "finished"
+    except SimulationInterrupted as err:
+        outcome, row["message"] = "timeout", str(err)
+    except (SimulationError, ValueError) as err:
+        outcome, row["message"] = "error", str(err)
+    row["wall_s"] = time.perf_counter() - w0
+    if outcome == "finished":
+        cons, diss, eq_vol, eq_mu, J_eq, nonfinite = checks(sim, targets)
+        row.update(conservation=cons, dissipation=diss, eq_volume=eq_vol, eq_mu=eq_mu,
+                   J_eq=J_eq, nonfinite=nonfinite)
+        bad = [n for n, v, tol in (("equilibrium (volume)", eq_vol, EQ_TOL),
+                                   ("equilibrium (mu)", eq_mu, EQ_TOL),
+                                   ("conservation", cons, CONS_TOL),
+                                   ("dissipation", diss, DISS_TOL)) if not v <= tol]
+        if nonfinite:
+            outcome = "nan"
+        elif bad:
+            outcome, row["message"] = "inaccurate", "fails: " + ", ".join(bad)
+        else:
+            outcome = "ok"
+        st = sim.stepper.stats
+        row.update(t_reached=sim.t, steps=st.accepted, rejected_error=st.rejected_error,
+                   rejected_newton=st.rejected_newton, newton_iterations=st.newton_iterations)
+    elif "NaN" in row["message"] or "nan" in row["message"].split():
+        outcome = "nan"
+    row["outcome"] = outcome
+    return row
+
+
+def _run_case(args):
+    return run_case(*args)
+
+
+def stress(out=None, quick=False, workers=1, cap=60.0, cap_cylinder=240.0, quiet=True):
+    """Run the design; write stress.csv, stress.png and stress_summary.json into ``out``."""
+    cases = design(quick)
+    jobs = [(c, cap if c[1] == "constrained" else cap_cylinder) for c in cases]
+    t0 = time.perf_counter()
+    if workers > 1:
+        from multiprocessing import get_context
+        with get_context("spawn").Pool(workers) as pool:
+            rows = pool.map(_run_case, jobs, chunksize=1)
+    else:
+        rows = []
+        for j in jobs:
+            rows.append(run_case(*j))
+            if not quiet:
+                r = rows[-1]
+                print(f"{r['case']:>24}: {r['outcome']:<10} {r.get('steps', '')} steps, "
+                      f"{r['wall_s']:.1f} s {r['message'][:100]}", flush=True)
+    summary = summarize(rows, time.perf_counter() - t0)
+    if out:
+        os.makedirs(out, exist_ok=True)
+        with open(os.path.join(out, "stress.csv"), "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=COLUMNS)
+            w.writeheader()
+            for r in rows:
+                w.writerow({k: (f"{r[k]:.6g}" if isinstance(r.get(k), float) else r.get(k, ""))
+                            for k in COLUMNS})
+        plot(rows, os.path.join(out, "stress.png"))
+        from .scenes._base import write_json
+        write_json(os.path.join(out, "stress_summary.json"), summary)
+    return rows, summary
+
+
+def summarize(rows, wall):
+    counts = {}
+    for r in rows:
+        counts[r["outcome"]] = counts.get(r["outcome"], 0) + 1
+    done = [r for r in rows if r["outcome"] in ("ok", "inaccurate")]
+    worst = {}
+    for k in ("conservation", "dissipation", "eq_volume", "eq_mu"):
+        if done:
+            r = max(done, key=lambda r: r[k])
+            worst[k] = {"case": r["case"], "value": r[k]}
+    slow = max(rows, key=lambda r: r["wall_s"])
+    return {"cases": len(rows), "counts": counts, "wall_s": wall, "worst": worst,
+            "slowest": {"case": slow["case"], "wall_s": slow["wall_s"]},
+            "not_ok": [{"case": r["case"], "outcome": r["outcome"], "message": r["message"]}
+                       for r in rows if r["outcome"] != "ok"]}
+
+
+COLOURS = {"ok": "#4daf4a", "error": "#ff7f00", "inaccurate": "#e41a1c", "nan": "#000000",
+           "timeout": "#984ea3"}
+
+
+def plot(rows, path):
+    """Outcome map: one row per factor, one cell per level (text: value and steps)."""
+    from .plotting import plt
+    from matplotlib.patches import Patch
+    factors = list(dict.fromkeys(r["factor"] for r in rows))
+    width = max(sum(r["factor"] == f for r in rows) for f in factors)
+    fig, ax = plt.subplots(figsize=(2.0 * width + 1.5, 0.62 * len(factors) + 1.2))
+    for i, f in enumerate(factors):
+        for j, r in enumerate(x for x in rows if x["factor"] == f):
+            ax.add_patch(plt.Rectangle((j, i), 0.96, 0.92, color=COLOURS[r["outcome"]]))
+            label = r["value"] or r["case"]
+            steps = f"\n{r['steps']} steps" if "steps" in r else f"\n{r['outcome']}"
+            ax.text(j + 0.48, i + 0.46, label.replace(" ", "\n", 2) + steps, ha="center",
+                    va="center", fontsize=6, color="white")
+    ax.set_xlim(0, width)
+    ax.set_ylim(len(factors), 0)
+    ax.set_yticks([i + 0.46 for i in range(len(factors))], factors)
+    ax.set_xticks([])
+    ax.legend(handles=[Patch(color=c, label=k) for k, c in COLOURS.items()], ncol=5,
+              loc="upper center", bbox_to_anchor=(0.5, -0.02), fontsize=7, frameon=False)
+    ax.set_title("stress suite: outcome per case (1D confined: one factor at a time around "
+                 "Table 1, 200 mM, d = 1e-2, 3x)", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)

@@ -1,0 +1,190 @@
+"""Issue 9: failure behaviour (checkpoint, resume, signals), bad inputs, and a selection of
+the stress grid (ngsgel.stress; the full grid: benchmarks/stress.md)."""
+import csv
+import json
+import math
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+import ngsgel as g
+from ngsgel import stress
+from ngsgel.geometries import interval
+from ngsgel.kinematics import Confined1D
+from ngsgel.protocol import Protocol
+from ngsgel.scenes.constrained import SCENE
+from ngsgel.simulation import Simulation, SimulationError, SimulationInterrupted, run_options
+from ngsgel.stepper import Stepper
+
+
+def ngsgel(*args, cwd):
+    return subprocess.run([sys.executable, "-m", "ngsgel", *args], cwd=cwd,
+                          capture_output=True, text=True, timeout=600)
+
+
+def read_series(folder):
+    with open(folder / "series.csv") as f:
+        rows = list(csv.reader(f))
+    return rows[0], np.array(rows[1:], float)
+
+
+def assert_same_series(a, b):
+    """Every column of two series.csv equal to 1e-8 (relative to the column's size), on the
+    same step sequence."""
+    (ha, A), (hb, B) = a, b
+    assert ha == hb and A.shape == B.shape
+    scale = np.maximum(np.abs(A).max(axis=0), 1e-300)
+    assert np.all(np.abs(A - B) <= 1e-8 * scale)
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    out = tmp_path_factory.mktemp("full")
+    r = ngsgel("run", "constrained", "--preset", "fast", "--quiet", "--no-vtk", "--out",
+               str(out), cwd=out)
+    assert r.returncode == 0, r.stderr
+    return read_series(out)
+
+
+@pytest.mark.parametrize("k", [1, 2, 40])
+def test_resume_after_max_steps_equals_uninterrupted(uninterrupted, tmp_path, k):
+    """Stopped after k steps (k = 1, 2: inside the backward-Euler start after the jump), then
+    `ngsgel run constrained --resume DIR`: the same series.csv, to the last digit."""
+    p = SCENE.resolve("fast")
+    with pytest.raises(SimulationInterrupted, match=f"stopped after {k} steps"):
+        with run_options(max_steps=k, checkpoint_every=7):
+            SCENE.run(p, str(tmp_path), vtk=False)
+    (tmp_path / "run.json").write_text(json.dumps({"scene": "constrained", "preset": "fast",
+                                                   "settings": p}))
+    s = json.load(open(tmp_path / "summary.json"))
+    assert s["status"] == "interrupted" and s["steps_accepted"] == k
+    assert len(read_series(tmp_path)[1]) == k + 1
+    r = ngsgel("run", "constrained", "--resume", str(tmp_path), "--quiet", "--no-vtk",
+               cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    resumed = read_series(tmp_path)
+    assert_same_series(resumed, uninterrupted)
+    assert np.array_equal(resumed[1], uninterrupted[1])          # bit for bit, in fact
+    s = json.load(open(tmp_path / "summary.json"))
+    assert s["status"] == "finished" and s["resumes"] == 1 and s["settled"]
+
+
+def test_sigterm_leaves_valid_outputs_and_resumes(uninterrupted, tmp_path):
+    """SIGTERM mid-run: exit code 143, valid series/summary up to the last accepted step,
+    a checkpoint; --resume finishes with the uninterrupted series."""
+    cmd = [sys.executable, "-m", "ngsgel", "run", "constrained", "--preset", "fast", "--quiet",
+           "--no-vtk", "--out", str(tmp_path)]
+    proc = subprocess.Popen(cmd, cwd=tmp_path, stderr=subprocess.PIPE, text=True)
+    series = tmp_path / "series.csv"
+    t0 = time.time()
+    while time.time() - t0 < 120:
+        if series.exists() and sum(1 for _ in open(series)) >= 6:
+            break
+        time.sleep(0.002)
+    proc.send_signal(signal.SIGTERM)
+    err = proc.communicate(timeout=120)[1]
+    assert proc.returncode == 128 + signal.SIGTERM, err
+    assert "interrupted by SIGTERM" in err and len(err.strip().splitlines()) == 1
+    assert "--resume" in err and "Traceback" not in err
+    s = json.load(open(tmp_path / "summary.json"))
+    header, data = read_series(tmp_path)
+    assert s["status"] == "interrupted" and np.all(np.isfinite(data))
+    assert len(data) == s["steps_accepted"] + 1 < len(uninterrupted[1])
+    assert data[-1, 0] == pytest.approx(s["t_reached"], rel=1e-11)
+    assert (tmp_path / "checkpoint.npz").exists()
+    r = ngsgel("run", "constrained", "--resume", str(tmp_path), "--quiet", "--no-vtk",
+               cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert_same_series(read_series(tmp_path), uninterrupted)
+
+
+def _failing(out, maxit):
+    model = g.Model(g.table1_gel(D1=4.69e-8), g.nacl(4.69e-10, 4.69e-10))
+    sim = Simulation(interval(1.0, 20, 100.0), model, Confined1D(2.0),
+                     {"bottom": "fix", "top": "permeable"},
+                     Protocol.step(g.salt_bath(200), g.salt_bath(600), t=5.0), out=str(out),
+                     fixed_dt=1.0)
+    sim.problem.newton_maxit = maxit
+    return sim
+
+
+def test_solver_failure_leaves_a_checkpoint_to_resume_from(tmp_path):
+    """A Newton failure at the jump (t = 5, one iteration allowed): status failed, outputs
+    and checkpoint at t = 5; resumed with the default Newton, the run equals one that never
+    failed."""
+    with pytest.raises(SimulationError, match="Newton did not converge") as info:
+        _failing(tmp_path / "a", 1).run(10.0)
+    assert not isinstance(info.value, SimulationInterrupted)
+    assert json.load(open(tmp_path / "a" / "summary.json"))["status"] == "failed"
+    resumed = _failing(tmp_path / "a", 25).run(10.0, resume=True)
+    assert resumed.summary["status"] == "finished" and resumed.t == pytest.approx(10.0)
+    _failing(tmp_path / "b", 25).run(10.0)
+    assert_same_series(read_series(tmp_path / "a"), read_series(tmp_path / "b"))
+
+
+# ----------------------------------------------------------------------------------------
+# bad inputs: one line, exit code 2 (more cases in tests/test_cli.py, tests/test_inputs.py)
+@pytest.mark.parametrize("args, message", [
+    (["run", "constrained", "--set", "rtol=0"], "rtol = 0.0 is outside the allowed range"),
+    (["run", "constrained", "--set", "t_end=1e-3", "--set", "dt0=0.1"],
+     "the first step dt0 = 0.1 exceeds the run length"),
+    (["run", "constrained", "--resume", "nowhere"], "no run.json there"),
+    (["stress", "--cap", "0"], "--cap must be > 0 s"),
+])
+def test_bad_input_is_one_line_exit_2(tmp_path, args, message):
+    r = ngsgel(*args, cwd=tmp_path)
+    assert r.returncode == 2, r.stderr
+    assert message in r.stderr
+    assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_resume_of_another_scene_is_refused(uninterrupted, tmp_path):
+    (tmp_path / "run.json").write_text(json.dumps({"scene": "axon", "preset": "fast",
+                                                   "settings": {}}))
+    r = ngsgel("run", "constrained", "--resume", str(tmp_path), cwd=tmp_path)
+    assert r.returncode == 2 and "holds a run of scene 'axon'" in r.stderr
+
+
+@pytest.mark.parametrize("kw, message", [
+    (dict(rtol=0.0), "rtol must be a finite number > 0"),
+    (dict(rtol=-1e-3), "rtol must be a finite number > 0"),
+    (dict(dt0=math.nan), "dt0 must be a finite number > 0"),
+    (dict(dt0=1e-16), "dt0 = 1e-16 is below dt_min"),
+])
+def test_api_impossible_tolerances(kw, message):
+    class P:
+        x = x_old = x_older = g.Model   # never touched: the checks come first
+        n_blocks = 2
+    with pytest.raises(ValueError, match=message):
+        Stepper(P(), **kw)
+
+
+def test_api_first_step_longer_than_the_run():
+    model = g.Model(g.table1_gel(), g.nacl())
+    sim = Simulation(interval(1.0, 4), model, Confined1D(2.0), {"bottom": "fix",
+                     "top": "permeable"}, Protocol.step(g.salt_bath(10), g.salt_bath(20)),
+                     dt0=1.0)
+    with pytest.raises(ValueError, match="dt0 = 1 exceeds the run length t_end - t0 = 0.5"):
+        sim.run(0.5)
+    assert sim.rows == []                 # nothing was written or recorded
+
+
+# ----------------------------------------------------------------------------------------
+# a selection of the stress grid (the hard ends of each factor)
+SELECTION = ["c_ion=1", "c_ion=1000", "d=0.0001", "ratio=0.1", "ratio=10", "chi=0.6",
+             "N_Omega=0.0001", "dt0=1", "corner 5"]
+
+
+@pytest.mark.parametrize("name", SELECTION)
+def test_stress_case(name):
+    case = next(c for c in stress.design() if c[0] == name)
+    r = stress.run_case(case, cap=60.0)
+    print(f"\n{name}: {r}")
+    assert r["outcome"] == "ok", r["message"]
+    assert r["eq_volume"] < stress.EQ_TOL and r["eq_mu"] < stress.EQ_TOL
+    assert r["conservation"] < stress.CONS_TOL and r["dissipation"] <= stress.DISS_TOL
+    assert r["nonfinite"] == 0
