@@ -118,7 +118,8 @@ def fig12(panel, results, labels, title):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--quick", action="store_true", help="sections C and E only")
+    ap.add_argument("--quick", action="store_true", help="sections C and E only (into "
+                    "beam_quick.md)")
     ap.add_argument("--no-3d", action="store_true")
     ap.add_argument("--only-3d", action="store_true", help="section D only (into beam_3d.md; "
                     "the plane-strain curves from results/beam/fig12a.csv)")

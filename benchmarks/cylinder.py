@@ -88,10 +88,45 @@ def plot(name, runs, title):
     plt.close(fig)
 
 
+def time_within(r, target, start, t0, frac=0.01):
+    """Hours after t0 until V stays within frac·|target − start| of target (in that bath)."""
+    t, V = r["t"], r["V"]
+    seg = (t >= t0) & (t <= t0 + 5000.0)
+    far = np.nonzero(seg & (np.abs(V - target) > frac * abs(target - start)))[0]
+    return float(t[far[-1] + 1] - t0) if len(far) else 0.0
+
+
+def section_default(J_low, J_high):
+    out("## C. Default run: `ngsgel run cylinder` (axisymmetric, 2 cycles, 96 h)")
+    out()
+    d = run({})
+    nums = S.numbers(d["sim"], d["p"])
+    out(f"wall {d['wall']:.1f} s (CPU {d['cpu']:.1f} s), {d['ne']} elements, {d['ndof']} dofs, "
+        f"{d['steps']} steps, {d['its']} Newton iterations ({d['its'] / d['steps']:.2f} per "
+        f"step), {d['rejected']} rejected; load {load()}.")
+    out()
+    ends = nums["segment_end_volume_ratio"]
+    table(["", "0.2 M, 24 h", "0.05 M, 48 h", "0.2 M, 72 h", "0.05 M, 96 h"],
+          [["V/V_dry at the end"] + [f"{v:.3f}" for v in ends],
+           ["equilibrium J"] + [f"{J_high:.3f}", f"{J_low:.3f}"] * 2])
+    out(f"V/V_dry(0) = {nums['volume_ratio_initial']:.6f} (J(50 mM) = {J_low:.6f}). "
+        f"Cycle 2 against cycle 1 (same phase): max rel diff "
+        f"{e(nums['cycle_repeat_max_rel_diff'])}.")
+    out()
+    rows = [[ph, f"{v['from_h']:g} → {v['t_h']:g}", f"{v['J_centre']:.2f}",
+             f"{v['dJ_centre']:+.2f}", f"{v['J_corner']:.2f}", f"{v['dJ_corner']:+.2f}",
+             v["corner_leads"]] for ph, v in nums["corner_lead"].items()]
+    table(["Fig. 6", "t [h]", "J centre", "ΔJ centre", "J corner (r = R, z = H/2)",
+           "ΔJ corner", "corner leads"], rows)
+    return d
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--skip-3d", action="store_true")
     ap.add_argument("--quick", action="store_true", help="skip the reference mesh of A")
+    ap.add_argument("--only-default", action="store_true",
+                    help="section C only, into cylinder_default.md")
     a = ap.parse_args()
     out("# Benchmark 2: cylinder under cyclic ionic strength — measured")
     out()
@@ -104,6 +139,10 @@ def main():
     out(f"Equilibrium solver: J(50 mM) = {J_low:.6f}, J(200 mM) = {J_high:.6f}.")
     out()
 
+    if a.only_default:
+        section_default(J_low, J_high)
+        (HERE / "cylinder_default.md").write_text("\n".join(LINES) + "\n")
+        return
     out("## A. Mesh (axisymmetric), 24 h at 0.2 M then 1 h at 0.05 M")
     out()
     runs = {k: run(dict(STUDY, **m)) for k, m in MESHES.items() if not (a.quick and k == "ref")}
@@ -126,27 +165,7 @@ def main():
           [[k, r["steps"], r["its"], f"{r['wall']:.1f}",
             e(err(r, tref)) if r is not tref else "-"] for k, r in tol.items()])
 
-    out("## C. Default run: `ngsgel run cylinder` (axisymmetric, 2 cycles, 96 h)")
-    out()
-    d = run({})
-    nums = S.numbers(d["sim"], d["p"])
-    out(f"wall {d['wall']:.1f} s (CPU {d['cpu']:.1f} s), {d['ne']} elements, {d['ndof']} dofs, "
-        f"{d['steps']} steps, {d['its']} Newton iterations ({d['its'] / d['steps']:.2f} per "
-        f"step), {d['rejected']} rejected; load {load()}.")
-    out()
-    ends = nums["segment_end_volume_ratio"]
-    table(["", "0.2 M, 24 h", "0.05 M, 48 h", "0.2 M, 72 h", "0.05 M, 96 h"],
-          [["V/V_dry at the end"] + [f"{v:.3f}" for v in ends],
-           ["equilibrium J"] + [f"{J_high:.3f}", f"{J_low:.3f}"] * 2])
-    out(f"V/V_dry(0) = {nums['volume_ratio_initial']:.6f} (J(50 mM) = {J_low:.6f}). "
-        f"Cycle 2 against cycle 1 (same phase): max rel diff "
-        f"{e(nums['cycle_repeat_max_rel_diff'])}.")
-    out()
-    rows = [[ph, f"{v['from_h']:g} → {v['t_h']:g}", f"{v['J_centre']:.2f}",
-             f"{v['dJ_centre']:+.2f}", f"{v['J_corner']:.2f}", f"{v['dJ_corner']:+.2f}",
-             v["corner_leads"]] for ph, v in nums["corner_lead"].items()]
-    table(["Fig. 6", "t [h]", "J centre", "ΔJ centre", "J corner (r = R, z = H/2)",
-           "ΔJ corner", "corner leads"], rows)
+    d = section_default(J_low, J_high)
 
     out("## D. Long-time limits: one 5000 h bath each way (default mesh)")
     out()
@@ -155,12 +174,8 @@ def main():
     table(["bath", "V/V_dry at the end", "equilibrium J", "rel diff", "steps"],
           [["0.2 M", f"{lend[0]:.5f}", f"{J_high:.5f}", e(abs(lend[0] / J_high - 1)), lr["steps"]],
            ["0.05 M", f"{lend[1]:.5f}", f"{J_low:.5f}", e(abs(lend[1] / J_low - 1)), ""]])
-    t99 = None
-    above = np.nonzero(np.abs(lr["V"] - J_high) > 0.01 * (J_low - J_high))[0]
-    if len(above):
-        t99 = lr["t"][min(above[-1] + 1, len(lr["t"]) - 1)] if lr["t"][above[-1]] < 5000 else None
-    out(f"Time to get within 1 % of the 0.2 M equilibrium (of the change): "
-        f"{t99:.0f} h." if t99 else "")
+    out(f"Time to come within 1 % of the change: {time_within(lr, J_high, J_low, 0.0):.0f} h "
+        f"in 0.2 M, {time_within(lr, J_low, J_high, 5000.0):.0f} h back in 0.05 M.")
     out()
 
     allruns = {"axisymmetric (default)": d}
