@@ -1,0 +1,702 @@
+"""Work-precision benchmarks (``ngsgel bench``): run time against error for every scene.
+
+For each scene a ladder of settings (time tolerance × mesh size, and the discretisation
+choices that matter) is run and timed, and the error of its probe curve is measured against
+a reference:
+
+* ``constrained``: u_top(t), error = max_t |u_top − u_ref| / |u∞|; ladders: implicit and
+  lagged mobilities, and the scipy method-of-lines solver (:func:`solve_confined1d`,
+  cells × rtol);
+* ``axon``: stretch(t), error = max_t |λ − λ_ref| / λ_ref (the scene's fd_fem_max_rel_diff);
+  ladders: 1D radial FEM, 2D quarter disk, and the scipy radial solver (:func:`solve_radial`);
+* ``cylinder``: V/V_dry(t) over 24 h at 0.2 M + 1 h back at 0.05 M, error = max_t
+  |V − V_ref| / V_ref; axisymmetric only (3D: ~1.5 s per step even on a tiny mesh);
+* ``beam``: the extrema of u2/W (parabola-refined), error = max(|Δu2_min|, |Δu2_max|) /
+  max(|u2_min|, |u2_max|) of the reference; plane strain only.
+
+The reference of a ladder is its last (finest) point; for constrained and axon the finest
+scipy run is the independent reference (column ``error_ref``), and that is the error plotted.
+Curves are compared on fixed common times (log-spaced from the first step on, 40 per
+decade, plus the cylinder's second segment); an FEM curve is interpolated there by PCHIP in
+log t (linear t for the cylinder) from its accepted steps and held at its last value after
+it stopped at equilibrium; the scipy solvers give dense output at those times.
+
+Work = CPU time of the process (``time.process_time``; the machine may be shared, so wall
+time is also reported): median of 3 repeats for runs under 2 s, one run otherwise. Every
+run uses one OpenBLAS thread (:mod:`ngsgel._blas`).
+"""
+import csv
+import os
+import platform
+import statistics
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ._blas import single_blas_thread
+
+COLUMNS = ["scene", "solver", "setting", "default", "dofs", "steps", "rejected", "newton",
+           "wall_s", "cpu_s", "error", "error_ref"]
+REPEAT_BELOW_S = 2.0
+
+
+@dataclass
+class Case:
+    """One point of a ladder: ``run()`` -> Outcome (no timing inside)."""
+    solver: str            # series of the plot: "ngsgel implicit", "scipy MOL", ...
+    label: str
+    run: object
+    default: bool = False
+
+
+@dataclass
+class Outcome:
+    t: np.ndarray = None
+    y: np.ndarray = None
+    extrema: tuple = None
+    dofs: int = 0
+    steps: int = 0
+    rejected: int = 0
+    newton: int = 0
+    wall_s: float = 0.0
+    cpu_s: float = 0.0
+    row: dict = field(default_factory=dict)
+
+
+def timed(run, repeat_below=REPEAT_BELOW_S, repeats=3):
+    """Run; if the first run took less than ``repeat_below`` s CPU, run ``repeats`` − 1 more
+    times and keep the medians of wall and CPU (the outcome of the first run)."""
+    walls, cpus, first = [], [], None
+    for k in range(repeats):
+        w, c = time.perf_counter(), time.process_time()
+        o = run()
+        walls.append(time.perf_counter() - w)
+        cpus.append(time.process_time() - c)
+        first = first or o
+        if k == 0 and cpus[0] >= repeat_below:
+            break
+    first.wall_s, first.cpu_s = statistics.median(walls), statistics.median(cpus)
+    return first
+
+
+def _from_sim(sim, t, y):
+    st = sim.stepper.stats
+    return Outcome(t=np.asarray(t, float), y=np.asarray(y, float), dofs=sim.problem.ndof,
+                   steps=st.accepted, rejected=st.rejected_error + st.rejected_newton,
+                   newton=st.newton_iterations)
+
+
+def _from_scipy(res, y):
+    st = res.stats
+    nb = res.state.shape[1] if res.state is not None else 0
+    return Outcome(t=np.asarray(res.t, float), y=np.asarray(y, float),
+                   dofs=len(res.nodes[1:]) * nb, steps=st.steps,
+                   rejected=st.rejected_error + st.rejected_newton, newton=st.newton_iterations)
+
+
+def log_times(t_first, t_last, per_decade=40):
+    n = int(np.ceil(per_decade * np.log10(t_last / t_first))) + 1
+    return np.logspace(np.log10(t_first), np.log10(t_last), n)
+
+
+def resample(t, y, times, log=True):
+    """The curve (t, y) of accepted steps at ``times``: PCHIP (in log t when ``log``), the
+    last value after the curve's end, the first positive-time value before its start."""
+    from scipy.interpolate import PchipInterpolator
+    t, y = np.asarray(t, float), np.asarray(y, float)
+    keep = t > 0 if log else np.ones(len(t), bool)
+    t, y = t[keep], y[keep]
+    t, i = np.unique(t, return_index=True)
+    y = y[i]
+    x, xq = (np.log(t), np.log(times)) if log else (t, np.asarray(times, float))
+    if len(t) < 2:
+        return np.full(len(xq), y[-1])
+    f = PchipInterpolator(x, y, extrapolate=False)
+    v = f(np.clip(xq, x[0], x[-1]))
+    return np.where(xq > x[-1], y[-1], v)
+
+
+def curve_error(out, ref, times, scale, log=True):
+    """max over ``times`` of |y − y_ref| / scale (scale: a number or an array)."""
+    a = resample(out.t, out.y, times, log)
+    b = resample(ref.t, ref.y, times, log)
+    return float(np.max(np.abs(a - b) / scale))
+
+
+# ----------------------------------------------------------------------------------------
+# ladders
+# ----------------------------------------------------------------------------------------
+class Constrained:
+    """200 mM → 600 mM, d = 1e-2 (the paper preset's case)."""
+    name, probe, log = "constrained", "u_top", True
+    note = ("u_top(t), error = max_t |u_top − u_ref| / |u∞| on 40 log-spaced times per decade "
+            "from 1e-8 (the first step) to 3e4 L0²/D1")
+
+    def __init__(self, quick):
+        from .scenes import get
+        self.scene = get("constrained")
+        self.times = log_times(1e-8, 3e4)
+        p = self.scene.resolve()
+        from .scenes.constrained import model_for
+        from .inputs import salt_bath
+        from .equilibrium import solve_equilibrium
+        from .kinematics import Confined1D
+        m = model_for(p["d"], p["cross_diffusion"])
+        conf = Confined1D(p["lambda_f"])
+        self.u_inf = (solve_equilibrium(m, salt_bath(p["ratio"] * p["c_ion"]), conf).stretches[2]
+                      - solve_equilibrium(m, salt_bath(p["c_ion"]), conf).stretches[2])
+        self.scale = abs(self.u_inf)
+        fem = [(10, 50.0, 3e-3), (20, 100.0, 1e-3), (30, 100.0, 3e-4), (60, 200.0, 1e-4),
+               (120, 300.0, 3e-5), (240, 300.0, 1e-5)]
+        mol = [(50, 1e-4), (100, 1e-5), (200, 1e-6), (400, 1e-7)]
+        lagged = fem[1:4]
+        if quick:
+            fem, mol, lagged = fem[1:4], [(50, 1e-4), (100, 1e-5)], fem[1:3]
+        self.cases = [self._fem(n, g, a, "implicit") for n, g, a in fem]
+        self.cases += [self._fem(n, g, a, "lagged") for n, g, a in lagged]
+        self.cases += [self._mol(n, r) for n, r in mol]
+
+    def _fem(self, n, g, a, mobility):
+        over = dict(n_cells=n, grading=g, atol_u_rel=a, mobility=mobility, figures=False)
+        p = self.scene.resolve("paper", over)
+        default = all(p[k] == self.scene.resolve("paper")[k] for k in over if k != "figures")
+
+        def run():
+            sim, _, _ = self.scene.simulate(p)
+            return _from_sim(sim, sim.series("t"), sim.series("u_top"))
+        return Case(f"ngsgel {mobility}", f"{n} cells g {g:g}, atol_u {a:g}|u∞|", run, default)
+
+    def _mol(self, n, rtol):
+        from .reference import solve_confined1d
+        from .scenes.constrained import model_for
+        from .inputs import salt_bath
+        p = self.scene.resolve()
+
+        def run():
+            r = solve_confined1d(model_for(p["d"], p["cross_diffusion"]), salt_bath(p["c_ion"]),
+                                 salt_bath(p["ratio"] * p["c_ion"]), p["lambda_f"], n_cells=n,
+                                 rtol=rtol, t_out=self.times, t_end=float(self.times[-1]),
+                                 first_step=p["dt0"])
+            return _from_scipy(r, r.u_top)
+        return Case("scipy MOL", f"{n} cells g 1e4, rtol {rtol:g}", run)
+
+    def error(self, out, ref):
+        return curve_error(out, ref, self.times, self.scale)
+
+
+class Axon:
+    name, probe, log = "axon", "stretch", True
+    note = ("stretch(t) = r(R0)/R0, error = max_t |λ − λ_ref| / λ_ref on 40 log-spaced times "
+            "per decade from 1e-6 (the first step) to 900 R0²/D1")
+
+    def __init__(self, quick):
+        from .scenes import get
+        self.scene = get("axon")
+        self.times = log_times(1e-6, 900.0)
+        # the error is time error above ~30 cells: atol tied to rtol (paper: 1e-3, 1e-5, 1e-4)
+        radial = [(6, 5e-2), (15, 1e-2), (30, 1e-3), (60, 1e-4), (120, 1e-5)]
+        disk = [("fast", {}), ("paper", dict(rtol=3e-3)), ("paper", {})]
+        mol = [(50, 1e-4), (100, 1e-5), (200, 1e-6), (400, 1e-7)]
+        if quick:
+            radial, disk, mol = radial[:3], disk[:1], [(50, 1e-4), (100, 1e-5)]
+        self.cases = [self._fem("radial", "paper", dict(n_radial=n, rtol=r, atol_u=1e-2 * r,
+                                                       atol_mu=0.1 * r)) for n, r in radial]
+        self.cases += [self._fem("2d", pr, over) for pr, over in disk]
+        self.cases += [self._mol(n, r) for n, r in mol]
+
+    def _fem(self, model, preset, over):
+        over = dict(over, model=model, figures=False, reference=False)
+        p = self.scene.resolve(preset, over)
+        base = self.scene.resolve("paper", dict(model=model))
+        keys = [k for k in self.scene.settings if k not in ("figures", "reference")]
+        default = model == "2d" and all(p[k] == base[k] for k in keys)
+        if model == "radial":
+            label = f"{p['n_radial']} cells, rtol {p['rtol']:g}"
+        else:
+            label = (f"{preset} mesh (maxh {p['maxh']:g}, {p['layers']} layers), "
+                     f"rtol {p['rtol']:g}")
+
+        def run():
+            sim = self.scene.simulate(p)
+            return _from_sim(sim, sim.series("t"), sim.series("stretch"))
+        return Case(f"ngsgel {model}", label, run, default)
+
+    def _mol(self, n, rtol):
+        from .reference.radial import solve_radial
+        from .scenes.axon import axon_model, axon_baths
+        p = self.scene.resolve()
+
+        def run():
+            before, after = axon_baths(p["IS"])
+            r = solve_radial(axon_model(p["d"], cross_diffusion=p["cross_diffusion"]), before,
+                             after, n_cells=n, grading=p["fd_grading"], rtol=rtol,
+                             t_end=float(self.times[-1]), first_step=p["dt0"], t_out=self.times)
+            return _from_scipy(r, r.stretch)
+        return Case("scipy MOL", f"{n} cells g {p['fd_grading']:g}, rtol {rtol:g}", run)
+
+    def error(self, out, ref):
+        b = resample(ref.t, ref.y, self.times)
+        return curve_error(out, ref, self.times, b)
+
+
+class Cylinder:
+    name, probe, log = "cylinder", "volume_ratio", False
+    note = ("V/V_dry(t), 24 h at 0.2 M then 1 h at 0.05 M (cycles=1, hours_high=24, "
+            "hours_low=1), axisymmetric; error = max_t |V − V_ref| / V_ref on 40 log-spaced "
+            "times per decade in each segment (from 1e-3 h after each bath change)")
+    STUDY = {"cycles": 1, "hours_high": 24.0, "hours_low": 1.0, "model": "axisymmetric"}
+
+    def __init__(self, quick):
+        from .scenes import get
+        self.scene = get("cylinder")
+        self.times = np.concatenate([log_times(1e-3, 24.0), 24.0 + log_times(1e-3, 1.0)])
+        coarse = {"maxh": 1.2, "boundary_maxh": 0.5, "layers": 4, "layer_growth": 2.5}
+        mid = {"maxh": 0.6, "boundary_maxh": 0.18, "layers": 9, "layer0": 0.003,
+               "layer_growth": 1.8, "layer_max": 0.09}
+        layered = {"maxh": 1.2, "boundary_maxh": 0.5}     # coarse, the default's 8 layers
+        fine = self.scene.presets["fine"]
+        plain = {"maxh": 1.2, "boundary_maxh": 0.5, "layers": 0}   # no boundary layers
+        ladder = [("coarse, no layers", plain, 3e-2), ("coarse", coarse, 3e-2),
+                  ("coarse, 8 layers", layered, 1e-2),
+                  ("default", {}, 1e-2), ("mid", mid, 3e-3), ("fine preset", fine, 1e-3)]
+        if quick:
+            ladder = ladder[1:3] + [("default", {}, 1e-2)]
+        self.cases = [self._fem(n, m, r) for n, m, r in ladder]
+
+    def _fem(self, name, mesh, rtol):
+        over = dict(mesh, **self.STUDY, rtol=rtol)
+        p = self.scene.resolve("paper", over)
+        default = name == "default" and rtol == self.scene.settings["rtol"].default
+
+        def run():
+            sim = self.scene.simulate(p, snapshots=False)
+            return _from_sim(sim, sim.series("t_h"), sim.series("volume_ratio"))
+        return Case("ngsgel axisymmetric", f"{name} mesh, rtol {rtol:g}", run, default)
+
+    def error(self, out, ref):
+        b = resample(ref.t, ref.y, self.times, log=False)
+        return curve_error(out, ref, self.times, b, log=False)
+
+
+class Beam:
+    name, probe, log = "beam", "u2_over_W", True
+    note = ("extrema of u2/W (parabola-refined, curves.extremum), error = max(|Δu2_min|, "
+            "|Δu2_max|) / max(|u2_min|, |u2_max|) of the reference; plane strain, d = 1e-3")
+
+    def __init__(self, quick):
+        from .scenes import get
+        self.scene = get("beam")
+        ladder = [({"ny": 12, "grading": 1e4, "nz": 2}, 3e-3),
+                  ({"ny": 16, "grading": 5000.0, "nz": 3}, 3e-3),
+                  ({"ny": 20, "grading": 3000.0, "nz": 5}, 3e-3),
+                  ({}, 1e-3),
+                  ({"ny": 40, "grading": 3000.0, "nz": 10}, 3e-4)]
+        if quick:
+            ladder = ladder[:2] + [({"ny": 20, "grading": 3000.0, "nz": 5}, 1e-3)]
+        self.cases = [self._fem(m, r) for m, r in ladder]
+
+    def _fem(self, mesh, rtol):
+        base = self.scene.resolve("paper")
+        over = dict(mesh, rtol=rtol, atol_u=0.1 * rtol, atol_mu=rtol, figures=False, n_vtk=0)
+        p = self.scene.resolve("paper", over)
+        default = all(p[k] == base[k] for k in ("ny", "grading", "nz", "rtol", "atol_u",
+                                                  "atol_mu"))
+
+        def run():
+            from .curves import extremum
+            sim = self.scene.simulate(p)
+            t, u = sim.series("t"), sim.series("u2_over_W")
+            o = _from_sim(sim, t, u)
+            o.extrema = (extremum(t, u, "min")[1], extremum(t, u, "max")[1])
+            return o
+        label = f"ny {p['ny']} g {p['grading']:g} nz {p['nz']}, rtol {rtol:g}"
+        return Case("ngsgel plane strain", label, run, default)
+
+    def error(self, out, ref):
+        d = max(abs(a - b) for a, b in zip(out.extrema, ref.extrema))
+        return float(d / max(abs(v) for v in ref.extrema))
+
+
+SCENES = {"constrained": Constrained, "axon": Axon, "cylinder": Cylinder, "beam": Beam}
+
+
+# ----------------------------------------------------------------------------------------
+def run_scene(name, quick=False, quiet=True, repeats=3):
+    """Run one scene's ladder; returns (rows, bench) with the errors filled in."""
+    if name not in SCENES:
+        raise ValueError(f"bench: unknown scene '{name}'; scenes are {sorted(SCENES)}")
+    bench = SCENES[name](quick)
+    outs = []
+    with single_blas_thread():
+        for case in bench.cases:
+            o = timed(case.run, repeats=repeats)
+            outs.append(o)
+            if not quiet:
+                print(f"  {name}: {case.solver:22s} {case.label:42s} cpu {o.cpu_s:7.2f} s  "
+                      f"wall {o.wall_s:7.2f} s  steps {o.steps}", flush=True)
+    fem = [i for i, c in enumerate(bench.cases) if not c.solver.startswith("scipy")]
+    mol = [i for i, c in enumerate(bench.cases) if c.solver.startswith("scipy")]
+    # the reference: the last (finest) case of the first FEM ladder
+    main = [i for i in fem if bench.cases[i].solver == bench.cases[fem[0]].solver]
+    finest = outs[main[-1]]
+    independent = outs[mol[-1]] if mol else None
+    rows = []
+    for case, o in zip(bench.cases, outs):
+        row = {"scene": name, "solver": case.solver, "setting": case.label,
+               "default": case.default, "dofs": o.dofs, "steps": o.steps, "rejected": o.rejected,
+               "newton": o.newton, "wall_s": o.wall_s, "cpu_s": o.cpu_s,
+               "error": np.nan if o is finest else bench.error(o, finest),
+               "error_ref": (np.nan if independent is None or o is independent
+                             else bench.error(o, independent))}
+        rows.append(row)
+    bench.outcomes = outs
+    return rows, bench
+
+
+def has_ref(row):
+    return row["scene"] in ("constrained", "axon")
+
+
+def error_of(row):
+    return row["error_ref"] if has_ref(row) else row["error"]
+
+
+def monotone(rows):
+    """Per solver: (monotone?, decades of error spanned) of the points sorted by CPU time
+    (points without an error, i.e. the references, left out)."""
+    res = {}
+    for s in dict.fromkeys(r["solver"] for r in rows):
+        pts = sorted((r["cpu_s"], error_of(r)) for r in rows
+                     if r["solver"] == s and np.isfinite(error_of(r)))
+        if len(pts) < 2:
+            res[s] = (None, 0.0)
+            continue
+        e = [p[1] for p in pts]
+        res[s] = (all(b < a for a, b in zip(e, e[1:])), float(np.log10(max(e) / min(e))))
+    return res
+
+
+def plot(rows, bench, path):
+    from .plotting import plt
+    fig, ax = plt.subplots(figsize=(6.2, 4.4))
+    for j, s in enumerate(dict.fromkeys(r["solver"] for r in rows)):
+        pts = sorted((r["cpu_s"], error_of(r), r["default"]) for r in rows
+                     if r["solver"] == s and np.isfinite(error_of(r)) and error_of(r) > 0)
+        if not pts:
+            continue
+        x, y, d = zip(*pts)
+        ax.loglog(x, y, "o-", color=f"C{j}", label=s, ms=5)
+        for xi, yi, di in pts:
+            if di:
+                ax.loglog([xi], [yi], "*", color="k", ms=14, mfc="gold", zorder=5,
+                          label="default preset")
+    ref = "the finest scipy run" if has_ref(rows[0]) else "the finest run"
+    ax.set_xlabel("CPU time per run [s] (time.process_time)")
+    ax.set_ylabel(f"error of {bench.probe} vs {ref}")
+    ax.set_title(f"{bench.name}: work-precision", fontsize=10)
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+    ax.xaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x:g}"))
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def write_csv(rows, path):
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=COLUMNS)
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (f"{r[k]:.6g}" if isinstance(r[k], float) else r[k])
+                        for k in COLUMNS})
+
+
+def read_csv(path):
+    rows = []
+    with open(path) as f:
+        for r in csv.DictReader(f):
+            for k in ("dofs", "steps", "rejected", "newton"):
+                r[k] = int(r[k])
+            for k in ("wall_s", "cpu_s", "error", "error_ref"):
+                r[k] = float(r[k]) if r[k] not in ("", "nan") else np.nan
+            r["default"] = r["default"] == "True"
+            rows.append(r)
+    return rows
+
+
+# ----------------------------------------------------------------------------------------
+# profile of a default run
+# ----------------------------------------------------------------------------------------
+PROFILE_GROUPS = ("AssembleLinearization", "Inverse", "Apply", "Integrate", "Assemble")
+PROFILE_CASES = {"constrained": ("constrained", {}, "paper preset (the default run)"),
+                 "cylinder": ("cylinder", {}, "paper preset (the default run: 2 cycles, 96 h)")}
+
+
+def profile_default(name):
+    """cProfile of a scene's default run (``simulate`` only, no output): fractions of the
+    profiled time in NGSolve's AssembleLinearization, Inverse (UMFPACK factorisation),
+    Apply (residual), Integrate, Assemble (linear forms), and everything else (Python and
+    other calls), plus Newton iterations per step and the rejected-step fraction."""
+    import cProfile
+    import pstats
+    from .scenes import get
+    scene_name, over, what = PROFILE_CASES[name]
+    scene = get(scene_name)
+    p = scene.resolve(None, over)
+    if "figures" in p:
+        p["figures"] = False
+    prof = cProfile.Profile()
+    with single_blas_thread():
+        w, c = time.perf_counter(), time.process_time()
+        scene.simulate(p)                                   # the time without the profiler
+        plain = {"unprofiled_wall_s": time.perf_counter() - w,
+                 "unprofiled_cpu_s": time.process_time() - c}
+        w, c = time.perf_counter(), time.process_time()
+        prof.enable()
+        r = scene.simulate(p)
+        prof.disable()
+    wall, cpu = time.perf_counter() - w, time.process_time() - c
+    sim = r[0] if isinstance(r, tuple) else r
+    st = pstats.Stats(prof)
+    total = sum(v[2] for v in st.stats.values())     # tottime: every second counted once
+    groups = dict.fromkeys(PROFILE_GROUPS, 0.0)
+    for (_, _, fn), v in st.stats.items():
+        for g in PROFILE_GROUPS:
+            if fn.endswith(f".{g}>") or f"'{g}'" in fn or fn == g:   # builtin / method
+                groups[g] += v[2]
+                break
+    other = total - sum(groups.values())
+    s = sim.stepper.stats
+    tried = s.accepted + s.rejected_error + s.rejected_newton
+    return {"scene": name, "run": what, "wall_s": wall, "cpu_s": cpu, **plain,
+            "profiled_s": total, **{f"frac_{g}": v / total for g, v in groups.items()},
+            "frac_other": other / total,
+            "frac_assembly_factorisation": (groups["AssembleLinearization"] + groups["Inverse"]
+                                            + groups["Apply"] + groups["Assemble"]) / total,
+            "steps": s.accepted, "newton": s.newton_iterations,
+            "newton_per_step": s.newton_iterations / max(1, s.accepted),
+            "rejected": s.rejected_error + s.rejected_newton,
+            "rejected_fraction": (tried - s.accepted) / max(1, tried), "dofs": sim.problem.ndof,
+            "top": _top(st, total)}
+
+
+def _top(st, total, n=8):
+    items = sorted(st.stats.items(), key=lambda kv: -kv[1][2])[:n]
+    return [(f"{os.path.basename(k[0])}:{k[2]}" if k[0] != "~" else
+             k[2].replace("<built-in method ", "").rstrip(">"), v[2] / total) for k, v in items]
+
+
+# ----------------------------------------------------------------------------------------
+def machine():
+    import ngsolve
+    return {"cores": os.cpu_count(), "ngsolve": ngsolve.__version__,
+            "python": platform.python_version(), "cpu": _cpu_name(),
+            "load_average": os.getloadavg()}
+
+
+def _cpu_name():
+    try:
+        with open("/proc/cpuinfo") as f:
+            for ln in f:
+                if ln.startswith("model name"):
+                    return ln.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor()
+
+
+def bench(names=None, out="results/bench", quick=False, profile=False, quiet=True,
+          repeats=3):
+    """Run the ladders of ``names`` (default: all scenes), write bench.csv, one PNG per scene
+    and bench.json (machine, load, monotonicity, profiles) into ``out``; returns the rows."""
+    import json
+    names = list(names or SCENES)
+    for n in names:
+        if n not in SCENES:
+            raise ValueError(f"bench: unknown scene '{n}'; scenes are {sorted(SCENES)}")
+    os.makedirs(out, exist_ok=True)
+    meta = {"machine_start": machine(), "quick": quick, "scenes": {}, "profiles": {}}
+    rows = []
+    t0, c0 = time.perf_counter(), time.process_time()
+    for n in names:
+        w = time.perf_counter()
+        r, b = run_scene(n, quick, quiet, repeats)
+        rows += r
+        plot(r, b, os.path.join(out, f"{n}.png"))
+        np.savez(os.path.join(out, f"{n}_curves.npz"),     # the probe curves, for re-analysis
+                 **{f"{k}_{a}": getattr(o, a) for k, o in enumerate(b.outcomes)
+                    for a in ("t", "y", "extrema") if getattr(o, a) is not None})
+        meta["scenes"][n] = {"note": b.note, "monotone": monotone(r),
+                             "wall_s": time.perf_counter() - w,
+                             "reference": "finest scipy run" if has_ref(r[0]) else "finest run"}
+        write_csv(rows, os.path.join(out, "bench.csv"))
+    if profile:
+        for n in names:
+            if n in PROFILE_CASES:
+                meta["profiles"][n] = profile_default(n)
+        if "constrained" in names:
+            meta["phase_diagram"] = phase_timing()
+    meta["wall_s"], meta["cpu_s"] = time.perf_counter() - t0, time.process_time() - c0
+    meta["machine_end"] = machine()
+    with open(os.path.join(out, "bench.json"), "w") as f:
+        json.dump(meta, f, indent=2, default=float)
+    if not quiet:
+        print(f"bench: {len(rows)} runs in {meta['wall_s']:.0f} s wall, {meta['cpu_s']:.0f} s "
+              f"CPU -> {out}/bench.csv, " + ", ".join(f"{n}.png" for n in names))
+    return rows
+
+
+def phase_timing():
+    """Wall and CPU of the default phase diagram (``ngsgel phase-diagram``: fast preset, 2
+    workers, early stop), nothing written."""
+    from .scenes.constrained import phase_diagram
+    w = time.perf_counter()
+    rows, summary = phase_diagram(None)
+    return {"wall_s": time.perf_counter() - w, "cpu_s_runs": summary["cpu_s_runs"],
+            "runs": summary["runs"], "workers": summary["workers"]}
+
+
+def equal_error_ratio(rows, solver="ngsgel implicit", against="scipy MOL"):
+    """[(setting, error, cpu, cpu of ``against`` at the same error, ratio)] for the points
+    of ``solver`` inside the error range of ``against`` (log-log interpolation)."""
+    ref = sorted((error_of(r), r["cpu_s"]) for r in rows
+                 if r["solver"] == against and np.isfinite(error_of(r)))
+    out = []
+    if len(ref) < 2:
+        return out
+    le, lc = np.log([e for e, _ in ref]), np.log([c for _, c in ref])
+    for r in rows:
+        e = error_of(r)
+        if r["solver"] == solver and np.isfinite(e) and le[0] <= np.log(e) <= le[-1]:
+            c = float(np.exp(np.interp(np.log(e), le, lc)))
+            out.append((r["setting"], e, r["cpu_s"], c, r["cpu_s"] / c))
+    return out
+
+
+TARGETS = {"constrained": ("CPU per run ≤ 1 s", 1.0, None),
+           "axon": ("≤ 20 s at ≤ 0.5 % error", 20.0, 5e-3),
+           "cylinder": ("axisymmetric ≤ 60 s", 60.0, None),
+           "beam": ("plane strain ≤ 60 s", 60.0, None)}
+
+
+def results_md(out, path):
+    """The markdown report of the bench in ``out`` (bench.csv, bench.json, PNGs)."""
+    import json
+    rows = read_csv(os.path.join(out, "bench.csv"))
+    with open(os.path.join(out, "bench.json")) as f:
+        meta = json.load(f)
+    # the plots go next to the report (benchmarks/plots/), so that they are committed with it
+    import shutil
+    plots = os.path.join(os.path.dirname(os.path.abspath(path)), "plots")
+    os.makedirs(plots, exist_ok=True)
+    for name in dict.fromkeys(r["scene"] for r in rows):
+        if os.path.exists(os.path.join(out, f"{name}.png")):
+            shutil.copy(os.path.join(out, f"{name}.png"), os.path.join(plots, f"bench_{name}.png"))
+    shutil.copy(os.path.join(out, "bench.csv"), os.path.join(plots, "bench.csv"))
+    m0, m1 = meta["machine_start"], meta.get("machine_end", meta["machine_start"])
+    L = ["# Work-precision benchmarks (issue 8)", "",
+         f"Generated by `ngsgel bench --out {out} --profile --results-md {path}` "
+         f"({'quick ladder' if meta['quick'] else 'full ladder'}; "
+         f"{meta['wall_s']:.0f} s wall, {meta['cpu_s']:.0f} s CPU in all).", "",
+         f"Machine: {m0['cores']} cores ({m0['cpu']}), NGSolve {m0['ngsolve']}, Python "
+         f"{m0['python']}; load average {' '.join(f'{x:.2f}' for x in m0['load_average'])} at "
+         f"the start, {' '.join(f'{x:.2f}' for x in m1['load_average'])} at the end: the "
+         "machine was shared with other jobs, so **work = CPU time of the process** "
+         "(`time.process_time`), median of 3 repeats for runs under 2 s; wall time is listed "
+         "too. One OpenBLAS thread, no TaskManager.", "",
+         "Error: the scene's probe curve against a reference, both on fixed common times "
+         "(FEM curves PCHIP-interpolated from their accepted steps, held at their final "
+         "value once stopped at equilibrium). `error` is against the finest run of the main "
+         "FEM ladder (its own row: blank); `error_ref` against the finest run of the "
+         "independent scipy method-of-lines solver (constrained and axon), which is the "
+         "error on those two plots. ★ = the default preset's point.", ""]
+    for name in dict.fromkeys(r["scene"] for r in rows):
+        sr = [r for r in rows if r["scene"] == name]
+        sm = meta["scenes"].get(name, {})
+        L += [f"## {name}", "", f"Probe and norm: {sm.get('note', '')}.", "",
+              f"![{name}](plots/bench_{name}.png)", "",
+              "| solver | setting | dofs | steps | rejected | Newton | Newton/step | wall s | "
+              "CPU s | error | error_ref |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+        for r in sr:
+            star = " ★" if r["default"] else ""
+            L.append(f"| {r['solver']} | {_cell(r['setting'])}{star} | {r['dofs']} | "
+                     f"{r['steps']} | "
+                     f"{r['rejected']} | {r['newton']} | {r['newton'] / max(1, r['steps']):.2f}"
+                     f" | {r['wall_s']:.2f} | {r['cpu_s']:.2f} | {_e(r['error'])} | "
+                     f"{_e(r['error_ref'])} |")
+        L.append("")
+        for s, (mono, dec) in sm.get("monotone", {}).items():
+            if mono is not None:
+                L.append(f"- {s}: error {'falls monotonically' if mono else 'is NOT monotone'}"
+                         f" with CPU time over {dec:.1f} decades.")
+        plot(sr, SCENES[name], os.path.join(out, f"{name}.png"))    # from the CSV
+        if name in ("constrained", "axon"):
+            ratios = equal_error_ratio(sr, "ngsgel implicit" if name == "constrained"
+                                       else "ngsgel radial")
+            for s, e, c, cr, q in ratios:
+                L.append(f"- equal error {100 * e:.3g} % ({s}): ngsgel {c:.2f} s CPU, scipy "
+                         f"MOL {cr:.2f} s (log-log interpolated): ratio {q:.2f}.")
+        L.append("")
+    L += ["## Default presets against the targets", "",
+          "| scene | target | default point (ladder) | CPU s | wall s | error | holds |",
+          "|---|---|---|---|---|---|---|"]
+    for name, (what, lim, elim) in TARGETS.items():
+        d = [r for r in rows if r["scene"] == name and r["default"]]
+        if not d:
+            continue
+        r = d[0]
+        e = error_of(r)
+        ok = r["wall_s"] <= lim and r["cpu_s"] <= lim and (elim is None or e <= elim)
+        L.append(f"| {name} | {what} | {r['solver']}: {_cell(r['setting'])} | {r['cpu_s']:.2f} | "
+                 f"{r['wall_s']:.2f} | {_e(e)} | {'yes' if ok else 'no'} |")
+        pr = meta.get("profiles", {}).get(name)
+        if name == "cylinder" and pr and "unprofiled_wall_s" in pr:
+            ok = max(pr["unprofiled_wall_s"], pr["unprofiled_cpu_s"]) <= lim
+            L.append(f"| {name} | {what} | {pr['run']}, no profiler | "
+                     f"{pr['unprofiled_cpu_s']:.2f} | {pr['unprofiled_wall_s']:.2f} | "
+                     f"(as above) | {'yes' if ok else 'no'} |")
+    ph = meta.get("phase_diagram")
+    if ph:
+        L.append(f"| constrained | phase diagram ≤ 60 s | `ngsgel phase-diagram` ({ph['runs']} "
+                 f"runs, {ph['workers']} workers) | {ph['cpu_s_runs']:.1f} (runs) | "
+                 f"{ph['wall_s']:.1f} | | {'yes' if ph['wall_s'] <= 60 else 'no'} |")
+    L += ["", "The cylinder's ladder runs 24 h + 1 h; its default run (`ngsgel run cylinder`: "
+          "2 cycles, 96 h) is the second cylinder row (timed before its profile). 3D models "
+          "(cylinder ≤ 10 min, beam ≤ 10 min) are not in this bench.", ""]
+    if meta.get("profiles"):
+        L += ["## Profile of the default runs (cProfile, `simulate` only)", "",
+              "Fractions of the profiled time (tottime: each second counted once). "
+              "AssembleLinearization = Newton matrix; Inverse = UMFPACK factorisation; Apply = "
+              "residual; Assemble = linear forms; Integrate = probes/diagnostics; other = "
+              "Python and remaining calls.", "",
+              "| run | wall s (profiled) | dofs | steps | Newton/step | rejected | "
+              "AssembleLin. | Inverse | Apply | Assemble | Integrate | other | "
+              "assembly + factorisation |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        for n, p in meta["profiles"].items():
+            L.append(f"| {n}: {p['run']} | {p['wall_s']:.1f} | {p['dofs']} | {p['steps']} | "
+                     f"{p['newton_per_step']:.2f} | {p['rejected']} "
+                     f"({100 * p['rejected_fraction']:.1f} %) | "
+                     + " | ".join(f"{100 * p['frac_' + g]:.1f} %" for g in
+                                  ("AssembleLinearization", "Inverse", "Apply", "Assemble",
+                                   "Integrate", "other"))
+                     + f" | **{100 * p['frac_assembly_factorisation']:.1f} %** |")
+        L.append("")
+        for n, p in meta["profiles"].items():
+            L.append(f"- {n}, largest tottime: " + ", ".join(f"{k} {100 * v:.1f} %"
+                                                             for k, v in p["top"]))
+        L.append("")
+    with open(path, "w") as f:
+        f.write("\n".join(L) + "\n")
+    return path
+
+
+def _e(x):
+    return "" if not np.isfinite(x) else f"{x:.2e}"
+
+
+def _cell(text):
+    return text.replace("|", "\\|")      # a literal | inside a markdown table cell

@@ -1,0 +1,62 @@
+"""ngsgel bench: the error norm, and the quick constrained ladder against the scipy solver."""
+import csv
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from ngsgel import bench
+
+
+def test_error_norm_of_a_known_offset():
+    """An FEM-like curve sampled on few log-spaced steps (and t = 0) and a dense reference,
+    both linear in log t, 0.03 apart: the norm is that offset over the scale (PCHIP in log t
+    is exact there); a curve that stopped early is held at its last value."""
+    times = bench.log_times(1e-4, 1e2, 40)
+    t_ref = np.logspace(-4, 2, 2000)
+    ref = bench.Outcome(t=t_ref, y=np.log(t_ref))        # linear in log t: PCHIP is exact
+    t = np.concatenate([[0.0], np.logspace(-4, 2, 13)])
+    run = bench.Outcome(t=t, y=np.where(t > 0, np.log(np.maximum(t, 1e-300)), -9.0)
+                        + 0.03)
+    assert bench.curve_error(run, ref, times, 2.0) == pytest.approx(0.015, rel=1e-9)
+    stopped = bench.Outcome(t=t[t <= 1.0], y=np.log(np.maximum(t[t <= 1.0], 1e-300)))
+    # held at log(1) = 0 while the reference reaches log(100)
+    assert bench.curve_error(stopped, ref, times, 1.0) == pytest.approx(np.log(100.0), rel=1e-9)
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    out = tmp_path_factory.mktemp("bench")
+    rows = bench.bench(["constrained"], str(out), quick=True, repeats=1)
+    return out, rows
+
+
+def test_quick_constrained_ladder_converges_to_the_scipy_solver(quick):
+    out, rows = quick
+    fem = [r for r in rows if r["solver"] == "ngsgel implicit"]
+    mol = [r for r in rows if r["solver"] == "scipy MOL"]
+    e = [r["error_ref"] for r in fem]
+    assert all(b < a for a, b in zip(e, e[1:]))       # finer mesh + tolerance: closer
+    assert e[0] > 3 * e[-1]
+    # two independent discretisations of THEORY §1 agree to 0.5 % of |u_inf| (paper preset)
+    (default,) = [r for r in fem if r["default"]]
+    assert default["setting"].startswith("60 cells") and default["error_ref"] < 5e-3
+    assert mol[0]["error_ref"] < 1e-2
+    assert default["newton"] / default["steps"] <= 4.0
+    with open(out / "bench.csv") as f:
+        assert list(next(csv.reader(f))) == bench.COLUMNS
+    assert (out / "constrained.png").stat().st_size > 10_000
+    md = out / "R.md"
+    bench.results_md(str(out), str(md))
+    text = md.read_text()
+    assert "| ngsgel implicit | 60 cells g 200, atol_u 0.0001\\|u∞\\| ★ |" in text
+
+
+def test_cli_unknown_scene_is_one_line(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "ngsgel", "bench", "nosuch", "--out", "b"],
+                       cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2
+    assert r.stderr.strip().splitlines() == [
+        "ngsgel bench: error: bench: unknown scene 'nosuch'; scenes are "
+        "['axon', 'beam', 'constrained', 'cylinder']"]
