@@ -119,9 +119,10 @@ class Beam(Scene):
         "settle": Setting(1e-4, "W", "stop when |u2| < settle on two steps and the volume is "
                           "within settle (relative) of the final equilibrium", low=1e-12,
                           high=1e-2),
-        "sign_floor": Setting(1e-3, "W", "extrema smaller than this do not count in the sign "
+        "sign_floor": Setting(2e-3, "W", "extrema smaller than this do not count in the sign "
                               "sequence (the first step's discretisation bump is ~5 smallest "
-                              "cells, 6e-4 W at the default mesh)", low=0.0, high=1.0),
+                              "cells: 6e-4 W plane strain, 1.0e-3 W 3d at the default mesh)",
+                              low=0.0, high=1.0),
         "n_vtk": Setting(25, "", "VTK frames, log-spaced in 1e-3 ... 1e5 (written at the "
                          "first step past each time: no extra steps)", low=0, high=10000),
         "figures": Setting(True, "", "also run without cross-diffusion (reference curve)"),
