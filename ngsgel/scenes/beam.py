@@ -25,7 +25,6 @@ from ..protocol import Protocol
 from ..simulation import Simulation
 from ..equilibrium import solve_equilibrium
 from ..curves import extremum
-from .._blas import single_blas_thread
 from ._base import Scene, Setting, write_json
 
 D1 = 4.69e-8   # m²/s, Table 1
@@ -147,11 +146,8 @@ class Beam(Scene):
 
     def simulate(self, p, out=None, vtk=False, quiet=True):
         """One run until the beam is straight again (or t_end); ``sim.tracker.snap`` holds the
-        deformed section at the leftmost / rightmost moments."""
-        with single_blas_thread():
-            return self._simulate(p, out, vtk, quiet)
-
-    def _simulate(self, p, out, vtk, quiet):
+        deformed section at the leftmost / rightmost moments (the factorisation's single
+        BLAS thread is GelProblem.newton's business)."""
         model = model_for(p["d"], p["cross_diffusion"], p["W_mm"])
         before, after = salt_bath(p["c_ion"]), salt_bath(p["ratio"] * p["c_ion"])
         mesh, kin, bcs, tip = self.mesh(p)
