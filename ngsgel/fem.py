@@ -65,6 +65,7 @@ class GelProblem:
         self.freedofs = self._freedofs(M)
         free = np.array([self.freedofs[i] for i in range(self.X.ndof)], dtype=bool)
         self._free_idx, self._fixed_idx = np.nonzero(free)[0], np.nonzero(~free)[0]
+        self._free_mu_idx = self._free_idx[self._free_idx >= self.X.Range(1).start]
 
         self.gf = GridFunction(self.X)        # state n+1 (the unknown)
         self.gf_old = GridFunction(self.X)    # state n
@@ -80,7 +81,7 @@ class GelProblem:
         # jumps (measured on the disk: J = −1.5 at order-5 points, J >= 7.5 at its own)
         # one explicit rule per element type, shared by the forms and every reported integral
         # (Integrate would otherwise pick its own order and break the discrete balances)
-        q = 2 * order_u if intorder is None else int(intorder)
+        q = self._q = 2 * order_u if intorder is None else int(intorder)
         self.dx = dx(intrules={et: ng.IntegrationRule(et, q) for et in
                                (ng.ET.SEGM, ng.ET.TRIG, ng.ET.QUAD, ng.ET.TET, ng.ET.PRISM,
                                 ng.ET.HEX)})
@@ -123,6 +124,8 @@ class GelProblem:
                              list(test[1:])) * self.w * self.dx
         self.flux_form = f
         self._masks = self._boundary_masks(M)
+        self._diag_mu = [ng.Parameter(0.0) for _ in range(self.n_mu)]
+        self._diag_cf = None
         self._res = self.gf.vec.CreateVector()
         self._du = self.gf.vec.CreateVector()
         self.gf_du = GridFunction(self.X)
@@ -301,11 +304,16 @@ class GelProblem:
             # once θ < 0.1 shows that regime, converged when θ²|du_k| (or the linear bound
             # θ/(1 − θ)·|du_k|, if smaller) is below tolerance (measured: 3e-3, 5e-6, then
             # 4e-11 — the third solve only confirmed what the first two had shown)
+            # The mass rows must also balance: at large Δt their residual is ~ Δt L/h² times
+            # the μ error left, and every unbalanced row is an amount created or lost (seen:
+            # 2e-8 of the solvent over a 1e6 s tail after two-iteration steps). Hence also
+            # ||R_μ|| <= 1e2 × its round-off floor (≈ 1e-10 of the storage load per step).
             if alpha == 1.0:
                 theta = dmax / dprev if dprev else 1.0
                 left = dmax * min(theta / (1 - theta), theta * theta) if theta < 0.1 \
                     else math.inf
-                if dmax < self.newton_tol or left < self.newton_tol:
+                if (dmax < self.newton_tol or left < self.newton_tol) and \
+                        self._free_norm(res, self._free_mu_idx) <= 1e3 * floor:
                     return it
             dprev = dmax if alpha == 1.0 else None
             if dmax > 1e4:
@@ -343,9 +351,9 @@ class GelProblem:
         except Exception:      # diagnostics must never hide the original failure
             return "location unavailable"
 
-    def _free_norm(self, vec):
-        v = vec.FV().NumPy()
-        return float(np.sqrt(np.dot(v[self._free_idx], v[self._free_idx])))
+    def _free_norm(self, vec, idx=None):
+        v = vec.FV().NumPy()[self._free_idx if idx is None else idx]
+        return float(np.sqrt(np.dot(v, v)))
 
     def _gauge_free_blocks(self, vec):
         """Blocks of a compound vector (u, μ1, μ_2, …) as numpy views/arrays, with the
@@ -379,8 +387,11 @@ class GelProblem:
 
         The max norm, not an RMS: errors live in boundary layers a few elements wide, which a
         mesh-wide RMS would dilute."""
-        b = self._gauge_free_blocks(vec)[k]
-        return float(np.abs(b).max(initial=0.0))
+        return self.block_norms(vec)[k]
+
+    def block_norms(self, vec):
+        """:meth:`block_norm` of every block (one gauge projection for all)."""
+        return [float(np.abs(b).max(initial=0.0)) for b in self._gauge_free_blocks(vec)]
 
     # ----------------------------------------------------------------------------------
     def integrate(self, cf):
@@ -419,11 +430,28 @@ class GelProblem:
     def grand_potential(self, mu_bar):
         """G = ∫ [W(F, C) − Σ μ̄_k C_k] = ∫ [Ŵ + Σ (μ_k − μ̄_k) C_k]: free energy minus the
         work of the bath; it never increases while the bath is constant."""
-        st = self.state_cf(self.gf)
-        W = material.grand_energy(st["I1"], st["J"], st["mu"], self.model)
-        for k in range(self.n_mu):
-            W = W + (st["mu"][k] - mu_bar[k]) * st["C"][k]
-        return self.integrate(W)
+        return self.diagnostics(mu_bar)["grand_potential"]
+
+    def diagnostics(self, mu_bar):
+        """Volume ∫ J, amounts ∫ C_k, boundary-hat amounts ∫ C_k φ_Γ (see
+        :meth:`boundary_layer_amounts`) and the grand potential of the unknown state with
+        the bath μ̄, in ONE integration of a compiled vector CoefficientFunction (built
+        once; the per-step diagnostics were 8 integrals and as many CF trees)."""
+        if self._diag_cf is None:
+            st = self.state_cf(self.gf)
+            W = material.grand_energy(st["I1"], st["J"], st["mu"], self.model)
+            for k in range(self.n_mu):
+                W = W + (st["mu"][k] - self._diag_mu[k]) * st["C"][k]
+            parts = [st["J"]] + st["C"] + [Ck * self._phi_bnd for Ck in st["C"]] + [W]
+            self._diag_cf = (ng.CoefficientFunction(tuple(parts)) * self.w).Compile()
+        for par, value in zip(self._diag_mu, mu_bar):
+            par.Set(value)
+        # the vector form of Integrate takes an order, not dx's rules: the same rule of order
+        # self._q for every element type (checked against the scalar integrals in the tests)
+        v = ng.Integrate(self._diag_cf, self.mesh, order=self._q)
+        n = self.n_mu
+        return {"volume": v[0], "amounts": list(v[1:1 + n]),
+                "boundary_amounts": list(v[1 + n:1 + 2 * n]), "grand_potential": v[1 + 2 * n]}
 
     @property
     def ndof(self):

@@ -81,10 +81,11 @@ class _StepperAdapter:
         self.x, self.x_old, self.x_older = self.p.gf.vec, self.p.gf_old.vec, self.p.gf_older.vec
         self.n_blocks = 1 + self.p.n_mu
         self.continuation_steps = 0
+        self.diagnostics = None
         self._mu_from = self._mu_target = list(sim.bath_mu_after(-1.0))
 
-    def block_norm(self, vec, k):
-        return self.p.block_norm(vec, k)
+    def block_norms(self, vec):
+        return self.p.block_norms(vec)
 
     def solve(self, dt, order, omega):
         """Newton for the step; if it fails across a bath jump, continuation: reach the new
@@ -115,6 +116,12 @@ class _StepperAdapter:
         raise NewtonFailure(f"{err} (also with continuation of the bath values in up to 16 "
                             "sub-solves)")
 
+    def energy(self):
+        """Grand potential of the current iterate with the bath of the step (a Lyapunov
+        functional while the bath is constant)."""
+        self.diagnostics = self.p.diagnostics(self._mu_target)   # reused by the row
+        return self.diagnostics["grand_potential"]
+
     def set_boundary(self, t):
         """Bath values of the step ending at t (``_mu_from``: those of the last accepted state)."""
         self.p.keep_fixed(self.x_old)
@@ -128,6 +135,8 @@ class Simulation:
     mesh, model, kinematics, bcs: as for ``GelProblem``; protocol: ``ngsgel.Protocol``.
     probes: name -> callable(sim) -> float, evaluated after every accepted step.
     kinematics_kw: extra arguments of the homogeneous equilibrium (e.g. ``lambda_f``).
+    energy_rtol: a BDF2 step that raises the grand potential by more than this fraction of
+    |G| is redone with backward Euler (``ngsgel.stepper``); None switches the check off.
     """
 
     def __init__(self, mesh, model, kinematics, bcs, protocol, *, probes=None, out=None,
@@ -135,7 +144,7 @@ class Simulation:
                  inverse="umfpack", rtol=1e-3, atol_u=1e-5, atol_mu=1e-4, dt0=1e-8,
                  dt_min=1e-14, dt_max=math.inf, growth=4.0, fixed_dt=None, quiet=True,
                  newton_tol=1e-9, kinematics_kw=None, equilibrium=None, name="run",
-                 intorder=None, max_order=2):
+                 intorder=None, max_order=2, energy_rtol=1e-12):
         from .kinematics import make_kinematics
         self.name = name
         self.model, self.protocol = model, protocol
@@ -156,7 +165,8 @@ class Simulation:
         self._adapter = _StepperAdapter(self)
         self.stepper = Stepper(self._adapter, rtol=rtol, atol=(atol_u, atol_mu), dt0=dt0,
                                dt_min=dt_min, dt_max=dt_max, growth=growth, fixed_dt=fixed_dt,
-                               failures=(NewtonFailure,), max_order=max_order)
+                               failures=(NewtonFailure,), max_order=max_order,
+                               energy_rtol=energy_rtol)
         self.rows, self.columns = [], []
         self.t = 0.0
         self._cum_inflow = [0.0] * self.problem.n_mu
@@ -199,28 +209,30 @@ class Simulation:
         return defect
 
     # --------------------------------------------------------------------------------
-    def standard_values(self):
-        p = self.problem
-        st = p.state_cf(p.gf)
-        vals = {"volume": p.integrate(st["J"])}
+    def standard_values(self, diagnostics=None):
+        """Volume, amounts, cumulative inflows and grand potential of the current state
+        (``diagnostics``: ``GelProblem.diagnostics`` of it, if the stepper has just computed them)."""
+        d = diagnostics or self.problem.diagnostics(
+            self.bath_mu_after(self._t_last_jump_before(self.t)))
+        vals = {"volume": d["volume"]}
         names = ["solvent"] + list(self.model.names)
-        for n, A in zip(names, [p.integrate(C) for C in st["C"]]):
+        for n, A in zip(names, d["amounts"]):
             vals[f"amount_{n}"] = A
         # what the bath supplied: the flux rows at the permeable dofs plus the change of the
         # amount carried by their hat functions (together: the reaction of the mass equations)
-        B = p.boundary_layer_amounts()
+        B = d["boundary_amounts"]
         if self._B0 is None:
             self._B0 = B
         for n, q, b, b0 in zip(names, self._cum_inflow, B, self._B0):
             vals[f"inflow_{n}"] = q + b - b0
-        vals["grand_potential"] = p.grand_potential(
-            self.bath_mu_after(self._t_last_jump_before(self.t)))
+        vals["grand_potential"] = d["grand_potential"]
         return vals
 
     def _record(self, t, info):
         self.t = t
         row = {"t": t, "dt": info.get("dt", 0.0), "newton": info.get("newton", 0)}
-        self.standard_values_cache = self.standard_values()   # probes may use them
+        fresh = self._adapter.diagnostics if info.get("energy") is not None else None
+        self.standard_values_cache = self.standard_values(fresh)   # probes may use them
         row.update(self.standard_values_cache)
         for name, fn in self.probes.items():
             row[name] = float(fn(self))

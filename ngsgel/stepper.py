@@ -1,9 +1,11 @@
 """Adaptive BDF time stepping with local error control (knows nothing of gels).
 
 The problem object provides ``x`` (the unknown), ``x_old`` and ``x_older`` (states n and
-n−1, NGSolve BaseVectors), ``n_blocks``, ``block_norm(vec, k)``,
+n−1, NGSolve BaseVectors), ``n_blocks``, ``block_norms(vec)`` (a norm per block),
 ``solve(dt, order, omega)`` (raises one of ``failures`` when it cannot converge) and
-``set_boundary(t)`` (Dirichlet data of the step that ends at t).
+``set_boundary(t)`` (Dirichlet data of the step that ends at t), and optionally
+``energy()``: a Lyapunov functional of the state that must not increase while the boundary
+data are constant (for a gradient flow, its free energy).
 
 Scheme: backward Euler for the first two steps after a jump (the first carries the
 instantaneous response to the new boundary data and must not be extrapolated), then
@@ -12,6 +14,13 @@ difference between the solution and the polynomial predictor through the last or
 states, scaled by the ratio of the method's and the predictor's error constants; measured
 blockwise as max-norm / (atol_k + rtol · max-norm(x − x_ref)), x_ref the state at the last jump.
 Steps land exactly on event times (jumps, outputs) and restart at ``dt0`` after a jump.
+
+BDF2 is not energy-stable: near equilibrium, with Δt far beyond the relaxation times, its
+two-step recursion overshoots and the energy can rise by a small amount (measured: up to
+3.6e-7 of |G| on the cylinder at rtol 1e-2). When the problem has ``energy()``, an accepted
+BDF2 step that raises it by more than ``energy_rtol`` · |energy| is redone with backward
+Euler at the same Δt (implicit Euler of a gradient flow dissipates: the state minimises
+energy + distance/Δt), counted in ``stats.energy_fallbacks``.
 """
 from dataclasses import dataclass
 import math
@@ -32,6 +41,7 @@ class StepStats:
     dt_max_used: float = 0.0
     wall: float = 0.0
     last_failure: str = ""
+    energy_fallbacks: int = 0
 
 
 def bdf_coefficients(order, dt, dt_prev):
@@ -45,7 +55,7 @@ def bdf_coefficients(order, dt, dt_prev):
 class Stepper:
     def __init__(self, problem, *, rtol=1e-3, atol=(1e-5, 1e-4), dt0=1e-8, dt_min=1e-14,
                  dt_max=math.inf, growth=4.0, max_retries=12, fixed_dt=None, failures=(),
-                 safety=0.9, max_order=2):
+                 safety=0.9, max_order=2, energy_rtol=1e-12):
         for name, v in (("rtol", rtol), ("dt0", dt0), ("dt_min", dt_min), ("growth", growth)):
             if not (isinstance(v, (int, float)) and v > 0 and math.isfinite(v)):
                 raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
@@ -65,6 +75,10 @@ class Stepper:
         self.atol = list(atol) if len(atol) == nb else [atol[0]] + [atol[-1]] * (nb - 1)
         self.growth, self.max_retries, self.fixed_dt = growth, max_retries, fixed_dt
         self.failures, self.safety, self.max_order = tuple(failures), safety, max_order
+        # None: no energy check (the problem has no ``energy``, or the caller switched it off)
+        self.energy_rtol = energy_rtol if hasattr(problem, "energy") else None
+        self._energy = None      # energy of the last accepted state (None after a jump)
+        self.stall_ratio, self._stalls = 1e-6, 0
         self.stats = StepStats()
         x = problem.x
         self._older2 = x.CreateVector()   # state n−2 (quadratic predictor)
@@ -106,9 +120,8 @@ class Stepper:
         self._err.data = factor * (p.x - self._pred)
         self._tmp.data = p.x - self._ref
         worst = 0.0
-        for k in range(p.n_blocks):
-            scale = self.atol[k] + self.rtol * p.block_norm(self._tmp, k)
-            worst = max(worst, p.block_norm(self._err, k) / scale)
+        for atol, size, err in zip(self.atol, p.block_norms(self._tmp), p.block_norms(self._err)):
+            worst = max(worst, err / (atol + self.rtol * size))
         return worst
 
     # ----------------------------------------------------------------------------------
@@ -168,6 +181,7 @@ class Stepper:
                     raise TimeStepError(f"fixed step dt = {dt_try:g} failed at t = {t:.6g}: {err}")
                 dt = dt_try / 4
                 self._check_dt(dt, t, err)
+                self._check_stall(dt_try, t, max([j for j in jump_set if j <= t] + [t0]), err)
                 if st.rejected_newton > self.max_retries * (1 + st.accepted):
                     raise TimeStepError(f"too many rejected steps ({st.rejected_newton}) by "
                                         f"t = {t:.6g}; last: {st.last_failure}")
@@ -183,6 +197,25 @@ class Stepper:
                     dt = dt_try * max(0.2, self.safety * err_est ** (-1.0 / (order + 1)))
                     self._check_dt(dt, t, f"error estimate {err_est:.3g} > 1")
                     continue
+            energy = None
+            if self.energy_rtol is not None:
+                energy = p.energy()
+                if order == 2 and self._energy is not None and \
+                        energy > self._energy + self.energy_rtol * abs(self._energy):
+                    try:      # the BDF2 state is the guess: Newton needs a few iterations
+                        its2 = self._solve(dt_try, 1, 1.0, t_new, guess_is_pred=False)
+                    except self.failures as err:
+                        st.rejected_newton += 1
+                        st.last_failure = f"t = {t:.6g}, dt = {dt_try:.3g} (backward Euler " \
+                                          f"after an energy rise): {err}"
+                        dt = dt_try / 4
+                        self._check_dt(dt, t, err)
+                        continue
+                    st.newton_iterations += its2
+                    its += its2
+                    st.energy_fallbacks += 1
+                    order = 1
+                    energy = p.energy()
             # accept
             self._in_accept = True
             coeffs = bdf_coefficients(order, dt_try, h1 or dt_try)
@@ -197,7 +230,8 @@ class Stepper:
             stop = False
             if on_accept:
                 stop = on_accept(t, {"dt": dt_try, "newton": its, "err": err_est,
-                                     "order": order, "coefficients": coeffs}) is True
+                                     "order": order, "coefficients": coeffs,
+                                     "energy": energy}) is True
             if progress:
                 progress(t, t_end, dt_try, its)
             if stop:            # the caller has what it needs (e.g. equilibrium reached)
@@ -211,7 +245,9 @@ class Stepper:
             else:
                 dt = dt_try * min(self.growth, max(0.2, self.safety * max(err_est, 1e-12)
                                                    ** (-1.0 / (order + 1))))
+            self._energy = energy
             if any(abs(t - j) <= 1e-12 * max(1.0, abs(j)) for j in jump_set):
+                self._energy = None       # new boundary data: a new energy
                 if on_jump:
                     on_jump(t)
                 self._ref.data = p.x_old
@@ -253,7 +289,7 @@ class Stepper:
         vecs = {"x": p.x, "x_old": p.x_old, "x_older": p.x_older, "older2": self._older2,
                 "ref": self._ref}
         return {"t": t, "dt": dt, "hist": list(hist), "post_jump": bool(post_jump),
-                "stats": asdict(self.stats),
+                "stats": asdict(self.stats), "energy": self._energy,
                 "vectors": {k: np.array(v.FV().NumPy(), copy=True) for k, v in vecs.items()}}
 
     def load_state(self, state):
@@ -268,6 +304,7 @@ class Stepper:
                                  f"{len(v)}: it belongs to another mesh or model")
             v.FV().NumPy()[:] = a
         self.stats = StepStats(**state["stats"])
+        self._energy = state.get("energy")
         self._loop = (float(state["t"]), float(state["dt"]), [float(h) for h in state["hist"]],
                       bool(state["post_jump"]))
 
@@ -281,6 +318,23 @@ class Stepper:
             p.x.data = p.x_old          # the extrapolated guess may be the problem
             p.set_boundary(t_new)
             return p.solve(dt, order, omega)
+
+    def _check_stall(self, dt_failed, t, t_ref, why):
+        """Stop when solves keep failing at steps that are negligible against the time since
+        the last jump (``stall_ratio`` of it): then tiny steps are accepted, the next longer one
+        fails, and t never moves (seen: accept 2.8e-11, fail 1.1e-10, forever, at t = 6.64 on
+        the coarse cylinder section of the stress suite after a 10× bath jump)."""
+        if dt_failed < self.stall_ratio * (t - t_ref):
+            self._stalls += 1
+        else:
+            self._stalls = 0
+        if self._stalls > self.max_retries:
+            raise TimeStepError(
+                f"no progress at t = {t:.6g}: {self._stalls} solves in a row failed with steps "
+                f"below {self.stall_ratio:g} of the time since the last jump (last: dt = "
+                f"{dt_failed:.3g}: {why}). No usable step converges from this state: try a "
+                "finer mesh where the boundary data act, a smaller change of them, or a smaller "
+                "dt0")
 
     def _check_dt(self, dt, t, why):
         if dt < self.dt_min:

@@ -36,9 +36,16 @@ CORNERS = [dict(c_ion=1.0, d=1e-4, ratio=10.0), dict(c_ion=1000.0, d=1.0, ratio=
 CYL_COARSE = {"maxh": 1.2, "boundary_maxh": 0.6, "layers": 3, "layer0": 0.004,
               "layer_growth": 4.0, "cycles": 1, "hours_high": 20000.0, "hours_low": 20000.0}
 CYL_CASES = [dict(), dict(c_low=50.0, c_high=500.0), dict(c_low=1.0, c_high=10.0),
-             dict(D_ion=5e-12), dict(dt0_s=1e3)]
+             dict(D_ion=5e-12), dict(dt0_s=1e3),
+             # the 10x jump stalls on the coarse section (a clear error) and on the fast
+             # preset's; the scene's default mesh runs through
+             dict(c_low=50.0, c_high=500.0, maxh=0.8, boundary_maxh=0.25, layers=8,
+                  layer_growth=2.0)]
+# 3D points: the confined column as hexahedra (the 1D nodes extruded, roller side walls),
+# the base case and the two hardest 1D corners
+CASES_3D = [dict(), CORNERS[0], CORNERS[6]]
 QUICK = ["base", "c_ion=1", "d=0.0001", "ratio=10", "chi=0.6", "N_Omega=0.1", "dt0=1",
-         "corner 1", "cylinder base"]
+         "corner 1", "3d base", "cylinder base"]
 COLUMNS = ["case", "scene", "factor", "value", "outcome", "message", "t_reached", "steps",
            "rejected_error", "rejected_newton", "newton_iterations", "conservation",
            "dissipation", "eq_volume", "eq_mu", "J_eq", "nonfinite", "wall_s"]
@@ -52,7 +59,10 @@ def design(quick=False):
                   for v in levels]
     cases += [(f"corner {i + 1}", "constrained", "corner",
                " ".join(f"{k}={v:g}" for k, v in c.items()), c) for i, c in enumerate(CORNERS)]
-    names = ["base", "ratio 10x", "low salt", "slow ions", "dt0 1e3 s"]
+    cases += [(f"3d {n}", "constrained3d", "3d", n, c)
+              for n, c in zip(["base", "corner 1", "corner 7"], CASES_3D)]
+    names = ["base", "ratio 10x", "low salt", "slow ions", "dt0 1e3 s",
+             "ratio 10x default mesh"]
     cases += [(f"cylinder {n}", "cylinder", "cylinder", n,
                c) for n, c in zip(names, CYL_CASES)]
     if quick:
@@ -61,10 +71,11 @@ def design(quick=False):
 
 
 # ----------------------------------------------------------------------------------------
-def _confined(case, cap):
+def _confined(case, cap, dim=1):
     """Table 1 gel between walls (λf = 2), the fast preset's mesh and time tolerances (Newton to 1e-9, the default:
     conservation to 1e-8 needs it), run to
-    t = 1e8 L0²/D1 (many ion diffusion times even at d = 1e-4)."""
+    t = 1e8 L0²/D1 (many ion diffusion times even at d = 1e-4). ``dim`` 3: the same
+    column as hexahedra (0.25 × 0.25 × 1, one cell across, the 1D nodes along Z)."""
     from .inputs import Model, table1_gel, nacl, salt_bath
     from .kinematics import Confined1D
     from .protocol import Protocol
@@ -81,8 +92,15 @@ def _confined(case, cap):
     eq0, eq1 = solve_equilibrium(model, before, kin), solve_equilibrium(model, after, kin)
     u_inf = eq1.stretches[2] - eq0.stretches[2]
     atol_u = 3e-4 * abs(u_inf) if abs(u_inf) > 1e-12 else 1e-5
-    sim = Simulation(geo.interval(1.0, 30, 100.0), model, kin, {"bottom": "fix",
-                     "top": "permeable"}, Protocol.step(before, after), rtol=1e-6,
+    if dim == 1:
+        mesh, fem_kin, bcs = geo.interval(1.0, 30, 100.0), kin, {"bottom": "fix",
+                                                                  "top": "permeable"}
+    else:
+        from .scenes.constrained import structured_column
+        mesh, fem_kin = structured_column(0.25, geo.interval_nodes(1.0, 30, 100.0)), "3d"
+        bcs = {"bottom": "fix_z", "top": "permeable", "back": "fix_x", "front": "fix_x",
+               "left": "fix_y", "right": "fix_y"}
+    sim = Simulation(mesh, model, fem_kin, bcs, Protocol.step(before, after), rtol=1e-6,
                      atol_u=atol_u, atol_mu=1e-2, dt0=q["dt0"], newton_tol=1e-9,
                      equilibrium=kin, name="stress")
     with run_options(max_wall=cap, handle_signals=False, checkpoint_every=0):
@@ -161,8 +179,11 @@ def run_case(case, cap=60.0):
     from .simulation import SimulationError, SimulationInterrupted
     sim = None
     try:
-        runner = _confined if scene == "constrained" else _cylinder
-        sim, targets = runner(overrides, cap)
+        if scene == "constrained3d":
+            sim, targets = _confined(overrides, cap, dim=3)
+        else:
+            runner = _confined if scene == "constrained" else _cylinder
+            sim, targets = runner(overrides, cap)
         outcome = "finished"
     except SimulationInterrupted as err:
         outcome, row["message"] = "timeout", str(err)

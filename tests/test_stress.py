@@ -175,16 +175,31 @@ def test_api_first_step_longer_than_the_run():
 
 # ----------------------------------------------------------------------------------------
 # a selection of the stress grid (the hard ends of each factor)
+# (corners 1 and 7 and the cylinder cases: G rose within a bath before the stepper redid such
+# BDF2 steps with backward Euler; low salt lost 2e-8 of the solvent before Newton also
+# required the mass rows to balance)
 SELECTION = ["c_ion=1", "c_ion=1000", "d=0.0001", "ratio=0.1", "ratio=10", "chi=0.6",
-             "N_Omega=0.0001", "dt0=1", "corner 5"]
+             "N_Omega=0.0001", "dt0=1", "corner 1", "corner 5", "corner 7", "3d corner 1",
+             "cylinder low salt", "cylinder slow ions"]
 
 
 @pytest.mark.parametrize("name", SELECTION)
 def test_stress_case(name):
     case = next(c for c in stress.design() if c[0] == name)
-    r = stress.run_case(case, cap=60.0)
+    r = stress.run_case(case, cap=120.0)
     print(f"\n{name}: {r}")
     assert r["outcome"] == "ok", r["message"]
     assert r["eq_volume"] < stress.EQ_TOL and r["eq_mu"] < stress.EQ_TOL
     assert r["conservation"] < stress.CONS_TOL and r["dissipation"] <= stress.DISS_TOL
     assert r["nonfinite"] == 0
+
+
+def test_stress_stall_is_a_clear_error():
+    """50 -> 500 mM on the very coarse cylinder section: every step longer than ~1e-10 fails
+    at t = 6.64, so tiny steps were accepted forever (until the wall cap). Now the stepper
+    stops with a message naming the stall and the remedies."""
+    case = next(c for c in stress.design() if c[0] == "cylinder ratio 10x")
+    r = stress.run_case(case, cap=120.0)
+    assert r["outcome"] == "error"
+    assert "no progress at t = 6.64" in r["message"] and "finer mesh" in r["message"]
+    assert r["wall_s"] < 100

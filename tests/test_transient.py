@@ -318,31 +318,42 @@ def test_closed_box_with_ions_conserves(case):
 
 # ---------------------------------------------------------------------------------------
 # 3. dissipation
-@pytest.mark.parametrize("case,order,rtol", [("1d", 1, 1e-3), ("1d", 2, 1e-4),
-                                             ("plane_strain", 2, 1e-4)])
+@pytest.mark.parametrize("case,order,rtol", [("1d", 1, 1e-3), ("1d", 2, 1e-3), ("1d", 2, 1e-4),
+                                             ("plane_strain", 2, 1e-4), ("1d", 2, 1e-2)])
 def test_grand_potential_never_increases(case, order, rtol):
     """G = free energy − bath work decreases at every accepted step (to 1e-12 |G|).
 
-    BE never lets G rise. BDF2 is not energy-diminishing: at the default rtol = 1e-3 it can
-    step over the equilibrium at the large late steps (within its tolerance) and G then rises
-    once by a few 1e-12 |G| (benchmarks/transient_checks.md); at rtol = 1e-4 it does not."""
-    model = ionic_model()
-    if case == "1d":
-        sim = Simulation(column(), model, Confined1D(LF), BCS_1D,
-                         Protocol.step(g.salt_bath(200), g.salt_bath(600)), dt0=1e-8,
-                         rtol=rtol)
-    else:
-        sim = Simulation(disk(), model, case, BCS_DISK,
-                         Protocol.step(g.salt_bath(200), g.salt_bath(250)), dt0=1e-6, rtol=rtol)
-    sim.stepper.max_order = order
-    sim.run(1e5)
-    assert_finite(sim)
-    G = sim.series("grand_potential")
-    rise = np.diff(G).max() / np.abs(G).max()
+    BE never lets G rise. BDF2 alone is not energy-diminishing: at rtol = 1e-3 it can step
+    over the equilibrium at the large late steps (within its tolerance) and G then rises by a
+    few 1e-12 |G| (benchmarks/transient_checks.md). The stepper redoes such a step with BE
+    (``energy_rtol``), so no rise is left; the test also shows the rise without that check
+    where there is one to remove (rtol 1e-2)."""
+    def simulate(**kw):
+        model = ionic_model()
+        if case == "1d":
+            sim = Simulation(column(), model, Confined1D(LF), BCS_1D,
+                             Protocol.step(g.salt_bath(200), g.salt_bath(600)), dt0=1e-8,
+                             rtol=rtol, **kw)
+        else:
+            sim = Simulation(disk(), model, case, BCS_DISK,
+                             Protocol.step(g.salt_bath(200), g.salt_bath(250)), dt0=1e-6,
+                             rtol=rtol, **kw)
+        sim.stepper.max_order = order
+        sim.run(1e5)
+        assert_finite(sim)
+        G = sim.series("grand_potential")
+        return sim, G, np.diff(G).max() / np.abs(G).max()
+
+    sim, G, rise = simulate()
     print(f"\ngrand potential {case} order {order} rtol {rtol:g}: {len(G) - 1} steps, "
-          f"decrease {G[0] - G[-1]:.4g}, max rise / |G| = {rise:.2e}")
+          f"decrease {G[0] - G[-1]:.4g}, max rise / |G| = {rise:.2e}, BE fallbacks "
+          f"{sim.stepper.stats.energy_fallbacks}")
     assert G[-1] < G[0]
     assert rise < 1e-12
+    if rtol == 1e-2:
+        _, _, rise_plain = simulate(energy_rtol=None)
+        print(f"without the energy check: max rise / |G| = {rise_plain:.2e}")
+        assert sim.stepper.stats.energy_fallbacks > 0 and rise_plain > 1e-12
 
 
 # ---------------------------------------------------------------------------------------
