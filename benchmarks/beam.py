@@ -40,7 +40,9 @@ RES = HERE / "results" / "beam"
 from ngsgel.scenes import beam as bm          # noqa: E402
 
 S = bm.SCENE
-FINE = {"ny": 40, "grading": 3000.0, "nz": 10, "rtol": 3e-4, "atol_u": 3e-5, "atol_mu": 3e-4}
+# finer than the paper preset (ny 80, grading 1000, nz 5) in ny and in time; nz 5 (nz 5 -> 10
+# moves u2_min at d = 1e-2 by 0.3 %, beam_d1e-2.md A5)
+FINE = {"ny": 120, "grading": 1000.0, "nz": 5, "rtol": 3e-4, "atol_u": 3e-5, "atol_mu": 3e-4}
 
 
 def load():
@@ -153,17 +155,20 @@ def main():
     if not args.quick:
         out("## A. Mesh (plane strain, d = 1e-3, 0.2 M → 0.24 M, paper tolerances)")
         out()
-        meshes = [("ny 16, g 50, nz 10 (first cell 4.7e-3)", {"ny": 16, "grading": 50.0}),
-                  ("ny 24, g 300, nz 10 (7.3e-4)", {"ny": 24, "grading": 300.0}),
-                  ("ny 20, g 5000, nz 10 (7.2e-5)", {"ny": 20, "grading": 5000.0}),
-                  ("ny 16, g 5000, nz 4 (fast preset mesh)", {"ny": 16, "grading": 5000.0,
-                                                              "nz": 4}),
-                  ("ny 30, g 2000, nz 5", {"nz": 5}),
-                  ("**ny 30, g 2000, nz 10 (paper; 1.2e-4)**", {}),
-                  ("ny 30, g 2000, nz 20", {"nz": 20}),
-                  ("ny 40, g 3000, nz 10 (9.4e-5)", {"ny": 40, "grading": 3000.0}),
-                  ("ny 60, g 10000, nz 10 (2.6e-5)", {"ny": 60, "grading": 1e4})]
-        res = run_all([(dict(base, **m), "paper") for _, m in meshes], args.workers)
+        def m(ny, gr, nz):
+            return {"ny": ny, "grading": gr, "nz": nz}
+
+        meshes = [("ny 16, g 50, nz 10 (first cell 4.7e-3)", m(16, 50.0, 10)),
+                  ("ny 24, g 300, nz 10 (7.3e-4)", m(24, 300.0, 10)),
+                  ("ny 20, g 5000, nz 10 (7.2e-5)", m(20, 5000.0, 10)),
+                  ("ny 12, g 1e4, nz 2 (fast preset mesh)", m(12, 1e4, 2)),
+                  ("ny 30, g 2000, nz 10 (old paper; 1.2e-4)", m(30, 2000.0, 10)),
+                  ("ny 40, g 3000, nz 10 (9.4e-5)", m(40, 3000.0, 10)),
+                  ("ny 80, g 1000, nz 2", m(80, 1000.0, 2)),
+                  ("**ny 80, g 1000, nz 5 (paper; 1.1e-4)**", m(80, 1000.0, 5)),
+                  ("ny 80, g 1000, nz 10", m(80, 1000.0, 10)),
+                  ("ny 120, g 1000, nz 10 (7.3e-5)", m(120, 1000.0, 10))]
+        res = run_all([(dict(base, **o), "paper") for _, o in meshes], args.workers)
         table(HEAD, [row(lab, r) for (lab, _), r in zip(meshes, res)])
         ref = res[-1]
         out("Against the finest mesh: " + "; ".join(
@@ -216,7 +221,8 @@ def main():
                         f"{min(r['min_u_all'], 0):.1e}", f"{r['u2_final']:+.1e}",
                         f"{r['wall']:.1f}"])
     table(HEAD, rows)
-    out("Summary (paper preset; fine = ny 40, g 3000, rtol 3e-4, atol_u 3e-5, atol_mu 3e-4):")
+    out("Summary (paper preset; fine = " + ", ".join(f"{k} {v:g}" for k, v in FINE.items())
+        + "; d = 1e-2 in detail, with the limit: beam_d1e-2.md):")
     out()
     table(["case", "signs", "signs (fine)", "u2_min", "u2_max", "Δmin %", "Δmax %",
            "min u2 (any)", "u2 end", "wall s"], summary)
@@ -257,7 +263,7 @@ def section_3d(args, base, ps_curves):
     out("## D. 3D (half beam, nx = 1 cell across the half depth) against plane strain")
     out()
     d3 = [("3d, d = 1e-3", dict(base, model="3d")),
-          ("3d, d = 1e-3, nx 2, nz 20", dict(base, model="3d", nx=2, nz=20)),
+          ("3d, d = 1e-3, nx 2, nz 10", dict(base, model="3d", nx=2, nz=10)),
           ("3d, d = 1e-3, no cross-diffusion", dict(base, model="3d",
                                                     cross_diffusion=False)),
           ("3d, d = 1e-1", dict(base, model="3d", d=1e-1))]
@@ -372,7 +378,8 @@ def d12_case(spec, cache, over=None):
     """One run (d = 1e-2, 200 mM unless ``over`` says otherwise), cached by its full spec."""
     k = d12_key(spec, over)
     if k not in cache:
-        o = dict({"d": 1e-2, "c_ion": 200.0}, **spec, **(over or {}))
+        o = dict({"d": 1e-2, "c_ion": 200.0}, **spec)
+        o.update(over or {})
         r = case(o)
         r = {a: b for a, b in r.items() if a not in ("t", "u")}
         r.update(key=k, load=load(), date=time.strftime("%Y-%m-%d %H:%M"))
@@ -445,12 +452,21 @@ def study_d1e2(rerun):
         "W × 10 W, t = D1 t / W², u2 = Y displacement of the top-left corner / W. Every run "
         "alone on one core (the other core busy with other jobs); CPU = process_time, wall = "
         "perf_counter of `simulate`; load averages during the runs: "
-        f"{', '.join(loads) if loads else 'not recorded'}. Extrema parabola-refined in log t "
-        "(`curves.extremum`). Δ = difference to the finest level of the table and to the "
-        "estimated limit, in % of the latter's value.")
+        f"{', '.join(loads) if loads else 'not recorded'} (runs without a recorded load: the "
+        "exploration runs of the same code, one at a time, load 1.5–2.3). Extrema "
+        "parabola-refined in log t (`curves.extremum`). Δ % = 100 (value − reference) / "
+        "|reference|, the reference being the finest level of the table or the estimated limit "
+        "(E); Δmin > 0: a smaller left bend than the reference.")
     out()
     out("Old paper preset: ny 30, grading 2000, nz 10, rtol 1e-3, atol_u 1e-4, atol_mu 1e-3, "
         "dt0 1e-6. New default (paper preset): ny 80, grading 1000, nz 5, same tolerances.")
+    out()
+    out("Code version: the study ran 11:24–12:25 on 2026-12-14, across commit fa44299 (12:00; "
+        "the working tree changed at 11:42–11:48: BDF2 steps that raise the grand potential "
+        "redone with backward Euler, Newton's mass rows balanced). Runs of both ends repeated "
+        "under the new code reproduce u2_min, u2_max, steps and Newton iterations bit for bit "
+        "(the old paper preset, first run 11:25, again at 12:28; the new default, ~11:44, again "
+        "as the CLI run at 12:25), so the tables mix no code versions in effect.")
     out()
     head = ["level", "elements", "ndof", "steps (rej.)", "Newton", "CPU s", "wall s",
             "u2 step 1", "u2_min", "t_min", "u2_max", "t_max", "signs", "Δmin % finest",
@@ -509,7 +525,8 @@ def study_d1e2(rerun):
              "d = 1e-3, no cross-diffusion": (-11.09, 14.33, -11.07, 14.31, "+-"),
              "d = 1e-1": (None, 3.416, None, 3.41, "+"),
              "d = 1e-1, no cross-diffusion": (-0.5871, 3.455, -0.5866, 3.45, "+-")}
-    others = [("d = 1e-3", {"d": 1e-3}),
+    quick["d = 1e-3, nz 10"] = quick["d = 1e-3"]
+    others = [("d = 1e-3", {"d": 1e-3}), ("d = 1e-3, nz 10", {"d": 1e-3, "nz": 10}),
               ("d = 1e-3, no cross-diffusion", {"d": 1e-3, "cross_diffusion": False}),
               ("d = 1e-1", {"d": 1e-1}),
               ("d = 1e-1, no cross-diffusion", {"d": 1e-1, "cross_diffusion": False})]
@@ -530,15 +547,64 @@ def study_d1e2(rerun):
     out("## H. 3D (half beam, nx 1) at the new default mesh, d = 1e-3 (against beam_quick.md "
         "D: old paper mesh −0.7218 / 5.023, nx 2 nz 20 −0.7168 / 5.021)")
     out()
-    r = d12_case(NEW, cache, {"d": 1e-3, "model": "3d"})
+    rows = []
+    for lab, o, rv in (("3d, d = 1e-3", {}, (-0.7168, 5.021)),
+                        ("3d, d = 1e-3, no cross-diffusion (old paper mesh: −6.046 / 8.283)",
+                         {"cross_diffusion": False}, (-6.046, 8.283))):
+        r = d12_case(NEW, cache, dict({"d": 1e-3, "model": "3d"}, **o))
+        rows.append([lab, r["ne"], r["ndof"], f"{r['steps']} ({r['rej']})", r["newton"],
+                     f"{r['cpu']:.1f}", f"{r['wall']:.1f}", f"{r['first']:+.1e}", r["signs"],
+                     f"{r['u2_min']:.4g}", pct(r["u2_min"], rv[0]), f"{r['t_u2_min']:.3g}",
+                     f"{r['u2_max']:.4g}", pct(r["u2_max"], rv[1]), f"{r['t_u2_max']:.3g}",
+                     f"{r['u2_final']:+.1e}"])
     table(["case", "elements", "ndof", "steps (rej.)", "Newton", "CPU s", "wall s", "u2 step 1",
-           "signs", "u2_min", "Δ % nx 2 nz 20", "t_min", "u2_max", "Δ % nx 2 nz 20", "t_max",
-           "u2 end"],
-          [["3d, d = 1e-3", r["ne"], r["ndof"], f"{r['steps']} ({r['rej']})", r["newton"],
-            f"{r['cpu']:.1f}", f"{r['wall']:.1f}", f"{r['first']:+.1e}", r["signs"],
-            f"{r['u2_min']:.4g}", pct(r["u2_min"], -0.7168), f"{r['t_u2_min']:.3g}",
-            f"{r['u2_max']:.4g}", pct(r["u2_max"], 5.021), f"{r['t_u2_max']:.3g}",
-            f"{r['u2_final']:+.1e}"]])
+           "signs", "u2_min", "Δ % ref.", "t_min", "u2_max", "Δ % ref.", "t_max", "u2 end"],
+          rows)
+
+    old, new = fam["M1"][1][3], fam["M2"][4][3]
+    m1 = [r["u2_min"] for *_, r in fam["M1"]]
+    out("## I. Conclusion")
+    out()
+    out(f"- The left bend at d = 1e-2 is the hardest extremum: u2_min → **{L['u2_min']:.5f} W** "
+        f"at t → {L['t_u2_min']:.2f} (u2_max → **{L['u2_max']:.3f} W** at t → "
+        f"{L['t_u2_max']:.0f}). The two independent mesh lines (A1, A2 + A5) agree on it to "
+        f"{100 * abs(est['u2_min']['check'] / L['u2_min'] - 1):.2f} % (u2_max "
+        f"{100 * abs(est['u2_max']['check'] / L['u2_max'] - 1):.2f} %); the reference run C, "
+        "finest in both, is within "
+        f"{100 * abs(ref['u2_min'] / L['u2_min'] - 1):.2f} % / "
+        f"{100 * abs(ref['u2_max'] / L['u2_max'] - 1):.2f} % of it.")
+    out(f"- u2_min converges at second order in the cells across the width (A1: successive "
+        f"differences {', '.join(f'{abs(b - a):.1e}' for a, b in zip(m1, m1[1:]))} W for ny × "
+        "1.5; Richardson order "
+        f"{est['u2_min']['M1'][1]:.1f}) and hardly at all in time (B1, B3: ≤ 0.6 % from "
+        "rtol 3e-3 to 3e-5; dt0 irrelevant, B2) or along the length (A4, A5: nz 5 → 10 "
+        "≤ 0.35 %). The interior cells matter, not the first cell: at fixed ny a stronger "
+        "grading shrinks the first-step bump but makes u2_min worse (A3).")
+    out(f"- The old paper preset (ny 30, grading 2000, nz 10) is {pct(old['u2_min'], L['u2_min'])} "
+        f"% off in u2_min (the 3.2 % against the old 'fine' run understated it: that run is "
+        f"itself {pct(fam['P'][1][3]['u2_min'], L['u2_min'])} % off), "
+        f"{pct(old['u2_max'], L['u2_max'])} % in u2_max.")
+    out(f"- **New default** (paper preset): ny 80, grading 1000 (first cell 1.1e-4 W as before, "
+        f"first-step bump {new['first']:.1e} W), nz 5, tolerances unchanged: u2_min "
+        f"{pct(new['u2_min'], L['u2_min'])} %, u2_max {pct(new['u2_max'], L['u2_max'])} %, "
+        f"t_min {pct(new['t_u2_min'], L['t_u2_min'])} %, t_max "
+        f"{pct(new['t_u2_max'], L['t_u2_max'])} % (its mesh error alone is "
+        f"{pct(new['u2_min'], est['u2_min']['M1'][0])} % in u2_min against the A1 mesh limit; "
+        "the time error of rtol 1e-3, of the other sign, takes 0.46 % off it: B3 at rtol 1e-4 "
+        f"is {pct(fam['T3'][-1][3]['u2_min'], L['u2_min'])} % from the limit), at "
+        f"{new['cpu']:.0f} s CPU per plane-strain "
+        f"run (old {old['cpu']:.0f} s). Every plane-strain case of G at the default mesh stays "
+        "≤ 60 s (the slowest, d = 1e-3 without cross-diffusion, 49 s) with the signs and "
+        "extrema of beam_quick.md (≤ 0.6 % from the old 'fine' runs). `ngsgel run beam --set d=1e-2` (main run + the "
+        "no-cross-diffusion reference, figures, VTK), measured once by hand: 78.7 s wall, "
+        "78.9 s CPU, main FEM run 35.3 s (load 0.5–0.9).")
+    out("- 3D at the new default (H): 445 s wall / 474 s CPU with cross-diffusion, 524 s wall / "
+        "617 s CPU without (old mesh: 317 / 373 and 356 / 477): within 10 min wall on 2 cores, "
+        "the no-cross-diffusion reference 3 % over 10 min of CPU; `--set ny=60` keeps the old "
+        "3D cost (plane strain: u2_min 1.5 % off at d = 1e-2). The 3D u2_min at d = 1e-3 moves "
+        "by −1.8 % from ny 30 to ny 80 (the ny effect of plane strain, −1.0 %), signs now −+ "
+        "(the first-step bump 7e-4 W, below the sign floor).")
+    out()
     return est
 
 

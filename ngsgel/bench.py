@@ -287,11 +287,14 @@ class Beam:
     def __init__(self, quick):
         from .scenes import get
         self.scene = get("beam")
+        # the reference must be finer than the default in ny, the width cells that decide
+        # the extrema (benchmarks/beam_d1e-2.md)
         ladder = [({"ny": 12, "grading": 1e4, "nz": 2}, 3e-3),
                   ({"ny": 16, "grading": 5000.0, "nz": 3}, 3e-3),
                   ({"ny": 20, "grading": 3000.0, "nz": 5}, 3e-3),
+                  ({"ny": 40, "grading": 1000.0, "nz": 5}, 1e-3),
                   ({}, 1e-3),
-                  ({"ny": 40, "grading": 3000.0, "nz": 10}, 3e-4)]
+                  ({"ny": 120, "grading": 1000.0, "nz": 5}, 3e-4)]
         if quick:
             ladder = ladder[:2] + [({"ny": 20, "grading": 3000.0, "nz": 5}, 1e-3)]
         self.cases = [self._fem(m, r) for m, r in ladder]

@@ -1,8 +1,8 @@
 """Benchmark 4 (issue 7): the beam scene at the ``fast`` preset (plane strain).
 
-Converged numbers (benchmarks/beam.md, plane strain, fine mesh ny 40 / grading 3000 and
-tight tolerances): d = 1e-3 at 0.2 M → 0.24 M: u2_min = −0.58 W at t ≈ 110, u2_max = +6.7 W
-at t ≈ 4.4e3.  The fast preset (12 × 2 cells) is 13 % (min) and 4 % (max) off them; the
+Converged numbers (benchmarks/beam.md, beam_d1e-2.md; plane strain, the paper preset ny 80 /
+grading 1000 / nz 5 and finer): d = 1e-3 at 0.2 M → 0.24 M: u2_min = −0.58 W at t ≈ 110,
+u2_max = +6.7 W at t ≈ 4.5e3.  The fast preset (12 × 2 cells) is 13 % (min) and 4 % (max) off them; the
 tolerances below are ~2× those errors.  Without cross-diffusion the model bends right, then
 LEFT (u2_min ≈ −10.5 W at t ≈ 1e4, converged), unlike the paper's prose: the ions lag the
 solvent, the gel overshoots its shrinkage and re-swells from the permeable face.

@@ -12,7 +12,9 @@ t = D1 t / W².  u2 < 0 is "left" (away from the permeable face).
 ``model=plane_strain`` (default, the fast path): the Y–Z section, X stretch held at the dry
 value 1 (plane strain, as the paper's axon); ``model=3d``: the paper's beam, half of it in X
 (symmetry plane X = 0, u2 taken at the free corner X = depth/2).  Both on structured meshes
-graded toward the permeable face (benchmarks/beam.md: convergence and the comparison).
+graded toward the permeable face (benchmarks/beam.md: convergence and the comparison;
+benchmarks/beam_d1e-2.md: the default mesh, chosen by the convergence of the smallest
+extremum, the left bend at d = 1e-2).
 """
 import csv
 import os
@@ -102,11 +104,11 @@ class Beam(Scene):
                         "depend on it)", low=1e-6, high=1e4),
         "depth": Setting(1.0, "W", "dry depth in X (3d)", low=1e-3, high=1e3),
         "length": Setting(10.0, "W", "dry length in Z", low=1e-2, high=1e3),
-        "ny": Setting(30, "", "cells across the width, geometric toward Y = W", low=2,
+        "ny": Setting(80, "", "cells across the width, geometric toward Y = W", low=2,
                       high=10000),
-        "grading": Setting(2000.0, "", "largest / smallest cell across the width", low=1.0,
+        "grading": Setting(1000.0, "", "largest / smallest cell across the width", low=1.0,
                            high=1e8),
-        "nz": Setting(10, "", "uniform cells along the length", low=1, high=10000),
+        "nz": Setting(5, "", "uniform cells along the length", low=1, high=10000),
         "nx": Setting(1, "", "uniform cells across the half depth (3d)", low=1, high=1000),
         "rtol": Setting(1e-3, "", "relative time-error tolerance", low=1e-10, high=0.5),
         "atol_u": Setting(1e-4, "W", "absolute displacement tolerance", low=1e-14, high=1.0),
@@ -119,14 +121,16 @@ class Beam(Scene):
                           "within settle (relative) of the final equilibrium", low=1e-12,
                           high=1e-2),
         "sign_floor": Setting(2e-3, "W", "extrema smaller than this do not count in the sign "
-                              "sequence (the first step's discretisation bump is ~5 smallest "
-                              "cells: 6e-4 W plane strain, 1.0e-3 W 3d at the default mesh)",
+                              "sequence (the first step's discretisation bump is ~6 smallest "
+                              "cells: 6-7e-4 W plane strain and 3d at the default mesh, "
+                              "1.0e-3 W 3d at the old ny 30 / grading 2000)",
                               low=0.0, high=1.0),
         "n_vtk": Setting(25, "", "VTK frames, log-spaced in 1e-3 ... 1e5 (written at the "
                          "first step past each time: no extra steps)", low=0, high=10000),
         "figures": Setting(True, "", "also run without cross-diffusion (reference curve)"),
     }
-    # benchmarks/beam.md: mesh / tolerance convergence behind these choices
+    # benchmarks/beam.md, beam_d1e-2.md: mesh / tolerance convergence behind these choices
+    # (the defaults: u2_min at d = 1e-2 within 0.6 %, u2_max within 0.4 % of the limit)
     presets = {"fast": {"ny": 12, "grading": 1e4, "nz": 2, "rtol": 3e-3, "atol_u": 3e-4,
                         "atol_mu": 3e-3, "figures": False},
                "paper": {}}
