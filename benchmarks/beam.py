@@ -144,7 +144,7 @@ def main():
         "`benchmarks/results/beam/` (git-ignored). Table 1 gel, NaCl, bath ×1.2 at t = 0+; "
         "dry beam W × W × 10 W (width Y, depth X, length Z); t = D1 t / W²; u2 = Y "
         "displacement of the top-left corner / W (< 0: left, away from the permeable face "
-        "Y = W). Signs: the extrema larger than `sign_floor` = 1e-3 W in order. Machine "
+        "Y = W). Signs: the extrema larger than `sign_floor` = 2e-3 W (the default) in order. Machine "
         f"shared with other jobs (2 cores); load average at the start: {load()}.")
     out()
     base = {"d": 1e-3, "c_ion": 200.0}

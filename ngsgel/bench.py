@@ -292,8 +292,8 @@ class Beam:
         ladder = [({"ny": 12, "grading": 1e4, "nz": 2}, 3e-3),
                   ({"ny": 16, "grading": 5000.0, "nz": 3}, 3e-3),
                   ({"ny": 20, "grading": 3000.0, "nz": 5}, 3e-3),
-                  ({"ny": 40, "grading": 1000.0, "nz": 5}, 1e-3),
                   ({}, 1e-3),
+                  ({"ny": 100, "grading": 1000.0, "nz": 5}, 3e-4),
                   ({"ny": 120, "grading": 1000.0, "nz": 5}, 3e-4)]
         if quick:
             ladder = ladder[:2] + [({"ny": 20, "grading": 3000.0, "nz": 5}, 1e-3)]

@@ -254,7 +254,8 @@ class GelProblem:
         self.history.Assemble()
         # round-off scale of the residual: its rows are differences of terms of the size of
         # the storage load ∫ C_k s_i, so ||R|| below 1e-12 of that cannot be reduced further
-        floor = 1e-12 * self._free_norm(self.history.vec)
+        storage = self._free_norm(self.history.vec)
+        floor = 1e-12 * storage
         self.residual(self.gf.vec, res, assemble_history=False)
         rnorm = self._free_norm(res)
         if not math.isfinite(rnorm):
@@ -307,13 +308,13 @@ class GelProblem:
             # The mass rows must also balance: at large Δt their residual is ~ Δt L/h² times
             # the μ error left, and every unbalanced row is an amount created or lost (seen:
             # 2e-8 of the solvent over a 1e6 s tail after two-iteration steps). Hence also
-            # ||R_μ|| <= 1e2 × its round-off floor (≈ 1e-10 of the storage load per step).
+            # ||R_μ|| <= newton_tol × the storage load (1e-9 at the default tolerance).
             if alpha == 1.0:
                 theta = dmax / dprev if dprev else 1.0
                 left = dmax * min(theta / (1 - theta), theta * theta) if theta < 0.1 \
                     else math.inf
                 if (dmax < self.newton_tol or left < self.newton_tol) and \
-                        self._free_norm(res, self._free_mu_idx) <= 1e3 * floor:
+                        self._free_norm(res, self._free_mu_idx) <= max(self.newton_tol * storage, floor):
                     return it
             dprev = dmax if alpha == 1.0 else None
             if dmax > 1e4:
