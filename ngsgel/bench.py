@@ -436,7 +436,10 @@ def read_csv(path):
 # ----------------------------------------------------------------------------------------
 PROFILE_GROUPS = ("AssembleLinearization", "Inverse", "Apply", "Integrate", "Assemble")
 PROFILE_CASES = {"constrained": ("constrained", {}, "paper preset (the default run)"),
-                 "cylinder": ("cylinder", {}, "paper preset (the default run: 2 cycles, 96 h)")}
+                 "axon": ("axon", {}, "paper preset (the default run)"),
+                 "cylinder": ("cylinder", {}, "paper preset (the default run: 2 cycles, 96 h)"),
+                 "beam": ("beam", {}, "paper preset (the default run, plane strain, one "
+                                      "simulation)")}
 
 
 def profile_default(name):
