@@ -406,22 +406,6 @@ class GelProblem:
         x = self.gf.vec.FV().NumPy()
         x[self._fixed_idx] = source.FV().NumPy()[self._fixed_idx]
 
-    def boundary_layer_amounts(self):
-        """B_k = ∫ C_k φ_Γ w dV, φ_Γ the P1 function that is 1 at the permeable dofs: the
-        amount carried by the boundary hat functions, part of what the bath supplies."""
-        st = self.state_cf(self.gf)
-        return [self.integrate(Ck * self._phi_bnd) for Ck in st["C"]]
-
-    def amounts(self, gf=None):
-        """Amount of every species ∫ C_k w dV (solvent first)."""
-        st = self.state_cf(self.gf if gf is None else gf)
-        return [self.integrate(Ck) for Ck in st["C"]]
-
-    def volume(self, gf=None):
-        """Current volume ∫ J w dV (times 2π for axisymmetry is left to the caller)."""
-        st = self.state_cf(self.gf if gf is None else gf)
-        return self.integrate(st["J"])
-
     def boundary_inflow(self):
         """Rate of inflow of each species through the permeable faces, from the flux
         residual at the Dirichlet dofs (consistent with the discrete balance)."""
@@ -434,10 +418,12 @@ class GelProblem:
         return self.diagnostics(mu_bar)["grand_potential"]
 
     def diagnostics(self, mu_bar):
-        """Volume ∫ J, amounts ∫ C_k, boundary-hat amounts ∫ C_k φ_Γ (see
-        :meth:`boundary_layer_amounts`) and the grand potential of the unknown state with
-        the bath μ̄, in ONE integration of a compiled vector CoefficientFunction (built
-        once; the per-step diagnostics were 8 integrals and as many CF trees)."""
+        """Volume ∫ J w dV (per radian for axisymmetry), amounts ∫ C_k, boundary-hat amounts
+        B_k = ∫ C_k φ_Γ (φ_Γ: the P1 function that is 1 at the permeable dofs, so B_k is the
+        amount its hat functions carry, part of what the bath supplies) and the grand
+        potential of the unknown state with the bath μ̄, in ONE integration of a compiled
+        vector CoefficientFunction (built once; the per-step diagnostics were 8 integrals and
+        as many CF trees)."""
         if self._diag_cf is None:
             st = self.state_cf(self.gf)
             W = material.grand_energy(st["I1"], st["J"], st["mu"], self.model)
