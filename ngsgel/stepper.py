@@ -181,7 +181,7 @@ class Stepper:
                     raise TimeStepError(f"fixed step dt = {dt_try:g} failed at t = {t:.6g}: {err}")
                 dt = dt_try / 4
                 self._check_dt(dt, t, err)
-                self._check_stall(dt_try, t, max([j for j in jump_set if j <= t] + [t0]), err)
+                self._check_stall(dt_try, t, self._last_jump(t, jump_set, t0), err)
                 if st.rejected_newton > self.max_retries * (1 + st.accepted):
                     raise TimeStepError(f"too many rejected steps ({st.rejected_newton}) by "
                                         f"t = {t:.6g}; last: {st.last_failure}")
@@ -217,6 +217,8 @@ class Stepper:
                     order = 1
                     energy = p.energy()
             # accept
+            if dt_try >= self.stall_ratio * (t_new - self._last_jump(t, jump_set, t0)):
+                self._stalls = 0          # a step that counts: no stall
             self._in_accept = True
             coeffs = bdf_coefficients(order, dt_try, h1 or dt_try)
             self._older2.data = p.x_older
@@ -318,6 +320,10 @@ class Stepper:
             p.x.data = p.x_old          # the extrapolated guess may be the problem
             p.set_boundary(t_new)
             return p.solve(dt, order, omega)
+
+    @staticmethod
+    def _last_jump(t, jump_set, t0):
+        return max([j for j in jump_set if j <= t] + [t0])
 
     def _check_stall(self, dt_failed, t, t_ref, why):
         """Stop when solves keep failing at steps that are negligible against the time since
