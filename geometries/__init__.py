@@ -3,7 +3,8 @@
 Every builder returns an ``ngsolve.Mesh`` in DRY reference coordinates: lengths
 are dimensionless, already divided by the reference length L0 chosen by the
 caller.  The single domain is named "gel"; every boundary is named; curved
-geometries are curved to order 2 (``mesh.Curve(2)``).
+geometries are curved to order 2 (``mesh.Curve(2)``; a revolved section by an
+order-2 ``mesh.deformation``).
 
 =====================  ====  ==================================================
 builder                dim   boundaries (codim 1)  [codim 2]
@@ -13,6 +14,7 @@ column                 3     bottom, top, left, right, front, back
 quarter_disk           2     outer, xsym (y=0), ysym (x=0)      [center]
 cylinder_section       2     axis, midplane, side, end
 cylinder_eighth        3     x0, y0, z0, side, end
+revolve_section        3     x0, y0, z0, side, end (from cylinder_section)
 beam3d (half=True)     3     bottom, top, left, right, xfree, xsym [support, tip]
 beam3d (half=False)    3     bottom, top, left, right, front, back [support, tip]
 beam_section           2     left, right, bottom, top           [support, tip]
@@ -27,7 +29,7 @@ from ._axon import quarter_disk
 from ._beam import beam3d, beam_section
 from ._column import column
 from ._common import MATERIAL, boundary_names, require_boundaries
-from ._cylinder import cylinder_eighth, cylinder_section
+from ._cylinder import cylinder_eighth, cylinder_section, revolve_section
 from ._interval import interval, interval_nodes
 
 __all__ = [
@@ -42,4 +44,5 @@ __all__ = [
     "interval_nodes",
     "quarter_disk",
     "require_boundaries",
+    "revolve_section",
 ]

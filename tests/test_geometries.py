@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from ngsolve import BND, H1, Integrate, x, y
+from ngsolve import BND, ET, H1, VOL, CoefficientFunction, Integrate, specialcf, x, y, z
 
 from ngsgel.geometries import (
     beam3d,
@@ -17,6 +17,7 @@ from ngsgel.geometries import (
     interval_nodes,
     quarter_disk,
     require_boundaries,
+    revolve_section,
 )
 
 
@@ -183,6 +184,43 @@ def test_cylinder_eighth():
     assert bnd_measure(m, "y0") == pytest.approx(R * H2, rel=1e-10)
     straight = Integrate(1, cylinder_eighth(radius=R, half_length=H2, maxh=0.25, curve=0))
     assert abs(straight / (math.pi * R**2 * H2 / 4) - 1) > 1e-3
+
+
+def test_revolve_section():
+    """The (r, z) section with boundary layers, revolved: every element type the axis makes,
+    the exact volume to O(Δθ⁴) through the order-2 deformation (chords alone: O(Δθ²)),
+    outward normals (∫ X·n dS = 3 V), and the vertices left where the section put them."""
+    R, H2 = 1.0, 2.0
+    sec = cylinder_section(radius=R, half_length=H2, maxh=0.5, boundary_layer=[0.05, 0.1])
+    exact = math.pi * R**2 * H2 / 4
+    errors = {}
+    for sectors in (2, 4):
+        m = revolve_section(sec, sectors)
+        assert boundary_names(m) == {"x0", "y0", "z0", "side", "end"}
+        kinds = {el.type for el in m.Elements(VOL)}
+        assert {ET.HEX, ET.PRISM} <= kinds and kinds <= {ET.HEX, ET.PRISM, ET.PYRAMID, ET.TET}
+        vol = Integrate(1, m, order=8)
+        errors[sectors] = abs(vol / exact - 1)
+        X = CoefficientFunction((x, y, z))
+        flux = Integrate(X * specialcf.normal(3), m, BND, order=8)
+        assert flux == pytest.approx(3 * vol, rel=1e-9)
+        assert bnd_measure(m, "x0") == pytest.approx(R * H2, rel=1e-10)   # planes stay flat
+        assert bnd_measure(m, "y0") == pytest.approx(R * H2, rel=1e-10)
+        assert Integrate(x, m, BND, definedon=m.Boundaries("x0")) == pytest.approx(0, abs=1e-12)
+        side = bnd_measure(m, "side")
+        assert side == pytest.approx(math.pi * R / 2 * H2, rel=2 * errors[sectors] + 1e-6)
+        assert m.nv == sec.nv + sectors * sum(1 for v in sec.vertices if v.point[0] > 1e-9)
+        for v in m.vertices:                # on their circles
+            px, py, pz = v.point
+            assert math.hypot(px, py) <= R * (1 + 1e-12)
+    assert errors[2] < 1e-3 and errors[4] < 1e-4
+    assert errors[2] / errors[4] > 12                      # fourth order: 16
+    chords = Integrate(1, revolve_section(sec, 2, curve=False))
+    assert chords == pytest.approx(exact * math.sin(math.pi / 4) / (math.pi / 4), rel=1e-9)
+    with pytest.raises(ValueError, match="2D"):
+        revolve_section(cylinder_eighth(radius=R, half_length=H2, maxh=1.0))
+    with pytest.raises(ValueError, match="sectors"):
+        revolve_section(sec, 0)
 
 
 # --------------------------------------------------------------------------- beam
