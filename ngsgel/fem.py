@@ -34,9 +34,15 @@ class GelProblem:
 
     def __init__(self, mesh, model, kinematics, bcs, *, order_u=2, order_mu=1,
                  mobility="implicit", inverse="umfpack", newton_tol=1e-9, newton_maxit=25,
-                 compile=True, intorder=None, blas_threads=1, threads=None):
+                 compile=True, intorder=None, blas_threads=1, threads=None, jacobian="fresh"):
         if mobility not in ("lagged", "implicit"):
             raise ValueError(f"mobility must be 'lagged' or 'implicit', got {mobility!r}")
+        if jacobian not in ("fresh", "reuse"):
+            raise ValueError(f"jacobian must be 'fresh' (Newton) or 'reuse' (chord iterations "
+                             f"with one factorisation per step while they contract), got "
+                             f"{jacobian!r}")
+        self.jacobian = jacobian
+        self.factorizations = 0
         self.mesh, self.model = mesh, model
         self.kin = make_kinematics(kinematics)
         if self.kin.mesh_dim != mesh.dim:
@@ -242,7 +248,9 @@ class GelProblem:
         """Solve the step for ``self.gf`` (initial guess in it). Returns the iterations.
 
         Converged when every block of the update is below ``newton_tol`` in max norm
-        (u in L0, μ in kT), or when ||R|| sits at its round-off floor. NaN, divergence or a
+        (u in L0, μ in kT), or when ||R|| sits at its round-off floor. ``jacobian="reuse"``:
+        chord iterations on the first factorisation of the solve (its error estimate is then
+        the linear one, θ/(1 − θ)·|du|); counted in ``self.factorizations``. NaN, divergence or a
         non-admissible state (J <= 1 gives NaN through ln(1 − 1/J)) raise NewtonFailure;
         the caller rejects the step.
         """
@@ -263,10 +271,14 @@ class GelProblem:
                                 f"negative concentration at some integration point ({self.where()})")
         self.damped = 0
         dprev = None
+        inv, refresh = None, True
         for it in range(1, self.newton_maxit + 1):
-            self.a.AssembleLinearization(self.gf.vec)
+            if refresh or inv is None:
+                self.a.AssembleLinearization(self.gf.vec)
+                with blas_threads(self.blas_threads):
+                    inv = self.a.mat.Inverse(self.freedofs, inverse=self.inverse)
+                self.factorizations += 1
             with blas_threads(self.blas_threads):
-                inv = self.a.mat.Inverse(self.freedofs, inverse=self.inverse)
                 du.data = inv * res
             dmax = self._update_size(du)
             if not math.isfinite(dmax):
@@ -311,12 +323,19 @@ class GelProblem:
             # ||R_μ|| <= newton_tol × the storage load (1e-9 at the default tolerance).
             if alpha == 1.0:
                 theta = dmax / dprev if dprev else 1.0
-                left = dmax * min(theta / (1 - theta), theta * theta) if theta < 0.1 \
-                    else math.inf
+                if self.jacobian == "reuse":      # chord iterations converge linearly
+                    left = dmax * theta / (1 - theta) if theta < 0.5 else math.inf
+                else:
+                    left = dmax * min(theta / (1 - theta), theta * theta) if theta < 0.1 \
+                        else math.inf
                 if (dmax < self.newton_tol or left < self.newton_tol) and \
                         self._free_norm(res, self._free_mu_idx) <= max(self.newton_tol * storage, floor):
                     return it
             dprev = dmax if alpha == 1.0 else None
+            # the Jacobian is kept while the chord iterations contract fast; a damped update
+            # or a slow contraction (θ > 1/4: more iterations than a fresh factorisation costs)
+            # refreshes it at the current iterate
+            refresh = self.jacobian != "reuse" or alpha < 1.0 or (it > 1 and theta > 0.25)
             if dmax > 1e4:
                 raise NewtonFailure(f"Newton diverged (update {dmax:.3g} at iteration {it}; "
                                     f"{self.where()})")
