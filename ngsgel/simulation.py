@@ -137,6 +137,9 @@ class Simulation:
     kinematics_kw: extra arguments of the homogeneous equilibrium (e.g. ``lambda_f``).
     energy_rtol: a BDF2 step that raises the grand potential by more than this fraction of
     |G| is redone with backward Euler (``ngsgel.stepper``); None switches the check off.
+    jacobian: "fresh" (Newton: assemble and factorise at every iteration) or "reuse" (chord
+    iterations on the step's first factorisation while they contract by 4x or more; one
+    factorisation per step where the factorisation dominates, as in 3D).
     """
 
     def __init__(self, mesh, model, kinematics, bcs, protocol, *, probes=None, out=None,
@@ -144,13 +147,13 @@ class Simulation:
                  inverse="umfpack", rtol=1e-3, atol_u=1e-5, atol_mu=1e-4, dt0=1e-8,
                  dt_min=1e-14, dt_max=math.inf, growth=4.0, fixed_dt=None, quiet=True,
                  newton_tol=1e-9, kinematics_kw=None, equilibrium=None, name="run",
-                 intorder=None, max_order=2, energy_rtol=1e-12):
+                 intorder=None, max_order=2, energy_rtol=1e-12, jacobian="fresh"):
         from .kinematics import make_kinematics
         self.name = name
         self.model, self.protocol = model, protocol
         kin = make_kinematics(kinematics, **(kinematics_kw or {}))
         self.problem = GelProblem(mesh, model, kin, bcs, mobility=mobility, inverse=inverse,
-                                  newton_tol=newton_tol, intorder=intorder)
+                                  newton_tol=newton_tol, intorder=intorder, jacobian=jacobian)
         self.mesh = mesh
         self.baths = {id(b): model.bath_state(b) for b in protocol.baths()}   # validates all
         # initial homogeneous state; ``equilibrium`` may name other kinematics than the FEM's
@@ -312,8 +315,11 @@ class Simulation:
                                      filename=os.path.join(self.out, "vtk", base),
                                      subdivision=self.vtk_subdivision)
             self._vtk_base, self._vtk_count = base, 0
+        # a curved mesh may carry its geometry as a deformation (geometries.revolve_section):
+        # the deformed output adds the displacement to it, and the geometry is restored
+        base = self.mesh.deformation
         if self.vtk_deformed:
-            self.mesh.SetDeformation(self.problem.gf.components[0])
+            self.mesh.SetDeformation(self._deformed(base))
         try:
             self._vtk.Do(time=t)
             f = self._vtk_base + (f"_step{self._vtk_count:05d}" if self._vtk_count else "")
@@ -323,7 +329,23 @@ class Simulation:
                 self._write_pvd()
         finally:
             if self.vtk_deformed:
-                self.mesh.UnsetDeformation()
+                if base is None:
+                    self.mesh.UnsetDeformation()
+                else:
+                    self.mesh.SetDeformation(base)
+
+    def _deformed(self, base):
+        """The displacement as a mesh deformation, on top of the mesh's own (``base``)."""
+        u = self.problem.gf.components[0]
+        if base is None:
+            return u
+        if getattr(self, "_vtk_deformation", None) is None:
+            if base.space.ndof != u.space.ndof:
+                raise ValueError("the mesh's deformation and the displacement live in different "
+                                 f"spaces ({base.space.ndof} and {u.space.ndof} dofs)")
+            self._vtk_deformation = ng.GridFunction(base.space)
+        self._vtk_deformation.vec.data = base.vec + u.vec
+        return self._vtk_deformation
 
     def _write_pvd(self):
         """vtk/NAME.pvd over every VTK file of the run, the sessions before a resume too."""
@@ -532,6 +554,7 @@ class Simulation:
             "ndof": self.problem.ndof,
             "steps_accepted": st.accepted, "steps_rejected_error": st.rejected_error,
             "steps_rejected_newton": st.rejected_newton, "newton_iterations": st.newton_iterations,
+            "factorizations": self.problem.factorizations,
             "dt_min_used": st.dt_min_used if st.accepted else None,
             "dt_max_used": st.dt_max_used, "wall_s": getattr(self, "wall", None),
             "initial_equilibrium_defect": self.equilibrium_defect,
