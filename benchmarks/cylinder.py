@@ -10,7 +10,8 @@ B. time tolerance on the default mesh, same protocol;
 C. the default run (`ngsgel run cylinder`: 2 cycles, 96 h): wall, steps, end-of-bath volumes,
    cycle-to-cycle repeat, who leads in Fig. 6;
 D. the long-time limits: one 5000 h bath each way against the equilibrium solver;
-E. the 3D 1/8 model against the axisymmetric section (2 cycles), cost ratio.
+E. the 3D 1/8 model against the axisymmetric section (2 cycles), cost ratio (`--only-3d`:
+   the revolved 3d mesh, sectors, chord iterations, into cylinder_3d.md).
 Times: wall (perf_counter) and CPU (process_time); the load average is recorded (other jobs
 may share the 2 cores).
 """
@@ -127,7 +128,11 @@ def main():
     ap.add_argument("--quick", action="store_true", help="skip the reference mesh of A")
     ap.add_argument("--only-default", action="store_true",
                     help="section C only, into cylinder_default.md")
+    ap.add_argument("--only-3d", action="store_true",
+                    help="the 3D model against the axisymmetric one, into cylinder_3d.md")
     a = ap.parse_args()
+    if a.only_3d:
+        return main_3d()
     out("# Benchmark 2: cylinder under cyclic ionic strength — measured")
     out()
     out(f"NGSolve {ngsolve.__version__}, {os.cpu_count()} cores; load average at start {load()}. "
@@ -196,6 +201,75 @@ def main():
     plot("cycles", allruns, "Fig. 7: two cycles")
     out(f"Load average at the end: {load()}.")
     (HERE / "cylinder.md").write_text("\n".join(LINES) + "\n")
+
+
+def row3d(k, r):
+    return [k, r["ne"], r["ndof"], r["steps"], r["its"], r["sim"].problem.factorizations,
+            f"{r['wall']:.1f}", f"{r['cpu']:.1f}"]
+
+
+def main_3d():
+    """The 3D 1/8 model (revolved section) against the axisymmetric section."""
+    LINES.clear()
+    out("# Benchmark 2: the 3D 1/8 cylinder against the axisymmetric section — measured")
+    out()
+    out(f"NGSolve {ngsolve.__version__}, {os.cpu_count()} cores; load average at start {load()}. "
+        "Regenerate: `/opt/venv/bin/python benchmarks/cylinder.py --only-3d` (~25 min). "
+        "The 3D mesh (`mesh_3d=revolved`, the default) is the axisymmetric section revolved "
+        "about the axis in `sectors_3d` sectors of the quarter (hexahedra, and prisms, "
+        "pyramids, tetrahedra where the section touches the axis), put on the circles by an "
+        "order-2 isoparametric deformation; the two models share the section's boundary "
+        "layers, so they differ only by the θ discretisation and the 3D kinematics. Wall and "
+        "CPU seconds of the process (NGSolve's TaskManager uses both cores in 3D, so CPU > "
+        "wall there).")
+    out()
+    out("## E. Default runs: `ngsgel run cylinder --set model=both` (2 cycles, 96 h)")
+    out()
+    a0, f3 = run({}), run({}, kind="3d")
+    ar = run({"jacobian": "reuse"})
+    hdr = ["model", "elements", "dofs", "steps", "Newton", "factorisations", "wall s", "CPU s"]
+    table(hdr, [row3d("axisymmetric (default: jacobian=fresh)", a0),
+                row3d("3d (default: 2 sectors, jacobian=reuse)", f3),
+                row3d("axisymmetric, jacobian=reuse", ar)])
+    cmp = S.compare(a0["sim"], f3["sim"])
+    n3 = S.numbers(f3["sim"], f3["p"])
+    out(f"Max relative difference of V/V_dry over the two cycles (3d steps against the "
+        f"axisymmetric curve): **{e(cmp['max_rel_diff_3d_vs_axisymmetric'])}**; cost ratio "
+        f"3d / axisymmetric (defaults): wall {f3['wall'] / a0['wall']:.1f}, CPU "
+        f"{f3['cpu'] / a0['cpu']:.1f}; the axisymmetric run with jacobian=reuse is "
+        f"{e(S.compare(a0['sim'], ar['sim'])['max_rel_diff_3d_vs_axisymmetric'])} from the "
+        f"default one. 3d: V/V_dry(0) = {n3['volume_ratio_initial']:.6f}, "
+        f"segment ends {', '.join(f'{v:.3f}' for v in n3['segment_end_volume_ratio'])}, "
+        f"cycle repeat {e(n3['cycle_repeat_max_rel_diff'])}; corner leads: "
+        + ", ".join(f"{ph} {v['corner_leads']} (ΔJ corner {v['dJ_corner']:+.2f}, centre "
+                    f"{v['dJ_centre']:+.2f})" for ph, v in n3["corner_lead"].items()) + ".")
+    out()
+    save_csv("models", {"axisymmetric": a0, "3d": f3})
+    plot("models", {"axisymmetric": a0, "3d": f3}, "Fig. 7: both models, two cycles")
+
+    out("## F. Sectors of the revolved mesh and Newton against chord iterations, 24 h + 1 h")
+    out()
+    base = run(dict(STUDY, jacobian="reuse"))
+    runs = {"axisymmetric": base}
+    for n in (1, 2, 4):
+        runs[f"3d, {n} sector{'s' if n > 1 else ''}"] = run(dict(STUDY, sectors_3d=n), kind="3d")
+    runs["3d, 2 sectors, jacobian=fresh"] = run(dict(STUDY, jacobian="fresh"), kind="3d")
+    runs["3d, tetrahedral mesh (old default)"] = run(dict(STUDY, mesh_3d="tetrahedral"),
+                                                     kind="3d")
+    table(hdr + ["max rel diff to axisymmetric"],
+          [row3d(k, r) + ([e(S.compare(base["sim"], r["sim"])
+                             ["max_rel_diff_3d_vs_axisymmetric"])] if r is not base else ["-"])
+           for k, r in runs.items()])
+    out("The θ error falls with the sectors; the tetrahedral mesh (947 elements, prism layers "
+        "5 deep, 0.4 mm on the faces) does not resolve the layer the section resolves. "
+        "jacobian=fresh is Newton with a factorisation at every iteration; `reuse` (the 3d "
+        "default, `jacobian=auto`) keeps the step's first one while the iterations contract "
+        "by 4x or more: the same steps, more but cheaper iterations. (Every run of this "
+        "section uses jacobian=reuse unless the row says otherwise.)")
+    out()
+    save_csv("sectors", runs)
+    out(f"Load average at the end: {load()}.")
+    (HERE / "cylinder_3d.md").write_text("\n".join(LINES) + "\n")
 
 
 if __name__ == "__main__":

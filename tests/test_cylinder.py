@@ -107,20 +107,62 @@ def test_long_time_limits_equal_the_equilibrium_solver(equilibria):
     assert abs(J_high - 31.62) < 0.01           # Table 1 (THEORY.md §8 writes 31.63)
 
 
-def test_axisymmetric_and_3d_agree_on_the_same_coarse_section():
-    """The 3D 1/8 model against the axisymmetric section with the same surface resolution,
-    72 s at 0.2 M and 72 s back at 0.05 M: measured 1.26e-3 apart (the mesh error of this
-    deliberately coarse section grows later: 1.7e-2 after 15 min; converged meshes:
-    benchmarks/cylinder.md). 5e-3 is 4x the measured value."""
+def test_axisymmetric_and_3d_agree_on_the_same_coarse_section(tmp_path):
+    """The 3D 1/8 model on the coarse section revolved in 2 sectors against the axisymmetric
+    section itself, 2 h at 0.2 M and 1 h back at 0.05 M: measured 2.7e-4 apart (the
+    default meshes over two cycles: 1.4e-4, benchmarks/cylinder_3d.md), so what is left is
+    the θ discretisation and the 3D kinematics, not the section."""
+    p = SCENE.resolve("paper", dict(COARSE, cycles=1, hours_high=2.0, hours_low=1.0))
+    axi = SCENE.simulate(p, "axisymmetric", snapshots=False)
+    full = SCENE.simulate(p, "3d", out=str(tmp_path), vtk=True, snapshots=False)
+    diff = SCENE.compare(axi, full)["max_rel_diff_3d_vs_axisymmetric"]
+    # the VTK output (deformed by u) gave the curved geometry back to the mesh
+    assert full.mesh.deformation is not None
+    R, H2 = SCENE.dry_size(p)
+    assert full.problem.integrate(1.0) == pytest.approx(np.pi * R**2 * H2 / 4, rel=2e-3)
+    assert len(list((tmp_path / "vtk").glob("*.vtu"))) >= 3
+    assert diff < 1e-3
+    V = full.series("volume_ratio")
+    assert V.min() < V[0] - 3.0                 # it did shrink
+    assert axi.series("volume_ratio")[0] == pytest.approx(V[0], rel=1e-8)
+
+
+def test_tetrahedral_3d_mesh_agrees_early():
+    """netgen's tetrahedra with prism layers (``mesh_3d=tetrahedral``) against the section
+    with the same surface resolution, 72 s at 0.2 M and 72 s back at 0.05 M: measured
+    5.7e-4 apart (this mesh's error grows later: 6.0e-2 on the default tetrahedral mesh over
+    24 h, benchmarks/cylinder.md E)."""
     p = SCENE.resolve("paper", dict(COARSE, cycles=1, hours_high=0.02, hours_low=0.02,
-                                    layers=2, layers_3d=2))
+                                    layers=2, layers_3d=2, mesh_3d="tetrahedral"))
     axi = SCENE.simulate(p, "axisymmetric", snapshots=False)
     full = SCENE.simulate(p, "3d", snapshots=False)
     diff = SCENE.compare(axi, full)["max_rel_diff_3d_vs_axisymmetric"]
-    assert diff < 5e-3
+    assert diff < 2e-3
     assert full.series("volume_ratio")[-1] < full.series("volume_ratio")[0] - 0.1
-    assert axi.series("volume_ratio")[0] == pytest.approx(full.series("volume_ratio")[0],
-                                                          rel=1e-8)
+
+
+def test_chord_iterations_give_the_newton_solution_with_fewer_factorisations():
+    """``jacobian=reuse`` (the scene's default) against Newton (``fresh``) on the coarse
+    section, 2 h + 1 h: the same accepted steps, V/V_dry equal to the Newton tolerance,
+    and conservation as tight; measured: 302 factorisations with Newton, 118 with reuse."""
+    sims = {}
+    for jac in ("fresh", "reuse"):
+        p = SCENE.resolve("paper", dict(COARSE, cycles=1, hours_high=2.0, hours_low=1.0,
+                                        jacobian=jac))
+        sims[jac] = SCENE.simulate(p, "axisymmetric", snapshots=False)
+    fresh, reuse = sims["fresh"], sims["reuse"]
+    assert reuse.stepper.stats.accepted == fresh.stepper.stats.accepted
+    np.testing.assert_allclose(reuse.series("volume_ratio"), fresh.series("volume_ratio"),
+                               rtol=1e-7)
+    assert reuse.problem.factorizations < 0.6 * fresh.problem.factorizations
+    for k in ("solvent", "Na", "Cl"):
+        a, q = reuse.series(f"amount_{k}"), reuse.series(f"inflow_{k}")
+        assert np.max(np.abs(a - a[0] - q)) < 1e-8 * np.max(np.abs(a)), k
+    with pytest.raises(ValueError, match="jacobian"):
+        SCENE.resolve("paper", {"jacobian": "sometimes"})
+    from ngsgel.fem import GelProblem
+    with pytest.raises(ValueError, match="jacobian must be 'fresh'"):
+        GelProblem(None, None, "3d", {}, jacobian="sometimes")
 
 
 def test_bad_settings_are_rejected():

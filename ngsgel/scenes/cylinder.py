@@ -4,7 +4,10 @@ AAm/DMAEA-Q gel of Table 1 in NaCl; as prepared 5 mm in diameter and 10 mm long 
 J = 3.215 w.r.t. the dry gel, so the dry cylinder is that size / 3.215^(1/3). Equilibrated
 at 0.05 M, then 0.2 M for 24 h, 0.05 M for 24 h, … All outer surfaces permeable.
 ``model=axisymmetric`` (default): the (r, z) quarter section; ``model=3d``: the paper's 1/8
-model; ``model=both``: both, in ``out/axisymmetric`` and ``out/3d``, and their comparison.
+model, on the same netgen section revolved in ``sectors_3d`` sectors (``mesh_3d=revolved``:
+hexahedra that keep its boundary layers, curved to order 2) or on netgen's tetrahedra
+(``mesh_3d=tetrahedral``); ``model=both``: both, in ``out/axisymmetric`` and ``out/3d``, and
+their comparison.
 Lengths in mm (L0 = 1 mm), times reported in hours.  benchmarks/cylinder.md: the mesh and
 tolerance studies behind the defaults.
 """
@@ -62,12 +65,19 @@ class Cylinder(Scene):
         "maxh": Setting(0.8, "mm (dry)", "mesh size (axisymmetric)", low=1e-3, high=10.0),
         "boundary_maxh": Setting(0.25, "mm (dry)", "mesh size along the permeable faces "
                                  "(axisymmetric)", low=1e-4, high=10.0),
-        "maxh_3d": Setting(0.8, "mm (dry)", "mesh size (3d)", low=1e-3, high=10.0),
-        "boundary_maxh_3d": Setting(0.4, "mm (dry)", "mesh size on the permeable faces (3d)",
-                                    low=1e-4, high=10.0),
+        "mesh_3d": Setting("revolved", "", "3d mesh: the axisymmetric section revolved in "
+                           "sectors_3d sectors (hexahedra, prisms), or netgen's tetrahedra with "
+                           "prism layers", choices=("revolved", "tetrahedral")),
+        "sectors_3d": Setting(2, "", "sectors of the revolved 3d mesh over 90 degrees", low=1,
+                              high=64),
+        "maxh_3d": Setting(0.8, "mm (dry)", "mesh size (tetrahedral 3d mesh)", low=1e-3,
+                           high=10.0),
+        "boundary_maxh_3d": Setting(0.4, "mm (dry)", "mesh size on the permeable faces "
+                                    "(tetrahedral 3d mesh)", low=1e-4, high=10.0),
         "layers": Setting(8, "", "boundary layers at the permeable faces (quads in 2D, prisms "
                           "in 3D)", low=0, high=40),
-        "layers_3d": Setting(5, "", "boundary layers (prisms) of the 3d model", low=0, high=40),
+        "layers_3d": Setting(5, "", "boundary layers (prisms) of the tetrahedral 3d mesh",
+                             low=0, high=40),
         "layer0": Setting(0.004, "mm (dry)", "thickness of the first boundary layer",
                           low=1e-6, high=1.0),
         "layer_growth": Setting(2.0, "", "thickness ratio of successive boundary layers",
@@ -80,6 +90,9 @@ class Cylinder(Scene):
         "newton_tol": Setting(1e-9, "kT, mm", "Newton tolerance (max-norm of the error left)",
                               low=1e-14, high=1e-3),
         "dt0_s": Setting(0.3, "s", "first step after each bath change", low=1e-12, high=1e4),
+        "jacobian": Setting("auto", "", "Newton (fresh: factorise every iteration), chord "
+                            "iterations on one factorisation per step (reuse), or auto: reuse "
+                            "in 3d, fresh on the section", choices=("auto", "reuse", "fresh")),
     }
     presets = {"fast": {"cycles": 1, "hours_high": 6.0, "hours_low": 6.0, "maxh": 1.2,
                         "boundary_maxh": 0.5, "layers": 4, "layer_growth": 2.5},
@@ -111,11 +124,24 @@ class Cylinder(Scene):
                                         boundary_layer=layers)
             bcs = {"axis": "fix_x", "midplane": "fix_y", "side": "permeable", "end": "permeable"}
             return mesh, bcs, (0.0, 0.0), (R, H2)
-        mesh = geo.cylinder_eighth(R, H2, maxh=p["maxh_3d"], boundary_maxh=p["boundary_maxh_3d"],
-                                   boundary_layer=_layers(p, p["layers_3d"]))
+        if p["mesh_3d"] == "revolved":      # the same section, so the models differ only in 3D
+            mesh = geo.revolve_section(self.mesh(p, "axisymmetric")[0], p["sectors_3d"])
+        else:
+            mesh = geo.cylinder_eighth(R, H2, maxh=p["maxh_3d"],
+                                       boundary_maxh=p["boundary_maxh_3d"],
+                                       boundary_layer=_layers(p, p["layers_3d"]))
         bcs = {"x0": "fix_x", "y0": "fix_y", "z0": "fix_z", "side": "permeable",
                "end": "permeable"}
         return mesh, bcs, (0.0, 0.0, 0.0), (R, 0.0, H2)
+
+    @staticmethod
+    def jacobian(p, kind):
+        """Chord iterations where the factorisation dominates (3D: 0.4 s against 0.1 s for a
+        residual and a solve); on the section the 2D Newton (fewer, dearer iterations) is kept
+        (`jacobian=reuse` halves its time too: benchmarks/cylinder_3d.md)."""
+        if p["jacobian"] != "auto":
+            return p["jacobian"]
+        return "reuse" if kind == "3d" else "fresh"
 
     def protocol(self, p, sc):
         low, high = salt_bath(p["c_low"]), salt_bath(p["c_high"])
@@ -133,7 +159,7 @@ class Cylinder(Scene):
         sim = Simulation(mesh, model, kind, bcs, prot, out=out, vtk=vtk, quiet=quiet,
                          rtol=p["rtol"], atol_u=p["atol_u"], atol_mu=p["atol_mu"],
                          dt0=sc.time_from_s(p["dt0_s"]), newton_tol=p["newton_tol"],
-                         name=f"cylinder_{kind}")
+                         jacobian=self.jacobian(p, kind), name=f"cylinder_{kind}")
         dry_volume = sim.problem.integrate(1.0)
         sim.probes["t_h"] = lambda s: sc.time_to_h(s.t)
         sim.probes["volume_ratio"] = lambda s: s.standard_values_cache["volume"] / dry_volume
