@@ -672,7 +672,8 @@ def results_md(out, path):
                  f"{ph['wall_s']:.1f} | | {'yes' if ph['wall_s'] <= 60 else 'no'} |")
     L += ["", "The cylinder's ladder runs 24 h + 1 h; its default run (`ngsgel run cylinder`: "
           "2 cycles, 96 h) is the second cylinder row (timed before its profile). 3D models "
-          "(cylinder ≤ 10 min, beam ≤ 10 min) are not in this bench.", ""]
+          "(cylinder ≤ 10 min, beam ≤ 10 min) are not in this bench: they are measured in "
+          "benchmarks/cylinder_3d.md and benchmarks/beam_d1e-2.md.", ""]
     if meta.get("profiles"):
         L += ["## Profile of the default runs (cProfile, `simulate` only)", "",
               "Fractions of the profiled time (tottime: each second counted once). "

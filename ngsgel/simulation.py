@@ -177,6 +177,7 @@ class Simulation:
         self._B0 = None
         self._csv = None
         self._vtk = None
+        self._vtk_deformation = None     # u on top of the mesh's own deformation (if any)
         self.equilibrium_defect = self.check_initial_equilibrium()
 
     # --------------------------------------------------------------------------------
@@ -339,7 +340,7 @@ class Simulation:
         u = self.problem.gf.components[0]
         if base is None:
             return u
-        if getattr(self, "_vtk_deformation", None) is None:
+        if self._vtk_deformation is None:
             if base.space.ndof != u.space.ndof:
                 raise ValueError("the mesh's deformation and the displacement live in different "
                                  f"spaces ({base.space.ndof} and {u.space.ndof} dofs)")
