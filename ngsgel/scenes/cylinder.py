@@ -74,8 +74,8 @@ class Cylinder(Scene):
                            high=10.0),
         "boundary_maxh_3d": Setting(0.4, "mm (dry)", "mesh size on the permeable faces "
                                     "(tetrahedral 3d mesh)", low=1e-4, high=10.0),
-        "layers": Setting(8, "", "boundary layers at the permeable faces (quads in 2D, prisms "
-                          "in 3D)", low=0, high=40),
+        "layers": Setting(8, "", "boundary layers at the permeable faces (quads of the "
+                          "section, hexahedra of the revolved 3d mesh)", low=0, high=40),
         "layers_3d": Setting(5, "", "boundary layers (prisms) of the tetrahedral 3d mesh",
                              low=0, high=40),
         "layer0": Setting(0.004, "mm (dry)", "thickness of the first boundary layer",
@@ -137,8 +137,9 @@ class Cylinder(Scene):
     @staticmethod
     def jacobian(p, kind):
         """Chord iterations where the factorisation dominates (3D: 0.4 s against 0.1 s for a
-        residual and a solve); on the section the 2D Newton (fewer, dearer iterations) is kept
-        (`jacobian=reuse` halves its time too: benchmarks/cylinder_3d.md)."""
+        residual and a solve); on the section Newton is kept, the solver that
+        benchmarks/RESULTS.md measures (``jacobian=reuse`` takes 28 s instead of 49 s there,
+        benchmarks/cylinder_3d.md E)."""
         if p["jacobian"] != "auto":
             return p["jacobian"]
         return "reuse" if kind == "3d" else "fresh"
