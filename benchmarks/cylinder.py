@@ -214,7 +214,7 @@ def main_3d():
     out("# Benchmark 2: the 3D 1/8 cylinder against the axisymmetric section — measured")
     out()
     out(f"NGSolve {ngsolve.__version__}, {os.cpu_count()} cores; load average at start {load()}. "
-        "Regenerate: `/opt/venv/bin/python benchmarks/cylinder.py --only-3d` (~25 min). "
+        "Regenerate: `/opt/venv/bin/python benchmarks/cylinder.py --only-3d` (~40 min). "
         "The 3D mesh (`mesh_3d=revolved`, the default) is the axisymmetric section revolved "
         "about the axis in `sectors_3d` sectors of the quarter (hexahedra, and prisms, "
         "pyramids, tetrahedra where the section touches the axis), put on the circles by an "
