@@ -271,12 +271,10 @@ class GelProblem:
                                 f"negative concentration at some integration point ({self.where()})")
         self.damped = 0
         dprev = None
-        inv, refresh = None, True
+        refresh = True
         for it in range(1, self.newton_maxit + 1):
-            if refresh or inv is None:
-                self.a.AssembleLinearization(self.gf.vec)
-                with blas_threads(self.blas_threads):
-                    inv = self.a.mat.Inverse(self.freedofs, inverse=self.inverse)
+            if refresh:
+                inv = self.factorization(self.gf.vec)
                 self.factorizations += 1
             with blas_threads(self.blas_threads):
                 du.data = inv * res
@@ -342,6 +340,12 @@ class GelProblem:
         raise NewtonFailure(f"Newton did not converge in {self.newton_maxit} iterations "
                             f"(last update {dmax:.3g}, tolerance {self.newton_tol:g}; "
                             f"{self.where()})")
+
+    def factorization(self, vec):
+        """The Newton matrix at ``vec``, assembled and factorised on the free dofs."""
+        self.a.AssembleLinearization(vec)
+        with blas_threads(self.blas_threads):
+            return self.a.mat.Inverse(self.freedofs, inverse=self.inverse)
 
     def residual(self, vec, out, assemble_history=True):
         """out = R(vec): gradient of the step's incremental potential (plus the implicit flux

@@ -199,10 +199,10 @@ class Simulation:
         p.set_bath(self.bath_mu_after(-1.0))
         res = p.gf.vec.CreateVector()
         p.residual(p.gf.vec, res)
-        p.a.AssembleLinearization(p.gf.vec)
+        inv = p.factorization(p.gf.vec)
         du = res.CreateVector()
         with blas_threads(p.blas_threads):
-            du.data = p.a.mat.Inverse(p.freedofs, inverse=p.inverse) * res
+            du.data = inv * res
         p.gf_du.vec.data = du
         defect = max(p._block_max(p.gf_du, k) for k in range(1 + p.n_mu))
         if not defect < 1e-8:
