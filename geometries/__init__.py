@@ -9,8 +9,9 @@ order-2 ``mesh.deformation``).
 =====================  ====  ==================================================
 builder                dim   boundaries (codim 1)  [codim 2]
 =====================  ====  ==================================================
-interval               1     bottom, top
+interval, line         1     bottom, top
 column                 3     bottom, top, left, right, front, back
+column_structured      3     bottom, top, back, front, left, right (hexahedra)
 quarter_disk           2     outer, xsym (y=0), ysym (x=0)      [center]
 cylinder_section       2     axis, midplane, side, end
 cylinder_eighth        3     x0, y0, z0, side, end
@@ -26,22 +27,26 @@ names (points of a 2D mesh, edges of a 3D mesh): ``mesh.GetBBoundaries()`` /
 """
 
 from ._axon import quarter_disk
-from ._beam import beam3d, beam_section
-from ._column import column
+from ._beam import beam3d, beam3d_structured, beam_section, beam_section_structured
+from ._column import column, column_structured
 from ._common import MATERIAL, boundary_names, require_boundaries
 from ._cylinder import cylinder_eighth, cylinder_section, revolve_section
-from ._interval import interval, interval_nodes
+from ._interval import interval, interval_nodes, line
 
 __all__ = [
     "MATERIAL",
     "beam3d",
+    "beam3d_structured",
     "beam_section",
+    "beam_section_structured",
     "boundary_names",
     "column",
+    "column_structured",
     "cylinder_eighth",
     "cylinder_section",
     "interval",
     "interval_nodes",
+    "line",
     "quarter_disk",
     "require_boundaries",
     "revolve_section",

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import ngsolve
 from netgen.occ import Box, OCCGeometry
 
@@ -37,3 +38,19 @@ def column(width: float = 0.25, height: float = 1.0, maxh: float = 0.125,
     name_all(select(box.faces, tol, y=0.0), "front")
     name_all(select(box.faces, tol, y=w), "back")
     return to_ngsolve(OCCGeometry(box), maxh)
+
+
+def column_structured(width: float, nodes, n_lateral: int = 1) -> ngsolve.Mesh:
+    """Hexahedral column [0, width]² × [0, 1] whose Z nodes are ``nodes`` (a 1D mesh of the
+    column extruded). Boundaries (``ngsolve.meshes.MakeStructured3DMesh``): back/front
+    X = 0/width, left/right Y = 0/width, bottom/top Z = 0/1."""
+    from ngsolve.meshes import MakeStructured3DMesh
+    check_positive(width=width)
+    nodes = np.asarray(nodes, float)
+    nz = len(nodes) - 1
+    xi = np.linspace(0.0, 1.0, nz + 1)
+
+    def mapping(x, y, z):
+        return width * x, width * y, float(np.interp(z, xi, nodes))
+    return MakeStructured3DMesh(hexes=True, nx=int(n_lateral), ny=int(n_lateral), nz=nz,
+                                mapping=mapping)

@@ -56,7 +56,16 @@ def interval(length: float = 1.0, n: int = 64, grading: float | None = None) -> 
     Note: ``specialcf.normal(1)`` evaluates to +1 at both end points of a 1D mesh in
     NGSolve 6.2.2608; write boundary terms with explicit signs.
     """
-    z = interval_nodes(length, n, grading)
+    return line(interval_nodes(length, n, grading))
+
+
+def line(nodes) -> ngsolve.Mesh:
+    """1D mesh with the given increasing node coordinates (e.g. the dry radius of a radially
+    symmetric body on the nodes of a reference solver). Domain "gel"; boundary points
+    "bottom" (the first node) and "top" (the last), as :func:`interval`."""
+    z = np.asarray(nodes, float)
+    if z.ndim != 1 or len(z) < 2 or not np.all(np.diff(z) > 0):
+        raise ValueError("line nodes must be at least two increasing coordinates")
     m = NetgenMesh(dim=1)
     pids = [m.Add(MeshPoint(Pnt(float(zi), 0.0, 0.0))) for zi in z]
     idx = m.AddRegion(MATERIAL, dim=1)

@@ -14,40 +14,13 @@ def _outdir(path):
 
 def cmd_equilibrium(args):
     """Paper Fig. 5: equilibrium J (w.r.t. dry) of the Table 1 gel in NaCl, 1 mM to 1 M."""
-    from .inputs import Model, table1_gel, nacl, salt_bath
-    from .equilibrium import solve_equilibrium
-    from .plotting import plt
-
+    from .equilibrium import write_fig5
     out = _outdir(args.out or os.path.join("results", "equilibrium"))
-    model = Model(table1_gel(), nacl())
-    salts = np.logspace(np.log10(args.c_min), np.log10(args.c_max), args.n)
-    Js = np.array([solve_equilibrium(model, salt_bath(c), "3d").J for c in salts])
-    J_prep = args.prepared_J
-    csv_path = os.path.join(out, "equilibrium.csv")
-    with open(csv_path, "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["I_mM", "J", "J_prepared"])
-        for c, J in zip(salts, Js):
-            w.writerow([f"{c:.10g}", f"{J:.10g}", f"{J / J_prep:.10g}"])
-    fig, ax = plt.subplots(figsize=(5.5, 4))
-    ax.semilogx(salts, Js, "-", color="C0", label="equilibrium J (Table 1 gel, NaCl)")
-    ax.axhline(J_prep, color="0.4", ls="--", lw=1, label=f"as prepared, J = {J_prep:g}")
-    for c in (50.0, 200.0):
-        Jc = solve_equilibrium(model, salt_bath(c), "3d").J
-        ax.plot([c], [Jc], "o", color="C1")
-        ax.annotate(f"J({c:g} mM) = {Jc:.2f}", (c, Jc), textcoords="offset points",
-                    xytext=(6, 6), fontsize=8)
-    ax.set_xlabel("ionic strength I [mM]")
-    ax.set_ylabel("swelling ratio J = V / V_dry")
-    ax.set_title("Equilibrium swelling (paper Fig. 5)")
-    ax.set_ylim(0, None)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    png_path = os.path.join(out, "equilibrium.png")
-    fig.savefig(png_path, dpi=130)
+    salts, Js = write_fig5(out, c_min=args.c_min, c_max=args.c_max, n=args.n,
+                           prepared_J=args.prepared_J)
     if not args.quiet:
-        print(f"wrote {csv_path} and {png_path}: J from {Js[0]:.4g} ({salts[0]:g} mM) "
-              f"to {Js[-1]:.4g} ({salts[-1]:g} mM)")
+        print(f"wrote {out}/equilibrium.csv and {out}/equilibrium.png: J from {Js[0]:.4g} "
+              f"({salts[0]:g} mM) to {Js[-1]:.4g} ({salts[-1]:g} mM)")
     return 0
 
 
@@ -90,7 +63,7 @@ def cmd_run(args):
     ``--resume DIR`` continues an interrupted run from DIR/checkpoint.npz."""
     import json
     from . import scenes
-    from .simulation import run_options, SimulationInterrupted
+    from .simulation import RunControl, SimulationInterrupted
     scene = scenes.get(args.scene)
     if args.resume:
         params, out = _resume_params(scene, args)
@@ -101,8 +74,8 @@ def cmd_run(args):
             json.dump({"scene": scene.name, "preset": params["preset"], "settings": params}, f,
                       indent=2)
     try:
-        with run_options(resume="if-present" if args.resume else False):
-            summary = scene.run(params, out, vtk=not args.no_vtk, quiet=args.quiet)
+        summary = scene.run(params, out, vtk=not args.no_vtk, quiet=args.quiet,
+                            control=RunControl(resume=bool(args.resume)))
     except SimulationInterrupted as err:
         print(f"ngsgel run: interrupted: {err}", file=sys.stderr)
         return 128 + err.signum if err.signum else 1

@@ -86,3 +86,50 @@ def _state(model, kin, mu, J, n_roots):
                        phi=float(material.electric_potential(J, mu, model)),
                        Pi=float(material.osmotic_pressure(J, mu, model)),
                        names=("solvent",) + tuple(model.names), n_roots=n_roots)
+
+
+def swelling_curve(model, salts_mM, kinematics="3d", **kin_kw):
+    """Equilibrium J in 1:1 salt baths of the given concentrations [mM] (paper Fig. 5)."""
+    from .inputs import salt_bath
+    return np.array([solve_equilibrium(model, salt_bath(float(c)), kinematics, **kin_kw).J
+                     for c in salts_mM])
+
+
+def write_fig5(out, model=None, c_min=1.0, c_max=1000.0, n=61, prepared_J=None,
+               marks=(50.0, 200.0)):
+    """Paper Fig. 5: equilibrium J (w.r.t. dry) of ``model`` (default: the Table 1 gel in
+    NaCl) from ``c_min`` to ``c_max`` mM: ``out/equilibrium.csv`` (I_mM, J, J_prepared) and
+    ``out/equilibrium.png``. Returns (salts, J)."""
+    import csv
+    import os
+    from .inputs import Model, table1_gel, nacl, TABLE1_PREPARED_J
+    from .plotting import plt
+    model = model or Model(table1_gel(), nacl())
+    J_prep = TABLE1_PREPARED_J if prepared_J is None else prepared_J
+    if not (0 < c_min < c_max) or int(n) < 2:
+        raise ValueError(f"the salt range needs 0 < c_min < c_max and n >= 2, got c_min = "
+                         f"{c_min!r}, c_max = {c_max!r}, n = {n!r}")
+    salts = np.logspace(np.log10(c_min), np.log10(c_max), int(n))
+    Js = swelling_curve(model, salts)
+    os.makedirs(out, exist_ok=True)
+    with open(os.path.join(out, "equilibrium.csv"), "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["I_mM", "J", "J_prepared"])
+        for c, J in zip(salts, Js):
+            w.writerow([f"{c:.10g}", f"{J:.10g}", f"{J / J_prep:.10g}"])
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    ax.semilogx(salts, Js, "-", color="C0", label="equilibrium J (Table 1 gel, NaCl)")
+    ax.axhline(J_prep, color="0.4", ls="--", lw=1, label=f"as prepared, J = {J_prep:g}")
+    for c, Jc in zip(marks, swelling_curve(model, marks)):
+        ax.plot([c], [Jc], "o", color="C1")
+        ax.annotate(f"J({c:g} mM) = {Jc:.2f}", (c, Jc), textcoords="offset points",
+                    xytext=(6, 6), fontsize=8)
+    ax.set_xlabel("ionic strength I [mM]")
+    ax.set_ylabel("swelling ratio J = V / V_dry")
+    ax.set_title("Equilibrium swelling (paper Fig. 5)")
+    ax.set_ylim(0, None)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(os.path.join(out, "equilibrium.png"), dpi=130)
+    plt.close(fig)
+    return salts, Js

@@ -184,7 +184,20 @@ def nacl(D_Na=5e-10, D_Cl=5e-10):
     return (Species("Na", +1, D_Na), Species("Cl", -1, D_Cl))
 
 
-def table1_gel(D1=4.69e-8):
-    """AAm/DMAEA-Q gel calibrated in paper Table 1 (THEORY.md §8)."""
+#: solvent diffusivity of the Table 1 gel [m²/s] (paper Sec. 5.2)
+TABLE1_D1 = 4.69e-8
+#: J of the as-prepared Table 1 gel w.r.t. the dry one (paper Sec. 5.2: water fraction 0.689)
+TABLE1_PREPARED_J = 3.215
+
+
+def table1_gel(D1=TABLE1_D1):
+    """AAm/DMAEA-Q gel calibrated in paper Table 1 (docs/theory.md §8)."""
     return Gel.from_number_densities(N=1.75e25, C_f=9.67e26, chi=0.206, z_f=+1, D1=D1,
                                      Omega=1e-28, T=300.0)
+
+
+def table1_model(d, cross_diffusion=True, L0=1e-3):
+    """The Table 1 gel with Na+/Cl− of diffusivity d·D1 (``d`` = D_ion/D1), lengths in L0 [m]:
+    the model of benchmarks 3 and 4."""
+    return Model(table1_gel(), nacl(d * TABLE1_D1, d * TABLE1_D1), L0=L0,
+                 cross_diffusion=cross_diffusion)

@@ -126,56 +126,78 @@ def bath_chemical_potentials(c_bath, c_impermeable=0.0):
 
 
 def onsager_coefficients(C, model, cross_diffusion=None):
-    """Species mobility matrix L (Eqs. 21–24): Φ = ½ Σ_kl L_kl Grad μ_k · Cg⁻¹ Grad μ_l.
+    """Species mobility matrix L (Eqs. 21–24) of :func:`mobility_form`,
+    B(g, s) = Σ_kl L_kl g_k · Cg⁻¹ s_l: L_kl = ½ (B(e_k, e_l) + B(e_l, e_k)) with unit scalar
+    gradients (B is symmetric; the mean makes L symmetric to the last bit as well).
 
     Maxwell–Stefan with solvent friction: L11 = C1, L1m = C_m, L_mn = C_m C_n/C1 + δ_mn d_m C_m.
     Without cross-diffusion: L = diag(C1, d_m C_m). ``C`` are nominal concentrations.
-    Returned as a nested list so entries can be CoefficientFunctions.
+    Returned as a nested list so entries can be CoefficientFunctions (the finite-volume
+    reference solvers take their face mobilities from it).
     """
+    n = len(C)
+    unit = [[1.0 if i == k else 0.0 for i in range(n)] for k in range(n)]
+    B = [[mobility_form(unit[k], unit[l], C, 1.0, model, cross_diffusion) for l in range(n)]
+         for k in range(n)]
+    return [[0.5 * (B[k][l] + B[l][k]) for l in range(n)] for k in range(n)]
+
+
+def mobility_form(grads, tests, C, metric_inv, model, cross_diffusion=None):
+    """B(Grad μ, Grad s) = −Σ_k J_k · Grad s_k, the bilinear form of the kinetics (Eqs. 21–24):
+    with the solvent drag D = C1 Grad μ1 + Σ C_m Grad μ_m (THEORY.md §5),
+        B = D · Cg⁻¹ (Grad s1 + Σ (C_m/C1) Grad s_m) + Σ d_m C_m Grad μ_m · Cg⁻¹ Grad s_m,
+    and without cross-diffusion B = C1 Grad μ1 · Cg⁻¹ Grad s1 + Σ d_m C_m Grad μ_m · Cg⁻¹ Grad s_m.
+
+    The one home of the kinetics: Φ = ½ B(g, g) (:func:`dissipation_potential`), the nominal
+    fluxes J_k = −∂Φ/∂Grad μ_k (:func:`nominal_fluxes`) and the weak form's flux term all come
+    from it. Written through the drag so that it never subtracts large numbers (far cheaper
+    than Σ_kl L_kl). ``grads``, ``tests``: gradients (numpy vectors or CFs), solvent first;
+    ``metric_inv``: Cg⁻¹ on the directions the gradients live in (a scalar in 1D)."""
     cross = model.cross_diffusion if cross_diffusion is None else cross_diffusion
     n = len(C)
-    zero = 0.0 * C[0]
-    L = [[zero] * n for _ in range(n)]
-    L[0][0] = C[0]
+    if cross:
+        drag = C[0] * grads[0]
+        for m in range(1, n):
+            drag = drag + C[m] * grads[m]
+        weight = tests[0]
+        for m in range(1, n):
+            weight = weight + (C[m] / C[0]) * tests[m]
+        total = op.quad(drag, metric_inv, weight)
+    else:
+        total = C[0] * op.quad(grads[0], metric_inv, tests[0])
     for m in range(1, n):
-        L[m][m] = model.d[m - 1] * C[m]
-        if cross:
-            L[0][m] = L[m][0] = C[m]
-            for k in range(1, n):
-                L[m][k] = L[m][k] + C[m] * C[k] / C[0]
-    return L
+        total = total + model.d[m - 1] * C[m] * op.quad(grads[m], metric_inv, tests[m])
+    return total
 
 
 def dissipation_potential(grads, C, metric_inv, model, cross_diffusion=None):
-    """Φ(Grad μ), THEORY.md §5 (from Eqs. 24a–b):
-    1/(2C1)|C1 Grad μ1 + Σ C_m Grad μ_m|² + Σ (d_m C_m/2)|Grad μ_m|², norms in Cg⁻¹.
-
-    Written through the factorised form so that it never subtracts large numbers."""
-    cross = model.cross_diffusion if cross_diffusion is None else cross_diffusion
-    if cross:
-        drag = C[0] * grads[0]
-        for m in range(1, len(C)):
-            drag = drag + C[m] * grads[m]
-        phi = 0.5 / C[0] * op.quad(drag, metric_inv, drag)
-    else:
-        phi = 0.5 * C[0] * op.quad(grads[0], metric_inv, grads[0])
-    for m in range(1, len(C)):
-        phi = phi + 0.5 * model.d[m - 1] * C[m] * op.quad(grads[m], metric_inv, grads[m])
-    return phi
+    """Φ(Grad μ) = ½ B(Grad μ, Grad μ) (THEORY.md §5, from Eqs. 24a–b):
+    1/(2C1)|C1 Grad μ1 + Σ C_m Grad μ_m|² + Σ (d_m C_m/2)|Grad μ_m|², norms in Cg⁻¹."""
+    return 0.5 * mobility_form(grads, grads, C, metric_inv, model, cross_diffusion)
 
 
 def nominal_fluxes(grads, C, metric_inv, model, cross_diffusion=None):
-    """Nominal fluxes J_k = −∂Φ/∂Grad μ_k (Eqs. 24a–b), numpy:
+    """Nominal fluxes J_k = −∂Φ/∂Grad μ_k (Eqs. 24a–b), numpy, from :func:`mobility_form`:
     J1 = −Cg⁻¹(C1 Grad μ1 + Σ C_m Grad μ_m), J_m = (C_m/C1) J1 − d_m C_m Cg⁻¹ Grad μ_m."""
-    cross = model.cross_diffusion if cross_diffusion is None else cross_diffusion
-    M = np.atleast_2d(np.asarray(metric_inv, float))
     g = [np.atleast_1d(np.asarray(gk, float)) for gk in grads]
-    if cross:
-        J1 = -M @ sum(C[k] * g[k] for k in range(len(C)))
-    else:
-        J1 = -C[0] * (M @ g[0])
-    out = [J1]
-    for m in range(1, len(C)):
-        own = -model.d[m - 1] * C[m] * (M @ g[m])
-        out.append((C[m] / C[0]) * J1 + own if cross else own)
+    n, dim = len(g), len(g[0])
+    out = []
+    for k in range(n):
+        flux = np.zeros(dim)
+        for i in range(dim):
+            tests = [np.zeros(dim) for _ in range(n)]
+            tests[k][i] = 1.0
+            flux[i] = -mobility_form(g, tests, C, metric_inv, model, cross_diffusion)
+        out.append(flux)
     return out
+
+
+def grand_potential_density(I1, J, mu, mu_bar, model):
+    """W(F, C) − Σ μ̄_k C_k = Ŵ + Σ (μ_k − μ̄_k) C_k per dry volume (THEORY.md §4, §6): the free
+    energy minus the work of a bath of potentials μ̄; its integral never increases while the
+    bath is constant (the Lyapunov functional of the kinetics)."""
+    C = nominal_concentrations(J, mu, model)
+    W = grand_energy(I1, J, mu, model)
+    for k in range(len(C)):
+        W = W + (mu[k] - mu_bar[k]) * C[k]
+    return W

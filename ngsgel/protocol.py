@@ -45,13 +45,21 @@ class Protocol:
     def jump_times(self):
         return [t for t, _ in self.changes]
 
-    def bath_after(self, t):
-        """The bath acting just after time ``t`` (on (t, t + ε])."""
-        bath = self.initial
-        for tc, b in self.changes:
-            if tc <= t:
-                bath = b
-        return bath
+    def segment_at(self, t):
+        """Which bath acts at time t: the index into :meth:`baths` of the bath of the step
+        that ends at t — that of the last change before t (0: the initial bath). At t = 0 a
+        change at 0 counts: the state at t = 0 is where the first step starts, under its bath.
+        The one answer to "which bath acts at t" (steps, records and checks all ask it)."""
+        index = 0
+        for i, (tc, _) in enumerate(self.changes):
+            if tc < t * (1 - 1e-13) or (t == 0 and tc == 0):
+                index = i + 1
+        return index
+
+    def bath_at(self, t):
+        """The bath acting at time t (:meth:`segment_at`)."""
+        return self.baths()[self.segment_at(t)]
 
     def baths(self):
+        """The initial bath, then the bath of every change, in time order."""
         return [self.initial] + [b for _, b in self.changes]

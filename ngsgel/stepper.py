@@ -1,8 +1,9 @@
-"""Adaptive BDF time stepping with local error control (knows nothing of gels).
+"""Adaptive BDF time stepping with local error control (docs/theory.md §9); it knows nothing
+of gels.
 
-The problem object provides ``x`` (the unknown), ``x_old`` and ``x_older`` (states n and
-n−1, NGSolve BaseVectors), ``n_blocks``, ``block_norms(vec)`` (a norm per block),
-``solve(dt, order, omega)`` (raises one of ``failures`` when it cannot converge) and
+The problem provides ``x`` (the unknown), ``x_old`` and ``x_older`` (states n and n−1,
+NGSolve BaseVectors), ``n_blocks``, ``block_norms(vec)`` (a norm per block),
+``solve(step)`` (a :class:`Step`; raises one of ``failures`` when it cannot converge),
 ``set_boundary(t)`` (Dirichlet data of the step that ends at t), and optionally
 ``energy()``: a Lyapunov functional of the state that must not increase while the boundary
 data are constant (for a gradient flow, its free energy).
@@ -13,18 +14,19 @@ variable-step BDF2 (L-stable, one solve per step). Error estimate (Milne device)
 difference between the solution and the polynomial predictor through the last order+1
 states, scaled by the ratio of the method's and the predictor's error constants; measured
 blockwise as max-norm / (atol_k + rtol · max-norm(x − x_ref)), x_ref the state at the last jump.
-Steps land exactly on event times (jumps, outputs) and restart at ``dt0`` after a jump.
+Steps land exactly on event times (jumps, requested landings) and restart at ``dt0`` after a
+jump.
 
 BDF2 is not energy-stable: near equilibrium, with Δt far beyond the relaxation times, its
-two-step recursion overshoots and the energy can rise by a small amount (measured: up to
-3.6e-7 of |G| on the cylinder at rtol 1e-2). When the problem has ``energy()``, an accepted
-BDF2 step that raises it by more than ``energy_rtol`` · |energy| is redone with backward
-Euler at the same Δt (implicit Euler of a gradient flow dissipates: the state minimises
-energy + distance/Δt), counted in ``stats.energy_fallbacks``.
+two-step recursion can overshoot and raise the energy slightly (benchmarks/transient_checks.md).
+When the problem has ``energy()``, an accepted BDF2 step that raises it by more than
+``energy_rtol`` · |energy| is redone with backward Euler at the same Δt (implicit Euler of a
+gradient flow dissipates), counted in ``stats.energy_fallbacks``.
 """
-from dataclasses import dataclass
+from dataclasses import dataclass, field, asdict
 import math
-import time as _time
+
+import numpy as np
 
 
 class TimeStepError(RuntimeError):
@@ -39,17 +41,46 @@ class StepStats:
     newton_iterations: int = 0
     dt_min_used: float = math.inf
     dt_max_used: float = 0.0
-    wall: float = 0.0
     last_failure: str = ""
     energy_fallbacks: int = 0
 
 
 def bdf_coefficients(order, dt, dt_prev):
-    """(c_old, c_older, β Δt) of x_{n+1} − c_old x_n − c_older x_{n−1} = β Δt f(x_{n+1})."""
+    """(c_old, c_older, β Δt) of x_{n+1} − c_old x_n − c_older x_{n−1} = β Δt f(x_{n+1}):
+    backward Euler (order 1) or variable-step BDF2 with ω = Δt/Δt_prev (order 2)."""
     if order == 1:
         return 1.0, 0.0, dt
     w = dt / dt_prev
     return (1 + w) ** 2 / (1 + 2 * w), -w * w / (1 + 2 * w), dt * (1 + w) / (1 + 2 * w)
+
+
+@dataclass(frozen=True)
+class Step:
+    """One step as the problem sees it: its size, order, the BDF ``coefficients`` and the
+    ``extrapolation`` weights (e_old, e_older) of x_n, x_{n−1} that keep the order of
+    quantities taken at a known state (e.g. lagged coefficients): (1, 0) for backward
+    Euler, (1 + ω, −ω) for BDF2."""
+    dt: float
+    order: int
+    coefficients: tuple
+    extrapolation: tuple = (1.0, 0.0)
+
+    @classmethod
+    def make(cls, order, dt, dt_prev):
+        if order == 1:
+            return cls(dt, 1, bdf_coefficients(1, dt, dt))
+        w = dt / dt_prev
+        return cls(dt, 2, bdf_coefficients(2, dt, dt_prev), (1 + w, -w))
+
+
+@dataclass
+class _Loop:
+    """What the loop carries from one step to the next (a checkpoint's core)."""
+    t: float
+    dt: float
+    hist: list = field(default_factory=list)   # accepted step sizes since the last jump
+    post_jump: bool = False
+    t0: float = 0.0                            # where the run started
 
 
 class Stepper:
@@ -86,10 +117,10 @@ class Stepper:
         self._ref = x.CreateVector()
         self._err = x.CreateVector()
         self._tmp = x.CreateVector()
-        self._loop = (0.0, self.fixed_dt or dt0, [], False)
+        self.loop = _Loop(0.0, self.fixed_dt or dt0)
         self._in_accept = False
 
-    # ----------------------------------------------------------------------------------
+    # ---------------------------------------------------------------------- estimates
     def _predict(self, n_hist, h, h1, h2):
         """Polynomial extrapolation through the last n_hist states to t_n + h."""
         p = self.p
@@ -124,143 +155,175 @@ class Stepper:
             worst = max(worst, err / (atol + self.rtol * size))
         return worst
 
-    # ----------------------------------------------------------------------------------
-    def run(self, t_end, *, jumps=(), outputs=(), on_accept=None, on_jump=None, t0=0.0,
-            progress=None, after_accept=None, resume=False):
-        """Integrate from t0 to t_end. ``on_accept(t, info)`` after every accepted step (it
-        may return True to stop), ``on_jump(t)`` when a jump time is reached,
-        ``after_accept(stepper)`` once the step is complete (next Δt chosen: the state a
-        checkpoint needs; True stops). ``resume``: continue from the state of
-        :meth:`load_state` instead of starting at t0 (the same step sequence follows)."""
-        p, st = self.p, self.stats
+    # ---------------------------------------------------------------------- the loop
+    def run(self, t_end, *, jumps=(), landings=(), on_accept=None, on_jump=None, t0=0.0,
+            after_step=None, resume=False):
+        """Integrate from t0 to t_end, landing on the ``jumps`` (boundary data change) and
+        ``landings``. ``on_accept(t, info)`` after every accepted step (True stops the run),
+        ``on_jump(t)`` when a jump time is reached, ``after_step()`` once the step is complete
+        (next Δt chosen: the state a checkpoint needs; True stops). ``resume``: continue from
+        the state of :meth:`load_state` (the same step sequence follows)."""
         if resume:
-            t, dt, hist, post_jump = self.loop_state()
-            t0 = t
+            t0 = self.loop.t0
         else:
-            t, dt = t0, self.fixed_dt or self.dt0
-            hist = []            # accepted step sizes since the last jump (newest last)
-        if not resume:
             self.check_span(t0, t_end)
-        events = sorted({float(e) for e in list(jumps) + list(outputs) + [t_end]
-                         if t0 < e <= t_end})
+        t_from = self.loop.t if resume else t0
+        events = sorted({float(e) for e in list(jumps) + list(landings) + [t_end]
+                         if t_from < e <= t_end})
         jump_set = {float(j) for j in jumps}
         if not resume:
-            post_jump = t0 in jump_set
-            p.x_older.data = p.x_old
-            self._older2.data = p.x_old
-            self._ref.data = p.x_old
-            if post_jump and on_jump:
-                on_jump(t0)
-        self._loop = (t, dt, list(hist), post_jump)
-        start = _time.perf_counter()
-        while t < t_end * (1 - 1e-14):
-            next_event = next(e for e in events if e > t * (1 + 1e-14))
-            remaining = next_event - t
-            dt_try = min(dt, self.dt_max)
-            if remaining <= 1.05 * dt_try:
-                dt_try = remaining           # land on the event, no sliver step before it
-            elif remaining < 2 * dt_try:
-                dt_try = 0.5 * remaining
-            t_new = next_event if dt_try == remaining else t + dt_try
-            # states usable for extrapolation (the state at a jump time is not: the first
-            # step after it is discontinuous); BDF2 needs 3 of them for its error estimate
-            n_states = max(1, min(3, len(hist) + (0 if post_jump else 1)))
-            order = max(1, min(self.max_order, n_states - 1))
-            h1 = hist[-1] if hist else 0.0
-            h2 = hist[-2] if len(hist) >= 2 else 0.0
-            self._predict(n_states if self.fixed_dt is None else 1, dt_try, h1, h2)
-            p.x.data = self._pred
-            p.set_boundary(t_new)
-            omega = dt_try / h1 if order == 2 else 1.0
-            try:
-                its = self._solve(dt_try, order, omega, t_new, guess_is_pred=n_states > 1)
-            except self.failures as err:
-                st.rejected_newton += 1
-                st.last_failure = f"t = {t:.6g}, dt = {dt_try:.3g}: {err}"
-                if self.fixed_dt is not None:
-                    raise TimeStepError(f"fixed step dt = {dt_try:g} failed at t = {t:.6g}: {err}")
-                dt = dt_try / 4
-                self._check_dt(dt, t, err)
-                self._check_stall(dt_try, t, self._last_jump(t, jump_set, t0), err)
-                if st.rejected_newton > self.max_retries * (1 + st.accepted):
-                    raise TimeStepError(f"too many rejected steps ({st.rejected_newton}) by "
-                                        f"t = {t:.6g}; last: {st.last_failure}")
+            self._start(t0, jump_set, on_jump)
+        while self.loop.t < t_end * (1 - 1e-14):
+            t_new, dt_try = self._propose(events)
+            outcome = self._attempt(t_new, dt_try, jump_set, t0)
+            if outcome is None:
                 continue
-            st.newton_iterations += its
-            err_est = None
-            usable = len(hist) + (0 if post_jump else 1)   # predictor order = usable − 1
-            if self.fixed_dt is None and usable - 1 >= order:
-                beta = bdf_coefficients(order, dt_try, h1 or dt_try)[2] / dt_try
-                err_est = self.error_norm(self._error_factor(order, dt_try, h1, h2, beta))
-                if err_est > 1.0:
-                    st.rejected_error += 1
-                    dt = dt_try * max(0.2, self.safety * err_est ** (-1.0 / (order + 1)))
-                    self._check_dt(dt, t, f"error estimate {err_est:.3g} > 1")
-                    continue
-            energy = None
-            if self.energy_rtol is not None:
-                energy = p.energy()
-                if order == 2 and self._energy is not None and \
-                        energy > self._energy + self.energy_rtol * abs(self._energy):
-                    try:      # the BDF2 state is the guess: Newton needs a few iterations
-                        its2 = self._solve(dt_try, 1, 1.0, t_new, guess_is_pred=False)
-                    except self.failures as err:
-                        st.rejected_newton += 1
-                        st.last_failure = f"t = {t:.6g}, dt = {dt_try:.3g} (backward Euler " \
-                                          f"after an energy rise): {err}"
-                        dt = dt_try / 4
-                        self._check_dt(dt, t, err)
-                        continue
-                    st.newton_iterations += its2
-                    its += its2
-                    st.energy_fallbacks += 1
-                    order = 1
-                    energy = p.energy()
-            # accept
-            if dt_try >= self.stall_ratio * (t_new - self._last_jump(t, jump_set, t0)):
-                self._stalls = 0          # a step that counts: no stall
-            self._in_accept = True
-            coeffs = bdf_coefficients(order, dt_try, h1 or dt_try)
-            self._older2.data = p.x_older
-            p.x_older.data = p.x_old
-            p.x_old.data = p.x
-            t = t_new
-            hist.append(dt_try)
-            st.accepted += 1
-            st.dt_min_used = min(st.dt_min_used, dt_try)
-            st.dt_max_used = max(st.dt_max_used, dt_try)
-            stop = False
-            if on_accept:
-                stop = on_accept(t, {"dt": dt_try, "newton": its, "err": err_est,
-                                     "order": order, "coefficients": coeffs,
-                                     "energy": energy}) is True
-            if progress:
-                progress(t, t_end, dt_try, its)
-            if stop:            # the caller has what it needs (e.g. equilibrium reached)
-                self._loop = (t, dt, list(hist), post_jump)
+            stop = self._accept(t_new, dt_try, outcome, on_accept)
+            if stop:        # the caller has what it needs (e.g. equilibrium reached)
                 self._in_accept = False
                 break
-            if self.fixed_dt is not None:
-                dt = self.fixed_dt
-            elif err_est is None:
-                dt = dt_try * 2
-            else:
-                dt = dt_try * min(self.growth, max(0.2, self.safety * max(err_est, 1e-12)
-                                                   ** (-1.0 / (order + 1))))
-            self._energy = energy
-            if any(abs(t - j) <= 1e-12 * max(1.0, abs(j)) for j in jump_set):
-                self._energy = None       # new boundary data: a new energy
-                if on_jump:
-                    on_jump(t)
-                self._ref.data = p.x_old
-                hist, post_jump = [], True
-                dt = self.fixed_dt or self.dt0
-            self._loop = (t, dt, list(hist), post_jump)
-            self._in_accept = False
-            if after_accept is not None and after_accept(self) is True:
+            self._after_accept(t_new, dt_try, outcome, jump_set, on_jump)
+            if after_step is not None and after_step() is True:
                 break
-        st.wall += _time.perf_counter() - start
-        return st
+        return self.stats
+
+    def _start(self, t0, jump_set, on_jump):
+        p = self.p
+        self.loop = _Loop(t0, self.fixed_dt or self.dt0, [], t0 in jump_set, t0)
+        p.x_older.data = p.x_old
+        self._older2.data = p.x_old
+        self._ref.data = p.x_old
+        if self.loop.post_jump and on_jump:
+            on_jump(t0)
+
+    def _propose(self, events):
+        """The next step's end and size: Δt, shortened to land on the next event without a
+        sliver step before it."""
+        t, dt = self.loop.t, self.loop.dt
+        next_event = next(e for e in events if e > t * (1 + 1e-14))
+        remaining = next_event - t
+        dt_try = min(dt, self.dt_max)
+        if remaining <= 1.05 * dt_try:
+            dt_try = remaining
+        elif remaining < 2 * dt_try:
+            dt_try = 0.5 * remaining
+        return (next_event if dt_try == remaining else t + dt_try), dt_try
+
+    def _attempt(self, t_new, dt_try, jump_set, t0):
+        """Predict, solve and estimate one step. Returns None when the step is rejected (Δt
+        reduced), else (order, Newton iterations, error estimate, energy, h1)."""
+        p, st, loop = self.p, self.stats, self.loop
+        hist = loop.hist
+        self._t_ref = self._last_jump(loop.t, jump_set, t0)
+        # states usable for extrapolation (the state at a jump time is not: the first step
+        # after it is discontinuous); BDF2 needs 3 of them for its error estimate
+        n_states = max(1, min(3, len(hist) + (0 if loop.post_jump else 1)))
+        order = max(1, min(self.max_order, n_states - 1))
+        h1 = hist[-1] if hist else 0.0
+        h2 = hist[-2] if len(hist) >= 2 else 0.0
+        self._predict(n_states if self.fixed_dt is None else 1, dt_try, h1, h2)
+        p.x.data = self._pred
+        p.set_boundary(t_new)
+        step = Step.make(order, dt_try, h1)
+        try:
+            its = self._solve(step, t_new, guess_is_pred=n_states > 1)
+        except self.failures as err:
+            self._reject_failed(loop.t, dt_try, err, self._t_ref)
+            return None
+        st.newton_iterations += its
+        err_est = None
+        usable = len(hist) + (0 if loop.post_jump else 1)   # predictor order = usable − 1
+        if self.fixed_dt is None and usable - 1 >= order:
+            beta = bdf_coefficients(order, dt_try, h1 or dt_try)[2] / dt_try
+            err_est = self.error_norm(self._error_factor(order, dt_try, h1, h2, beta))
+            if err_est > 1.0:
+                st.rejected_error += 1
+                loop.dt = dt_try * max(0.2, self.safety * err_est ** (-1.0 / (order + 1)))
+                self._check_dt(loop.dt, loop.t, f"error estimate {err_est:.3g} > 1")
+                return None
+        energy = None
+        if self.energy_rtol is not None:
+            energy = p.energy()
+            if order == 2 and self._energy is not None and \
+                    energy > self._energy + self.energy_rtol * abs(self._energy):
+                redone = self._backward_euler_redo(t_new, dt_try)
+                if redone is None:
+                    return None
+                its += redone
+                order, energy = 1, p.energy()
+        return order, its, err_est, energy, h1
+
+    def _reject_failed(self, t, dt_try, err, t_ref):
+        st = self.stats
+        st.rejected_newton += 1
+        st.last_failure = f"t = {t:.6g}, dt = {dt_try:.3g}: {err}"
+        if self.fixed_dt is not None:
+            raise TimeStepError(f"fixed step dt = {dt_try:g} failed at t = {t:.6g}: {err}")
+        self.loop.dt = dt_try / 4
+        self._check_dt(self.loop.dt, t, err)
+        self._check_stall(dt_try, t, t_ref, err)
+        if st.rejected_newton > self.max_retries * (1 + st.accepted):
+            raise TimeStepError(f"too many rejected steps ({st.rejected_newton}) by "
+                                f"t = {t:.6g}; last: {st.last_failure}")
+
+    def _backward_euler_redo(self, t_new, dt_try):
+        """The BDF2 step raised the energy: backward Euler at the same Δt from the BDF2 state
+        (Newton then needs a few iterations). Returns its iterations, or None (rejected)."""
+        st = self.stats
+        try:
+            its = self._solve(Step.make(1, dt_try, dt_try), t_new, guess_is_pred=False)
+        except self.failures as err:
+            st.rejected_newton += 1
+            st.last_failure = (f"t = {self.loop.t:.6g}, dt = {dt_try:.3g} (backward Euler "
+                               f"after an energy rise): {err}")
+            self.loop.dt = dt_try / 4
+            self._check_dt(self.loop.dt, self.loop.t, err)
+            return None
+        st.newton_iterations += its
+        st.energy_fallbacks += 1
+        return its
+
+    def _accept(self, t_new, dt_try, outcome, on_accept):
+        """Shift the states, count the step and tell the caller; True: stop here."""
+        p, st, loop = self.p, self.stats, self.loop
+        order, its, err_est, energy, h1 = outcome
+        if dt_try >= self.stall_ratio * (t_new - self._t_ref):
+            self._stalls = 0          # a step that counts: no stall
+        self._in_accept = True
+        coeffs = bdf_coefficients(order, dt_try, h1 or dt_try)
+        self._older2.data = p.x_older
+        p.x_older.data = p.x_old
+        p.x_old.data = p.x
+        loop.t = t_new
+        loop.hist.append(dt_try)
+        st.accepted += 1
+        st.dt_min_used = min(st.dt_min_used, dt_try)
+        st.dt_max_used = max(st.dt_max_used, dt_try)
+        if on_accept is None:
+            return False
+        return on_accept(t_new, {"dt": dt_try, "newton": its, "err": err_est, "order": order,
+                                 "coefficients": coeffs, "energy": energy}) is True
+
+    def _after_accept(self, t, dt_try, outcome, jump_set, on_jump):
+        """The next Δt, and the restart at a jump."""
+        order, _, err_est, energy, _ = outcome
+        loop = self.loop
+        if self.fixed_dt is not None:
+            loop.dt = self.fixed_dt
+        elif err_est is None:
+            loop.dt = dt_try * 2
+        else:
+            loop.dt = dt_try * min(self.growth, max(0.2, self.safety * max(err_est, 1e-12)
+                                                    ** (-1.0 / (order + 1))))
+        self._energy = energy
+        if any(abs(t - j) <= 1e-12 * max(1.0, abs(j)) for j in jump_set):
+            self._energy = None       # new boundary data: a new energy
+            if on_jump:
+                on_jump(t)
+            self._ref.data = self.p.x_old
+            loop.hist, loop.post_jump = [], True
+            loop.dt = self.fixed_dt or self.dt0
+        self._in_accept = False
 
     def check_span(self, t0, t_end):
         """The run t0 → t_end must be possible with these steps (ValueError otherwise)."""
@@ -271,35 +334,29 @@ class Stepper:
             raise ValueError(f"the first step {'fixed_dt' if self.fixed_dt else 'dt0'} = "
                              f"{first:g} exceeds the run length t_end - t0 = {t_end - t0:g}")
 
-    # ----------------------------------------------------------------------------------
-    # checkpoint / resume: everything the loop carries from one step to the next
-    def loop_state(self):
-        """(t, dt, step sizes since the last jump, post_jump) after the last complete step."""
-        return self._loop
-
+    # ---------------------------------------------------------------------- checkpoints
     def consistent(self):
         """False while an accepted step is being stored (a checkpoint must wait)."""
         return not self._in_accept
 
-    def state_dict(self):
-        """The stepper's state as plain data: loop variables, statistics and the vectors
-        x, x_old, x_older, x_{n−2} (predictor) and x_ref (error scale), as numpy copies."""
-        import numpy as np
-        from dataclasses import asdict
-        t, dt, hist, post_jump = self._loop
+    def _vectors(self):
         p = self.p
-        vecs = {"x": p.x, "x_old": p.x_old, "x_older": p.x_older, "older2": self._older2,
+        return {"x": p.x, "x_old": p.x_old, "x_older": p.x_older, "older2": self._older2,
                 "ref": self._ref}
-        return {"t": t, "dt": dt, "hist": list(hist), "post_jump": bool(post_jump),
-                "stats": asdict(self.stats), "energy": self._energy,
-                "vectors": {k: np.array(v.FV().NumPy(), copy=True) for k, v in vecs.items()}}
+
+    def state_dict(self):
+        """The stepper's state as plain data: loop variables, statistics, the last energy and
+        the vectors x, x_old, x_older, x_{n−2} (predictor), x_ref (error scale) as numpy copies."""
+        loop = self.loop
+        return {"t": loop.t, "dt": loop.dt, "hist": list(loop.hist),
+                "post_jump": bool(loop.post_jump), "t0": loop.t0, "stats": asdict(self.stats),
+                "energy": self._energy, "stalls": self._stalls,
+                "vectors": {k: np.array(v.FV().NumPy(), copy=True)
+                            for k, v in self._vectors().items()}}
 
     def load_state(self, state):
         """Restore :meth:`state_dict` (then ``run(..., resume=True)``)."""
-        p = self.p
-        vecs = {"x": p.x, "x_old": p.x_old, "x_older": p.x_older, "older2": self._older2,
-                "ref": self._ref}
-        for k, v in vecs.items():
+        for k, v in self._vectors().items():
             a = state["vectors"][k]
             if len(a) != len(v):
                 raise ValueError(f"checkpoint vector {k} has {len(a)} entries, the problem "
@@ -307,19 +364,22 @@ class Stepper:
             v.FV().NumPy()[:] = a
         self.stats = StepStats(**state["stats"])
         self._energy = state.get("energy")
-        self._loop = (float(state["t"]), float(state["dt"]), [float(h) for h in state["hist"]],
-                      bool(state["post_jump"]))
+        self._stalls = int(state.get("stalls", 0))
+        self.loop = _Loop(float(state["t"]), float(state["dt"]),
+                          [float(h) for h in state["hist"]], bool(state["post_jump"]),
+                          float(state.get("t0", 0.0)))
 
-    def _solve(self, dt, order, omega, t_new, guess_is_pred):
+    # ---------------------------------------------------------------------- helpers
+    def _solve(self, step, t_new, guess_is_pred):
         p = self.p
         try:
-            return p.solve(dt, order, omega)
+            return p.solve(step)
         except self.failures:
             if not guess_is_pred:
                 raise
             p.x.data = p.x_old          # the extrapolated guess may be the problem
             p.set_boundary(t_new)
-            return p.solve(dt, order, omega)
+            return p.solve(step)
 
     @staticmethod
     def _last_jump(t, jump_set, t0):
@@ -328,8 +388,8 @@ class Stepper:
     def _check_stall(self, dt_failed, t, t_ref, why):
         """Stop when solves keep failing at steps that are negligible against the time since
         the last jump (``stall_ratio`` of it): then tiny steps are accepted, the next longer one
-        fails, and t never moves (seen: accept 2.8e-11, fail 1.1e-10, forever, at t = 6.64 on
-        the coarse cylinder section of the stress suite after a 10× bath jump)."""
+        fails, and t never moves (seen on the coarse cylinder section of the stress suite after
+        a 10× bath jump)."""
         if dt_failed < self.stall_ratio * (t - t_ref):
             self._stalls += 1
         else:

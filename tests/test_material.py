@@ -259,7 +259,7 @@ def test_onsager_matrix_symmetric_positive_definite(kind, seed, cross, model_fac
                 expect = (C[m] * C[k] / C[0] if cross else 0.0) + (
                     model.d[m - 1] * C[m] if m == k else 0.0)
                 assert L[m, k] == pytest.approx(expect, rel=1e-14, abs=0.0)
-            assert L[0, m] == (C[m] if cross else 0.0)
+            assert L[0, m] == pytest.approx(C[m] if cross else 0.0, rel=1e-15, abs=0.0)
 
 
 @pytest.mark.parametrize("dim", (1, 3))

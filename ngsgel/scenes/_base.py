@@ -1,7 +1,10 @@
-"""What every scene shares: typed settings with units, presets, parsing of ``--set k=v``."""
+"""What every scene shares: typed settings with units, presets, parsing of ``--set k=v``, and
+the :class:`Job` that runs it into a folder (main run, companion runs, figures, summary)."""
 from dataclasses import dataclass
-import json
 import os
+
+from ..observers import write_json
+from ..simulation import RunControl, SimulationError, SimulationInterrupted
 
 
 @dataclass(frozen=True)
@@ -69,7 +72,9 @@ class Scene:
         values["preset"] = preset
         return values
 
-    def run(self, params, out, *, vtk=True, quiet=True):   # pragma: no cover - interface
+    def run(self, params, out, *, vtk=True, quiet=True, control=None):  # pragma: no cover
+        """Run into the folder ``out``: series.csv, summary.json, figures (and their data
+        files), VTK; ``control``: a :class:`ngsgel.simulation.RunControl` (resume, caps)."""
         raise NotImplementedError
 
     def describe(self):
@@ -82,7 +87,41 @@ class Scene:
         return "\n".join(lines)
 
 
-def write_json(path, data):
-    os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
-    with open(path, "w") as f:
-        json.dump(data, f, indent=2, default=float)
+class Job:
+    """One run of a scene into ``out``: the main simulation writes there; every companion run
+    (the other curves of a figure) into ``out/runs/KEY/`` with its own series.csv, summary.json
+    and checkpoint, so that an interrupted job resumes each of them where it stopped.
+
+    ``summary.json`` says "finished" only once every output is written: :meth:`finish` writes
+    it; a job stopped on the way (``with job:``) writes it with status "interrupted" or
+    "failed", the message, and the command that resumes it.
+    """
+
+    def __init__(self, scene, out, control=None, quiet=True):
+        self.scene, self.out = scene, out
+        self.control = control or RunControl()
+        self.quiet = quiet
+        self.summary = {}
+
+    def folder(self, key):
+        """The folder of companion run ``key``."""
+        return os.path.join(self.out, "runs", key)
+
+    def finish(self, summary):
+        """Every output is written: summary.json with status "finished"."""
+        self.summary = dict(summary, status="finished")
+        write_json(os.path.join(self.out, "summary.json"), self.summary)
+        return self.summary
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, err, tb):
+        if err is None or not isinstance(err, SimulationError):
+            return False
+        status = "interrupted" if isinstance(err, SimulationInterrupted) else "failed"
+        resume = f"ngsgel run {self.scene.name} --resume {self.out}"
+        write_json(os.path.join(self.out, "summary.json"),
+                   dict(self.summary, status=status, message=str(err),
+                        resume=f"{resume} (outputs not yet written are completed)"))
+        return False

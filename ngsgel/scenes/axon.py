@@ -16,7 +16,6 @@ the FEM's accepted times, and reports ``fd_fem_max_rel_diff`` = max_t |λ_FEM �
 """
 import csv
 import os
-import time
 
 import numpy as np
 
@@ -25,10 +24,12 @@ from ..protocol import Protocol
 from ..simulation import Simulation
 from ..equilibrium import solve_equilibrium
 from ..curves import extremum
-from ._base import Scene, Setting, write_json
+from ..stopping import Near
+from ._base import Scene, Setting, Job
 from .._blas import single_blas_thread   # also for the scipy reference solver
 
 IONS_mM = {"Na": 10.0, "K": 100.0, "Cl": 110.0}
+MODEL_WORDS = {"2d": "plane-strain quarter disk", "radial": "1D in the radius"}
 IS_mM = 402.7
 SERIES = ("t", "stretch", "C_Na_center", "C_K_center", "C_Cl_center")
 
@@ -48,29 +49,6 @@ def layer_thicknesses(p):
     depths): layer0 · (1 + g + … + g^k) for layer k, the partial sums (the meshes of
     benchmarks/axon.md were measured with exactly these)."""
     return list(np.cumsum(p["layer0"] * p["layer_growth"] ** np.arange(p["layers"])))
-
-
-def radial_mesh(n, grading):
-    """1D mesh of the dry radius [0, 1] with the nodes of the FD reference
-    (:func:`ngsgel.reference.confined1d.graded_nodes`: uniform inner half, geometric outer
-    half, largest / smallest cell = ``grading``); boundaries as
-    :func:`ngsgel.geometries.interval`: "bottom" (R = 0), "top" (R = 1)."""
-    import ngsolve
-    from netgen.meshing import Element0D, Element1D, MeshPoint, Pnt
-    from netgen.meshing import Mesh as NetgenMesh
-    from ..geometries._common import MATERIAL
-    from ..reference.confined1d import graded_nodes
-    m = NetgenMesh(dim=1)
-    pids = [m.Add(MeshPoint(Pnt(float(r), 0.0, 0.0))) for r in graded_nodes(int(n), grading)]
-    idx = m.AddRegion(MATERIAL, dim=1)
-    bottom, top = m.AddRegion("bottom", dim=0), m.AddRegion("top", dim=0)
-    for i in range(len(pids) - 1):      # orientation of geometries.interval
-        m.Add(Element1D([pids[i + 1], pids[i]], index=idx))
-    m.Add(Element0D(pids[0], index=bottom))
-    m.Add(Element0D(pids[-1], index=top))
-    return ngsolve.Mesh(m)
-
-
 
 
 class Axon(Scene):
@@ -131,50 +109,42 @@ class Axon(Scene):
                                     boundary_layer=layer_thicknesses(p) if p["layers"] else None)
             bcs = {"outer": "permeable", "xsym": "fix_y", "ysym": "fix_x"}
             return mesh, "plane_strain", bcs, mesh(0.0, 0.0), mesh(1.0, 0.0)
-        mesh = radial_mesh(p["n_radial"], p["grading_radial"])
+        from ..reference.confined1d import graded_nodes   # the FD reference's own nodes
+        mesh = geo.line(graded_nodes(int(p["n_radial"]), p["grading_radial"]))
         return mesh, "radial", {"bottom": "fix", "top": "permeable"}, mesh(0.0), mesh(1.0)
 
-    def simulate(self, p, out=None, vtk=False, quiet=True, t_out=None):
-        """The FEM run, to equilibrium (``settle``) or p['t_end']. Steps land on ``t_out``
-        (default: the decades 1e-3 … 100, which are also the VTK times) and on every step;
+    def simulate(self, p, out=None, vtk=False, quiet=True, land_at=None, control=None,
+                 summary=True, name="axon"):
+        """The FEM run, to equilibrium (``settle``) or p['t_end']. Steps land on ``land_at``
+        (default: the decades 1e-3 … 100, which are also the VTK times);
         ``sim.series(name)`` gives t, stretch, C_<ion>_center at the accepted steps."""
         model = axon_model(p["d"], cross_diffusion=p["cross_diffusion"])
         before, after = axon_baths(p["IS"])
-        lam_inf = solve_equilibrium(model, after, "plane_strain").free_stretch
+        eq1 = solve_equilibrium(model, after, "plane_strain")
         mesh, kin, bcs, centre, edge = self.mesh(p)
         mM = model.scales.conc_to_mM
-        if p["model"] == "2d":
-            def stretch(sim):
-                return 1.0 + sim.problem.gf.components[0](edge)[0]
-        else:
-            def stretch(sim):
-                return 1.0 + sim.problem.gf.components[0](edge)
+        axis = () if p["model"] == "radial" else (0,)
+
+        def stretch(sim):
+            return 1.0 + sim.u(edge)[axis] if axis else 1.0 + sim.u(edge)
 
         def centre_conc(k):
-            def probe(sim):
-                return mM(sim.centre_C[k](centre))
-            return probe
+            return lambda sim: mM(sim.fields["C"][k](centre))
 
         probes = {"stretch": stretch}
         for k, n in enumerate(model.names):
             probes[f"C_{n}_center"] = centre_conc(k + 1)
-
-        eq1 = solve_equilibrium(model, after, "plane_strain").nominal_mM(model)
-
-        def settled(sim):
-            r = sim.rows[-1]
-            return abs(r["stretch"] - lam_inf) < p["settle"] and all(
-                abs(r[f"C_{n}_center"] / eq1[n] - 1.0) < p["settle"] for n in model.names)
-
+        eq_mM = eq1.nominal_mM(model)
+        settled = Near({"stretch": (eq1.free_stretch, p["settle"], False),
+                        **{f"C_{n}_center": (eq_mM[n], p["settle"], True) for n in model.names}})
+        if land_at is None:
+            land_at = [1e-3, 1e-2, 0.1, 1.0, 10.0, 100.0]
+        land_at = [t for t in land_at if 0 < t < p["t_end"]]
         sim = Simulation(mesh, model, kin, bcs, Protocol.step(before, after), probes=probes,
-                         out=out, vtk=vtk, quiet=quiet, rtol=p["rtol"], atol_u=p["atol_u"],
-                         atol_mu=p["atol_mu"], dt0=p["dt0"], name="axon")
-        sim.centre_C = sim.problem.state_cf(sim.problem.gf)["C"]
-        sim.lam_inf = lam_inf
-        sim.settled = settled
-        if t_out is None:
-            t_out = [1e-3, 1e-2, 0.1, 1.0, 10.0, 100.0]
-        sim.run(p["t_end"], t_out=[t for t in t_out if 0 < t < p["t_end"]], stop_when=settled)
+                         out=out, vtk=vtk, vtk_times=land_at, vtk_land=True, quiet=quiet,
+                         rtol=p["rtol"], atol_u=p["atol_u"], atol_mu=p["atol_mu"],
+                         dt0=p["dt0"], name=name, summary=summary)
+        sim.run(p["t_end"], stop_when=settled, land_at=land_at, control=control)
         return sim
 
     @staticmethod
@@ -208,63 +178,62 @@ class Axon(Scene):
             out[f"C_{n}_center_t_final{suffix}"] = float(t[-1])
         return out
 
-    def run(self, p, out, *, vtk=True, quiet=True):
-        wall0, cpu0 = time.perf_counter(), time.process_time()
-        sim = self.simulate(p, out=out, vtk=vtk, quiet=quiet)
-        model = sim.model
-        before, after = axon_baths(p["IS"])
-        eq0 = solve_equilibrium(model, before, "plane_strain")
-        eq1 = solve_equilibrium(model, after, "plane_strain")
-        t, lam = sim.series("t"), sim.series("stretch")
-        C = {n: sim.series(f"C_{n}_center") for n in model.names}
-        summary = sim.summary
-        summary.update({"settings": p, "lambda0": eq0.free_stretch, "lambda_inf": sim.lam_inf,
-                        "stretch_initial": float(lam[0]), "stretch_final": float(lam[-1]),
-                        "t_final": float(t[-1]), "fem_wall_s": sim.wall,
-                        "settled": bool(sim.settled(sim)),
-                        "equilibrium_nominal_mM_initial": eq0.nominal_mM(model),
-                        "equilibrium_nominal_mM_final": eq1.nominal_mM(model),
-                        "nominal_mM_center_initial": {n: float(c[0]) for n, c in C.items()},
-                        "nominal_mM_center_final": {n: float(c[-1]) for n, c in C.items()}})
-        summary.update(self.centre_numbers(t, C))
-        key = "cross" if p["cross_diffusion"] else "no_cross"
-        other = "no_cross" if p["cross_diffusion"] else "cross"
-        curves, fig4, extra = {key: sim}, {key: {"fem": self.centre_numbers(t, C)}}, {}
-        if p["reference"]:
-            w = time.perf_counter()
-            fd = self.reference(p, t)
-            summary["fd_wall_s"] = time.perf_counter() - w
-            rel = np.abs(lam - fd.stretch) / fd.stretch
-            i = int(np.argmax(rel))
-            summary.update({"fd_fem_max_rel_diff": float(rel[i]),
-                            "fd_fem_t_max_rel_diff": float(t[i]),
-                            "fd_fem_max_rel_diff_t_ge_1e-3": float(rel[t >= 1e-3].max()),
-                            "fd_stretch_final": float(fd.stretch[-1])})
-            extra = {"stretch_fd": fd.stretch, "stretch_rel_diff": rel}
-            extra.update({f"C_{n}_center_fd": fd.C_center_mM[n] for n in model.names})
-            curves[key + "_fd"] = fd
-            fig4[key]["fd"] = self.centre_numbers(t, fd.C_center_mM)
-        if p["figures"]:
-            q = dict(p, cross_diffusion=not p["cross_diffusion"])
-            sim2 = self.simulate(q)
-            t2 = sim2.series("t")
-            curves[other] = sim2
-            fig4[other] = {"fem": self.centre_numbers(
-                t2, {n: sim2.series(f"C_{n}_center") for n in ("Na", "Cl")}),
-                "stretch_final": float(sim2.series("stretch")[-1])}
+    def run(self, p, out, *, vtk=True, quiet=True, control=None):
+        with Job(self, out, control, quiet) as job:
+            sim = self.simulate(p, out=out, vtk=vtk, quiet=quiet, control=job.control,
+                                summary=False)
+            model = sim.model
+            before, after = axon_baths(p["IS"])
+            eq0 = solve_equilibrium(model, before, "plane_strain")
+            eq1 = solve_equilibrium(model, after, "plane_strain")
+            t, lam = sim.series("t"), sim.series("stretch")
+            C = {n: sim.series(f"C_{n}_center") for n in model.names}
+            job.summary = summary = dict(sim.summary)
+            summary.update({
+                "settings": p, "lambda0": eq0.free_stretch, "lambda_inf": eq1.free_stretch,
+                "stretch_initial": float(lam[0]), "stretch_final": float(lam[-1]),
+                "t_final": float(t[-1]), "settled": bool(sim.stop_condition(sim)),
+                "equilibrium_nominal_mM_initial": eq0.nominal_mM(model),
+                "equilibrium_nominal_mM_final": eq1.nominal_mM(model),
+                "nominal_mM_center_initial": {n: float(c[0]) for n, c in C.items()},
+                "nominal_mM_center_final": {n: float(c[-1]) for n, c in C.items()}})
+            summary.update(self.centre_numbers(t, C))
+            key = "cross" if p["cross_diffusion"] else "no_cross"
+            other = "no_cross" if p["cross_diffusion"] else "cross"
+            curves, fig4, extra = {key: sim}, {key: {"fem": self.centre_numbers(t, C)}}, {}
             if p["reference"]:
-                fd2 = self.reference(q, t2)
-                curves[other + "_fd"] = fd2
-                fig4[other]["fd"] = self.centre_numbers(t2, fd2.C_center_mM)
-                fig4[other]["fd_fem_max_rel_diff"] = float(
-                    np.max(np.abs(sim2.series("stretch") - fd2.stretch) / fd2.stretch))
-        summary["fig4"] = fig4
-        self.write_series(sim, extra, out)
-        self.figures(curves, key, sim.lam_inf, out, p)
-        summary["wall_total_s"] = time.perf_counter() - wall0
-        summary["cpu_total_s"] = time.process_time() - cpu0
-        write_json(os.path.join(out, "summary.json"), summary)
-        return summary
+                fd = self.reference(p, t)
+                rel = np.abs(lam - fd.stretch) / fd.stretch
+                i = int(np.argmax(rel))
+                summary.update({"fd_fem_max_rel_diff": float(rel[i]),
+                                "fd_fem_t_max_rel_diff": float(t[i]),
+                                "fd_fem_max_rel_diff_t_ge_1e-3": float(rel[t >= 1e-3].max()),
+                                "fd_stretch_final": float(fd.stretch[-1])})
+                extra = {"stretch_fd": fd.stretch, "stretch_rel_diff": rel}
+                extra.update({f"C_{n}_center_fd": fd.C_center_mM[n] for n in model.names})
+                curves[key + "_fd"] = fd
+                fig4[key]["fd"] = self.centre_numbers(t, fd.C_center_mM)
+            if p["figures"]:
+                q = dict(p, cross_diffusion=not p["cross_diffusion"])
+                sim2 = self.simulate(q, out=job.folder(other), quiet=quiet, control=job.control,
+                                     name=f"axon_{other}")
+                t2 = sim2.series("t")
+                curves[other] = sim2
+                fig4[other] = {"fem": self.centre_numbers(
+                    t2, {n: sim2.series(f"C_{n}_center") for n in ("Na", "Cl")}),
+                    "stretch_final": float(sim2.series("stretch")[-1]),
+                    "steps": sim2.stats.accepted,
+                    "newton_iterations": sim2.stats.newton_iterations}
+                if p["reference"]:
+                    fd2 = self.reference(q, t2)
+                    curves[other + "_fd"] = fd2
+                    fig4[other]["fd"] = self.centre_numbers(t2, fd2.C_center_mM)
+                    fig4[other]["fd_fem_max_rel_diff"] = float(
+                        np.max(np.abs(sim2.series("stretch") - fd2.stretch) / fd2.stretch))
+            summary["fig4"] = fig4
+            self.write_series(sim, extra, out)
+            self.figures(curves, key, eq1.free_stretch, out, p)
+            return job.finish(summary)
 
     @staticmethod
     def write_series(sim, extra, out):
@@ -288,7 +257,7 @@ class Axon(Scene):
             ax.plot(fd.t[1:], fd.stretch[1:], "-", color="C0", lw=1.2,
                     label=f"FD reference ({p['fd_cells']} cells)")
         ax.plot(t[1:], sim.series("stretch")[1:], "o", ms=3, mfc="none", color="C1",
-                label=f"FEM ngsgel ({p['model']})")
+                label="FEM ngsgel (" + MODEL_WORDS[p["model"]] + ")")
         ax.axhline(lam_inf, color="0.5", ls=":", label=f"λ∞ = {lam_inf:.4f}")
         ax.set_xscale("log")
         ax.set_xlabel("D1 t / R0²")
@@ -320,6 +289,19 @@ class Axon(Scene):
         fig.tight_layout()
         fig.savefig(os.path.join(out, "fig4.png"), dpi=130)
         plt.close(fig)
+        with open(os.path.join(out, "fig4.csv"), "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["case", "solver", "t", "C_Na_center_mM", "C_Cl_center_mM"])
+            for k in styles:
+                if k in curves:
+                    s = curves[k]
+                    for row in zip(s.series("t"), s.series("C_Na_center"),
+                                   s.series("C_Cl_center")):
+                        w.writerow([k, "fem"] + [f"{v:.12g}" for v in row])
+                if k + "_fd" in curves:
+                    r = curves[k + "_fd"]
+                    for row in zip(r.t, r.C_center_mM["Na"], r.C_center_mM["Cl"]):
+                        w.writerow([k, "fd"] + [f"{v:.12g}" for v in row])
 
 
 SCENE = Axon()

@@ -18,25 +18,21 @@ extremum, the left bend at d = 1e-2).
 """
 import csv
 import os
-import time
 
 import numpy as np
 
-from ..inputs import Model, table1_gel, nacl, salt_bath
+from ..inputs import table1_model, salt_bath
 from ..protocol import Protocol
 from ..simulation import Simulation
 from ..equilibrium import solve_equilibrium
 from ..curves import extremum
-from ._base import Scene, Setting, write_json
+from ..observers import Observer
+from ..plotting import Section
+from ..stopping import log_progress
+from ._base import Scene, Setting, Job
 
-D1 = 4.69e-8   # m²/s, Table 1
 SERIES = ("t", "u2_over_W")
-
-
-def model_for(d, cross_diffusion=True, W_mm=1.0):
-    """Table 1 gel with Na+/Cl− of diffusivity d·D1; lengths in units of the dry width W."""
-    return Model(table1_gel(D1=D1), nacl(d * D1, d * D1), L0=W_mm * 1e-3,
-                 cross_diffusion=cross_diffusion)
+MODEL_WORDS = {"plane_strain": "plane strain", "3d": "3D"}
 
 
 def sign_sequence(u, floor):
@@ -54,40 +50,67 @@ def sign_sequence(u, floor):
     return "".join(signs)
 
 
-class _Tracker:
-    """Called after every accepted step: keeps the deformed section at the leftmost and
-    rightmost moments, writes VTK when t passes the next output time, decides the stop
-    (|u2| < settle on two steps in a row after the beam has bent, and the volume within
-    ``settle`` of the final equilibrium)."""
+class Extremes(Observer):
+    """The deformed section (J on it) at the leftmost and rightmost moments of u2."""
+    key = "extremes"
 
-    def __init__(self, scene, p, V_inf, vtk_times):
-        self.scene, self.p, self.V_inf = scene, p, V_inf
-        self.vtk_times = list(vtk_times)
-        self.snap = {}            # "left"/"right" -> (t, u2, points, J, cells)
+    def __init__(self, face=None):
+        self.face, self.section = face, None
         self.u_min, self.u_max = 0.0, 0.0
+        self.snap = {}            # "left"/"right" -> {"t", "u2", "xy", "J"}
 
-    def __call__(self, sim):
-        r = sim.rows[-1]
-        u = r["u2_over_W"]
+    def accepted(self, sim):
+        u = sim.rows[-1]["u2_over_W"]
         if u < self.u_min:
             self.u_min = u
-            self.snap["left"] = (sim.t, u) + self.scene.section(sim)
+            self.snap["left"] = self._take(sim, u)
         if u > self.u_max:
             self.u_max = u
-            self.snap["right"] = (sim.t, u) + self.scene.section(sim)
-        while self.vtk_times and sim.t >= self.vtk_times[0]:
-            self.vtk_times.pop(0)
-            if sim.vtk_on and sim.out:
-                sim.write_vtk(sim.t)
-        return self.settled(sim)
+            self.snap["right"] = self._take(sim, u)
 
-    def settled(self, sim):
-        s = self.p["settle"]
-        if len(sim.rows) < 3 or max(-self.u_min, self.u_max) < 100 * s:
+    def _take(self, sim, u):
+        if self.section is None:
+            self.section = Section(sim.mesh) if self.face is None else \
+                Section(sim.mesh, self.face, (1, 2))
+        xy, J = self.section.sample(sim.u, sim.fields["J"])
+        return {"t": sim.t, "u2": u, "xy": xy, "J": J}
+
+    def state_dict(self):
+        return {"u_min": self.u_min, "u_max": self.u_max, "snap": self.snap}
+
+    def load_state(self, state):
+        self.u_min, self.u_max = state["u_min"], state["u_max"]
+        self.snap = state["snap"]
+
+
+class Straight:
+    """Stop once the beam has bent (|u2| beyond 100 settle) and is straight again: |u2| <
+    settle on two steps in a row, and the volume within settle of the final equilibrium."""
+
+    def __init__(self, settle, V_inf):
+        self.settle, self.V_inf = settle, V_inf
+        self.bent, self._seen = 0.0, 1       # largest |u2| of the rows after t = 0 seen so far
+        self._start = None
+
+    def __call__(self, sim):
+        s = self.settle
+        for row in sim.rows[self._seen:]:    # rows a resumed run restored, then each new one
+            self.bent = max(self.bent, abs(row["u2_over_W"]))
+        self._seen = len(sim.rows)
+        if len(sim.rows) < 3 or self.bent < 100 * s:
             return False
-        vol = sim.standard_values_cache["volume"]
         return (abs(sim.rows[-1]["u2_over_W"]) < s and abs(sim.rows[-2]["u2_over_W"]) < s
-                and abs(vol / self.V_inf - 1.0) < s)
+                and abs(sim.values["volume"] / self.V_inf - 1.0) < s)
+
+    def progress(self, sim):
+        dv = abs(sim.values["volume"] / self.V_inf - 1.0)
+        self._start = self._start or max(abs(sim.rows[0]["volume"] / self.V_inf - 1.0), dv)
+        u = abs(sim.rows[-1]["u2_over_W"])
+        frac = min(log_progress(dv, self._start, self.settle),
+                   log_progress(u, max(self.bent, 100 * self.settle), self.settle)
+                   if self.bent >= 100 * self.settle else 0.0)
+        return frac, (f"|u2|/W = {u:.3g}, |V/V_inf - 1| = {dv:.3g} (stops below "
+                      f"{self.settle:g} once bent)")
 
 
 class Beam(Scene):
@@ -148,61 +171,31 @@ class Beam(Scene):
         bcs = {"bottom": "fix_z", "right": "permeable", "support": "fix_y", "xsym": "fix_x"}
         return mesh, "3d", bcs, (0.5 * p["depth"], 0.0, L)
 
-    def simulate(self, p, out=None, vtk=False, quiet=True):
-        """One run until the beam is straight again (or t_end); ``sim.tracker.snap`` holds the
-        deformed section at the leftmost / rightmost moments (the factorisation's single
-        BLAS thread is GelProblem.newton's business)."""
-        model = model_for(p["d"], p["cross_diffusion"], p["W_mm"])
+    def simulate(self, p, out=None, vtk=False, quiet=True, control=None, summary=True,
+                 name="beam"):
+        """One run until the beam is straight again (or t_end); ``sim.extremes.snap`` holds
+        the deformed section at the leftmost / rightmost moments."""
+        model = table1_model(p["d"], p["cross_diffusion"], p["W_mm"] * 1e-3)
         before, after = salt_bath(p["c_ion"]), salt_bath(p["ratio"] * p["c_ion"])
         mesh, kin, bcs, tip = self.mesh(p)
         tip_point = mesh(*tip)
+        axis = 0 if mesh.dim == 2 else 1
         # the left face stays at Y = 0 in the homogeneous states: u2 is u_Y itself
 
         def u2(sim):
-            return sim.problem.gf.components[0](tip_point)[0 if mesh.dim == 2 else 1]
+            return sim.u(tip_point)[axis]
 
+        extremes = Extremes(None if mesh.dim == 2 else "xsym")
         sim = Simulation(mesh, model, kin, bcs, Protocol.step(before, after),
-                         probes={"u2_over_W": u2}, out=out, vtk=vtk, quiet=quiet,
-                         rtol=p["rtol"], atol_u=p["atol_u"], atol_mu=p["atol_mu"],
-                         dt0=p["dt0"], name="beam")
-        eq1 = solve_equilibrium(model, sim.baths[id(after)], sim.problem.kin)
-        V_inf = eq1.J * sim.problem.integrate(1.0)
-        vtk_times = np.logspace(-3, 5, p["n_vtk"]) if p["n_vtk"] else []
-        sim.tracker = _Tracker(self, p, V_inf, vtk_times)
-        sim.eq1 = eq1
-        sim.run(p["t_end"], stop_when=sim.tracker)
+                         probes={"u2_over_W": u2}, out=out, vtk=vtk and p["n_vtk"] > 0,
+                         vtk_times=np.logspace(-3, 5, p["n_vtk"]) if p["n_vtk"] else (),
+                         quiet=quiet, rtol=p["rtol"], atol_u=p["atol_u"], atol_mu=p["atol_mu"],
+                         dt0=p["dt0"], name=name, observers=[extremes], summary=summary)
+        eq1 = solve_equilibrium(model, after, sim.forms.kin)
+        sim.extremes = extremes
+        sim.run(p["t_end"], stop_when=Straight(p["settle"], eq1.J * sim.dry_volume),
+                control=control)
         return sim
-
-    @staticmethod
-    def section(sim):
-        """(deformed vertex coordinates in the Y-Z plane, J there, cells) of the 2D mesh, or
-        of the 3D mesh's free face X = depth/2 (quadrilaterals as vertex index lists)."""
-        from ngsolve import BND
-        mesh = sim.mesh
-        u = sim.problem.gf.components[0]
-        J = sim.problem.state_cf(sim.problem.gf)["J"]
-        pts = np.array([v.point for v in mesh.vertices])
-        if mesh.dim == 2:
-            keep = np.arange(len(pts))
-            cells = [[v.nr for v in el.vertices] for el in mesh.Elements()]
-        else:
-            xmax = pts[:, 0].max()
-            keep = np.nonzero(abs(pts[:, 0] - xmax) < 1e-9)[0]
-            index = {int(k): i for i, k in enumerate(keep)}
-            cells = []
-            for el in mesh.Elements(BND):
-                vs = [v.nr for v in el.vertices]
-                if all(v in index for v in vs):
-                    cells.append([index[v] for v in vs])
-        P = pts[keep]
-        mips = [mesh(*q) for q in P]
-        disp = np.array([u(m) for m in mips])
-        vals = np.array([J(m) for m in mips])
-        if mesh.dim == 2:
-            yz = P + disp
-        else:
-            yz = P[:, 1:] + disp[:, 1:]
-        return yz, vals, cells
 
     # ------------------------------------------------------------------------------------
     @staticmethod
@@ -216,29 +209,32 @@ class Beam(Scene):
                 "signs": sign_sequence(u, floor), "u2_final": float(u[-1]),
                 "t_final": float(t[-1])}
 
-    def run(self, p, out, *, vtk=True, quiet=True):
-        wall0, cpu0 = time.perf_counter(), time.process_time()
-        sim = self.simulate(p, out=out, vtk=vtk, quiet=quiet)
-        t, u = sim.series("t"), sim.series("u2_over_W")
-        s = sim.summary
-        s.update({"settings": p, "J_initial": sim.eq0.J, "J_final_equilibrium": sim.eq1.J,
-                  "settled": bool(sim.tracker.settled(sim)), "fem_wall_s": sim.wall})
-        s.update(self.numbers(t, u, p["sign_floor"]))
-        curves = {p["cross_diffusion"]: (t, u)}
-        if p["figures"]:
-            q = dict(p, cross_diffusion=not p["cross_diffusion"])
-            sim2 = self.simulate(q)
-            t2, u2 = sim2.series("t"), sim2.series("u2_over_W")
-            curves[q["cross_diffusion"]] = (t2, u2)
-            key = "cross" if q["cross_diffusion"] else "no_cross"
-            s[key] = self.numbers(t2, u2, p["sign_floor"])
-        self.write_series(sim, out)
-        self.figure_curves(curves, p, os.path.join(out, "u2.png"))
-        self.figure_deformed(sim.tracker.snap, p, os.path.join(out, "deformed.png"))
-        s["wall_total_s"] = time.perf_counter() - wall0
-        s["cpu_total_s"] = time.process_time() - cpu0
-        write_json(os.path.join(out, "summary.json"), s)
-        return s
+    def run(self, p, out, *, vtk=True, quiet=True, control=None):
+        with Job(self, out, control, quiet) as job:
+            sim = self.simulate(p, out=out, vtk=vtk, quiet=quiet, control=job.control,
+                                summary=False)
+            t, u = sim.series("t"), sim.series("u2_over_W")
+            model = sim.model
+            eq1 = solve_equilibrium(model, salt_bath(p["ratio"] * p["c_ion"]), sim.forms.kin)
+            job.summary = s = dict(sim.summary, settings=p, J_initial=sim.eq0.J,
+                                   J_final_equilibrium=eq1.J,
+                                   settled=bool(sim.stop_condition(sim)))
+            s.update(self.numbers(t, u, p["sign_floor"]))
+            curves = {p["cross_diffusion"]: (t, u)}
+            if p["figures"]:
+                q = dict(p, cross_diffusion=not p["cross_diffusion"])
+                key = "cross" if q["cross_diffusion"] else "no_cross"
+                sim2 = self.simulate(q, out=job.folder(key), quiet=quiet, control=job.control,
+                                     name=f"beam_{key}")
+                t2, u2 = sim2.series("t"), sim2.series("u2_over_W")
+                curves[q["cross_diffusion"]] = (t2, u2)
+                s[key] = dict(self.numbers(t2, u2, p["sign_floor"]),
+                              steps=sim2.stats.accepted,
+                              newton_iterations=sim2.stats.newton_iterations)
+            self.write_series(sim, out)
+            self.figure_curves(curves, p, os.path.join(out, "u2.png"))
+            self.figure_deformed(sim.extremes, p, out)
+            return job.finish(s)
 
     @staticmethod
     def write_series(sim, out):
@@ -264,43 +260,50 @@ class Beam(Scene):
         ax.axhline(0, color="0.6", lw=0.8)
         ax.set_xlabel("D1 t / W²")
         ax.set_ylabel("u2 / W")
-        ax.set_title(title or f"{p['model']}: c = {p['c_ion']:g} mM → {p['ratio']:g}×, "
-                     f"d = {p['d']:g}", fontsize=9)
+        ax.set_title(title or f"Beam ({MODEL_WORDS[p['model']]}): NaCl {p['c_ion']:g} → "
+                     f"{p['ratio'] * p['c_ion']:g} mM, D_ion/D1 = {p['d']:g}", fontsize=9)
         ax.legend(fontsize=8)
         fig.tight_layout()
         fig.savefig(path, dpi=130)
         plt.close(fig)
 
     @staticmethod
-    def figure_deformed(snap, p, path):
-        """The deformed beam (Y-Z section, colour: J) at the leftmost and rightmost moments."""
-        from ..plotting import plt
-        from matplotlib.collections import PolyCollection
+    def figure_deformed(extremes, p, out):
+        """deformed.png: the deformed beam (Y-Z section, colour: J) at the leftmost and
+        rightmost moments; deformed.csv: the points drawn."""
+        from ..plotting import plt, draw_section
+        snap = extremes.snap
         keys = [k for k in ("left", "right") if k in snap]
         if not keys:
             return
-        vmin = min(snap[k][3].min() for k in keys)
-        vmax = max(snap[k][3].max() for k in keys)
-        allyz = np.vstack([snap[k][2] for k in keys])
+        vmin = min(snap[k]["J"].min() for k in keys)
+        vmax = max(snap[k]["J"].max() for k in keys)
+        allyz = np.vstack([snap[k]["xy"] for k in keys])
         lo, hi = allyz.min(axis=0), allyz.max(axis=0)
-        fig, axes = plt.subplots(1, len(keys), figsize=(3.0 * len(keys) + 1.5, 6.5),
-                                 squeeze=False, sharex=True, sharey=True)
+        fig, axes = plt.subplots(1, len(keys), figsize=(2.6 * len(keys) + 1.4, 6.5),
+                                 squeeze=False, sharex=True, sharey=True,
+                                 constrained_layout=True)
         for ax, k in zip(axes[0], keys):
-            t, u, yz, J, cells = snap[k]
-            pc = PolyCollection([yz[c] for c in cells], cmap="viridis", edgecolors="none",
-                                array=np.array([J[c].mean() for c in cells]))
-            pc.set_clim(vmin, vmax)
-            ax.add_collection(pc)
-            ax.set_xlim(lo[0] - 0.5, hi[0] + 0.5)
-            ax.set_ylim(lo[1] - 0.5, hi[1] + 0.5)
-            ax.set_aspect("equal")
+            f = snap[k]
+            im = draw_section(ax, extremes.section.triangles, f["xy"], f["J"], vmin, vmax)
+            ax.set_xlim(lo[0] - 0.3, hi[0] + 0.3)
+            ax.set_ylim(lo[1] - 0.2, hi[1] + 0.2)
             ax.axvline(0, color="0.5", lw=0.6, ls=":")
-            ax.set_title(f"{k}most\nt = {t:.3g}, u2/W = {u:+.3g}", fontsize=9)
+            ax.set_title(f"{k}most: t = {f['t']:.3g}\nu2/W = {f['u2']:+.3g}", fontsize=9)
             ax.set_xlabel("y / W")
         axes[0][0].set_ylabel("z / W   (permeable face: right)")
-        fig.colorbar(pc, ax=list(axes[0]), label="J")
-        fig.savefig(path, dpi=130)
+        fig.colorbar(im, ax=list(axes[0]), label="swelling ratio J", shrink=0.8)
+        fig.suptitle(f"Beam ({MODEL_WORDS[p['model']]}) at its extreme bends", fontsize=10)
+        fig.savefig(os.path.join(out, "deformed.png"), dpi=130)
         plt.close(fig)
+        with open(os.path.join(out, "deformed.csv"), "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(["moment", "t", "u2_over_W", "y_over_W", "z_over_W", "J"])
+            for k in keys:
+                f = snap[k]
+                for (y, z), J in zip(f["xy"], f["J"]):
+                    w.writerow([k, f"{f['t']:.12g}", f"{f['u2']:.12g}", f"{y:.9g}",
+                                f"{z:.9g}", f"{J:.9g}"])
 
 
 SCENE = Beam()

@@ -15,37 +15,23 @@ control (atol_u = 1e-4 |u∞|, atol_mu = 1e-2 kT, rtol ≈ 0): max |Δu_top| = 0
 Relative control (rtol · the state change since the jump) is a poor fit here: it spends steps
 early and too few in the late shrinkage (1e3 < t < 1e4), where the time error accumulates.
 """
+import csv
 import os
 
 import numpy as np
 
-from ..inputs import Model, table1_gel, nacl, salt_bath
+from ..inputs import table1_model, salt_bath
 from ..protocol import Protocol
 from ..simulation import Simulation
 from ..equilibrium import solve_equilibrium
 from ..kinematics import Confined1D
-from ._base import Scene, Setting, write_json
+from ..stopping import Near
+from .. import geometries as geo
+from ._base import Scene, Setting, Job
+from ..observers import write_json
 
-D1 = 4.69e-8   # m²/s, Table 1
-
-
-def structured_column(width, nodes, n_lateral=1):
-    """Hexahedral column [0, w]² × [0, 1] whose Z nodes are ``nodes`` (the 1D mesh extruded).
-    Boundaries (``ngsolve.meshes.MakeStructured3DMesh``): back/front X = 0/w, left/right
-    Y = 0/w, bottom/top Z = 0/1."""
-    from ngsolve.meshes import MakeStructured3DMesh
-    nodes = np.asarray(nodes, float)
-    nz = len(nodes) - 1
-    xi = np.linspace(0.0, 1.0, nz + 1)
-
-    def mapping(x, y, z):
-        return width * x, width * y, float(np.interp(z, xi, nodes))
-    return MakeStructured3DMesh(hexes=True, nx=n_lateral, ny=n_lateral, nz=nz, mapping=mapping)
-
-
-def model_for(d, cross_diffusion=True):
-    """Table 1 gel with Na+/Cl− of diffusivity d·D1 (``d`` = D_ion/D1)."""
-    return Model(table1_gel(D1=D1), nacl(d * D1, d * D1), L0=1e-3, cross_diffusion=cross_diffusion)
+#: Fig. 9 of the paper: (panel, salt before the jump in mM, d = D_ion/D1) of each case
+FIG9_CASES = (("a", 10.0, 1e-2), ("a", 200.0, 1e-2), ("b", 100.0, 1e-3), ("b", 100.0, 0.5))
 
 
 class Constrained(Scene):
@@ -92,68 +78,69 @@ class Constrained(Scene):
                          "stepper lands on each)", low=0, high=1000),
         "t_end": Setting(1e7, "L0^2/D1", "latest end time (runs stop at equilibrium)",
                          low=1e-12, high=1e12),
-        "figures": Setting(True, "", "also compute the Fig. 9a/9b curves"),
+        "figures": Setting(True, "", "also compute Fig. 9 (fig9.png: always the paper's four "
+                           "cases, with and without cross-diffusion, at this run's mesh and "
+                           "tolerances; u_top.png shows this run's case)"),
     }
     presets = {"fast": {"n_cells": 30, "grading": 100.0, "atol_u_rel": 3e-4, "figures": False},
                "paper": {}}
     default_preset = "paper"
 
     # ------------------------------------------------------------------------------------
-    def simulate(self, p, out=None, vtk=False, quiet=True, t_out=None, stop_when="auto"):
+    def mesh(self, p):
+        """(mesh, kinematics, boundary conditions, the free-end point, the axis of u_top)."""
+        if p["model"] == "1d":
+            mesh = geo.interval(1.0, p["n_cells"], p["grading"])
+            return mesh, Confined1D(p["lambda_f"]), {"bottom": "fix", "top": "permeable"}, \
+                (1.0,), None
+        w = p["width"]
+        if p["mesh3d"] == "structured":
+            mesh = geo.column_structured(w, geo.interval_nodes(1.0, p["n_cells"], p["grading"]),
+                                         p["n_lateral"])
+            bcs = {"bottom": "fix_z", "top": "permeable", "back": "fix_x", "front": "fix_x",
+                   "left": "fix_y", "right": "fix_y"}
+        else:
+            mesh = geo.column(width=w, height=1.0, maxh=p["maxh"], top_maxh=p["top_maxh"])
+            bcs = {"bottom": "fix_z", "top": "permeable", "left": "fix_x", "right": "fix_x",
+                   "front": "fix_y", "back": "fix_y"}
+        return mesh, "3d", bcs, (0.5 * w, 0.5 * w, 1.0), 2
+
+    def simulate(self, p, out=None, vtk=False, quiet=True, land_at=None, stop_when="auto",
+                 control=None, summary=True, name="constrained"):
         """One run; returns (sim, u_inf, lambda_z0).
 
-        ``t_out``: times the stepper lands on (default: the VTK times of a 3d run that writes
-        VTK, else none: every landing costs steps). ``stop_when``: "equilibrium"
-        (|u_top − u∞| < 1e-4 |u∞| and still), None (run to p['t_end']), a
-        callable(sim, u_inf, settled) -> bool (``settled(sim)``: the equilibrium test), or
-        "auto": "equilibrium" unless ``t_out`` is given."""
-        model = model_for(p["d"], p["cross_diffusion"])
+        ``land_at``: times the stepper lands on (default none; a 3d run that writes VTK lands
+        on its ``n_vtk`` frame times). ``stop_when``: "equilibrium" (|u_top − u∞| < 1e-4 |u∞|
+        and still), None (run to p['t_end']), a callable(sim, u_inf, settled) -> bool
+        (``settled(sim)``: the equilibrium test), or "auto": "equilibrium" unless ``land_at``
+        is given."""
+        model = table1_model(p["d"], p["cross_diffusion"])
         before, after = salt_bath(p["c_ion"]), salt_bath(p["ratio"] * p["c_ion"])
         confined = Confined1D(p["lambda_f"])
         eq0 = solve_equilibrium(model, before, confined)
         eq1 = solve_equilibrium(model, after, confined)
         u_inf = eq1.stretches[2] - eq0.stretches[2]
-        from .. import geometries as geo
-        if p["model"] == "1d":
-            mesh = geo.interval(1.0, p["n_cells"], p["grading"])
-            kin, bcs, top = confined, {"bottom": "fix", "top": "permeable"}, (1.0,)
-            axis = None
-        else:
-            w = p["width"]
-            kin = "3d"
-            if p["mesh3d"] == "structured":
-                mesh = structured_column(w, geo.interval_nodes(1.0, p["n_cells"], p["grading"]),
-                                         p["n_lateral"])
-                bcs = {"bottom": "fix_z", "top": "permeable", "back": "fix_x", "front": "fix_x",
-                       "left": "fix_y", "right": "fix_y"}
-            else:
-                mesh = geo.column(width=w, height=1.0, maxh=p["maxh"], top_maxh=p["top_maxh"])
-                bcs = {"bottom": "fix_z", "top": "permeable", "left": "fix_x", "right": "fix_x",
-                       "front": "fix_y", "back": "fix_y"}
-            top, axis = (0.5 * w, 0.5 * w, 1.0), 2
+        mesh, kin, bcs, top, axis = self.mesh(p)
         u0 = eq0.stretches[2] - 1.0     # initial displacement of the top (dry length 1)
         use_rel = p["atol_u_rel"] > 0 and abs(u_inf) > 1e-12
         atol_u = p["atol_u_rel"] * abs(u_inf) if use_rel else p["atol_u"]
-        settle = max(1e-4 * abs(u_inf), 1e-12)
+        top_point = mesh(*top)
 
         def u_top(sim):
-            val = sim.problem.gf.components[0](sim.mesh(*top))
+            val = sim.u(top_point)
             return (val if axis is None else val[axis]) - u0
 
-        def settled(sim):
-            if len(sim.rows) < 3:
-                return False
-            a, b = sim.rows[-2], sim.rows[-1]
-            du = abs(b["u_top"] - a["u_top"])
-            return abs(b["u_top"] - u_inf) < settle and du < 0.1 * settle
-
+        settled = Near({"u_top": (u_inf, max(1e-4 * abs(u_inf), 1e-12), False)}, still=0.1)
+        n_vtk = p["n_vtk"] if (vtk and out and p["model"] == "3d") else 0
         sim = Simulation(mesh, model, kin, bcs, Protocol.step(before, after),
-                         probes={"u_top": u_top}, out=out, vtk=vtk, quiet=quiet,
-                         rtol=p["rtol"], atol_u=atol_u, atol_mu=p["atol_mu"], dt0=p["dt0"],
-                         growth=p["growth"], newton_tol=p["newton_tol"],
-                         mobility=p["mobility"], equilibrium=confined, name="constrained")
+                         probes={"u_top": u_top}, out=out, vtk=bool(n_vtk), quiet=quiet,
+                         vtk_times=np.logspace(-6, 5, n_vtk) if n_vtk else "auto",
+                         vtk_land=True, rtol=p["rtol"], atol_u=atol_u, atol_mu=p["atol_mu"],
+                         dt0=p["dt0"], growth=p["growth"], newton_tol=p["newton_tol"],
+                         mobility=p["mobility"], equilibrium=confined, name=name,
+                         summary=summary)
         if stop_when == "auto":
-            stop_when = "equilibrium" if t_out is None else None
+            stop_when = "equilibrium" if land_at is None else None
         if stop_when == "equilibrium":
             stop = settled
         elif callable(stop_when):
@@ -161,73 +148,85 @@ class Constrained(Scene):
                 return stop_when(sim, u_inf, settled)
         else:
             stop = None
-        if t_out is None:   # VTK output times (1D writes no VTK: no extra steps there)
-            n = p["n_vtk"] if (vtk and out and p["model"] == "3d") else 0
-            t_out = np.logspace(-6, 5, n) if n else ()
-        sim.run(p["t_end"], t_out=t_out, stop_when=stop)
+        sim.run(p["t_end"], stop_when=stop, land_at=land_at or (), control=control)
         return sim, u_inf, eq0.stretches[2]
 
-    def run(self, p, out, *, vtk=True, quiet=True):
-        sim, u_inf, lz0 = self.simulate(p, out=out, vtk=vtk, quiet=quiet)
-        t, u = sim.series("t"), sim.series("u_top")
-        i = int(np.argmax(u))
-        extra = {"u_inf": u_inf, "lambda_z0": lz0, "u_top_final": float(u[-1]),
-                 "settled": bool(abs(u[-1] - u_inf) < 1e-4 * abs(u_inf)),
-                 "max_swell": float(u[i]), "t_max_swell": float(t[i]),
-                 "nonmonotonic": bool(u[i] > 1e-3), "settings": p}
-        sim.summary.update(extra)
-        write_json(os.path.join(out, "summary.json"), sim.summary)
-        self.figure_single(t, u, u_inf, p, os.path.join(out, "u_top.png"))
-        if p["figures"]:
-            self.figure9(p, out)
-        return sim.summary
+    def run(self, p, out, *, vtk=True, quiet=True, control=None):
+        with Job(self, out, control, quiet) as job:
+            sim, u_inf, lz0 = self.simulate(p, out=out, vtk=vtk, quiet=quiet,
+                                            control=job.control, summary=False)
+            t, u = sim.series("t"), sim.series("u_top")
+            i = int(np.argmax(u))
+            job.summary = dict(sim.summary, u_inf=u_inf, lambda_z0=lz0,
+                               u_top_final=float(u[-1]),
+                               settled=bool(abs(u[-1] - u_inf) < 1e-4 * abs(u_inf)),
+                               max_swell=float(u[i]), t_max_swell=float(t[i]),
+                               nonmonotonic=bool(u[i] > 1e-3), settings=p)
+            self.figure_single(t, u, u_inf, p, os.path.join(out, "u_top.png"))
+            if p["figures"]:
+                job.summary["fig9"] = self.figure9(p, job)
+            return job.finish(job.summary)
 
     # ------------------------------------------------------------------------------------
-    def curve(self, p, **changes):
-        q = dict(p, **changes, figures=False)
-        sim, u_inf, _ = self.simulate(q)
-        return sim.series("t"), sim.series("u_top"), u_inf
-
-    def figure_single(self, t, u, u_inf, p, path):
+    @staticmethod
+    def figure_single(t, u, u_inf, p, path):
         from ..plotting import plt
         fig, ax = plt.subplots(figsize=(5.5, 4))
-        ax.semilogx(t[1:], u[1:], label=f"c = {p['c_ion']:g} mM, d = {p['d']:g}")
+        ax.semilogx(t[1:], u[1:], label=f"with cross-diffusion" if p["cross_diffusion"]
+                    else "without cross-diffusion")
         ax.axhline(0, color="0.6", lw=0.8)
-        ax.axhline(u_inf, color="0.4", ls=":", lw=1, label="equilibrium")
+        ax.axhline(u_inf, color="0.4", ls=":", lw=1, label=f"equilibrium, u∞ = {u_inf:.4g} L0")
         ax.set_xlabel("D1 t / L0²")
-        ax.set_ylabel("u_top / L0")
+        ax.set_ylabel("free-end displacement u_top / L0")
+        ax.set_title(f"Confined gel: NaCl {p['c_ion']:g} → {p['ratio'] * p['c_ion']:g} mM, "
+                     f"D_ion/D1 = {p['d']:g}", fontsize=10)
         ax.legend(fontsize=8)
         fig.tight_layout()
         fig.savefig(path, dpi=130)
         plt.close(fig)
 
-    def figure9(self, p, out):
-        """Fig. 9a: c_ion = 10 mM (shrinks only) and 200 mM (swells first) at d = 1e-2;
-        Fig. 9b: d = 1e-3 (swells first: max u_top ≈ 0.035) and 0.5 (shrinks only) at 100 mM —
-        at 100 mM the gel swells first only for d ≲ 2e-3; dashed: without cross-diffusion."""
+    def figure9(self, p, job):
+        """Fig. 9a: 10 mM (shrinks only) and 200 mM (swells first) at d = 1e-2; Fig. 9b:
+        d = 1e-3 (swells first) and 0.5 (shrinks only) at 100 mM; each with (solid) and
+        without (dashed) cross-diffusion, the salt tripled at t = 0+. Always these paper
+        cases, at the mesh and tolerances of ``p``; the curves are companion runs in
+        ``runs/fig9_*``, their data in fig9.csv, the extrema in fig9.json."""
         from ..plotting import plt
-        panels = [("a", [dict(c_ion=10.0, d=1e-2), dict(c_ion=200.0, d=1e-2)]),
-                  ("b", [dict(c_ion=100.0, d=1e-3), dict(c_ion=100.0, d=0.5)])]
         fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-        table = []
-        for ax, (tag, cases) in zip(axes, panels):
-            for j, case in enumerate(cases):
-                for cross, ls in ((True, "-"), (False, "--")):
-                    t, u, u_inf = self.curve(p, cross_diffusion=cross, **case)
-                    lab = f"c = {case['c_ion']:g} mM, d = {case['d']:g}" + ("" if cross else
-                                                                          " (no cross-diff.)")
-                    ax.semilogx(t[1:], u[1:], ls, color=f"C{j}", label=lab)
-                    table.append({"panel": tag, **case, "cross_diffusion": cross,
-                                  "max_swell": float(u.max()), "u_inf": u_inf})
+        axes = dict(zip("ab", axes))
+        table, curves = [], []
+        for j, (panel, c_ion, d) in enumerate(FIG9_CASES):
+            for cross, ls in ((True, "-"), (False, "--")):
+                key = f"fig9_{c_ion:g}mM_d{d:g}_{'cross' if cross else 'nocross'}"
+                q = dict(p, c_ion=c_ion, d=d, ratio=3.0, cross_diffusion=cross, figures=False,
+                         model="1d")
+                sim, u_inf, _ = self.simulate(q, out=job.folder(key), quiet=job.quiet,
+                                              control=job.control, name=key)
+                t, u = sim.series("t"), sim.series("u_top")
+                lab = f"{c_ion:g} mM, D_ion/D1 = {d:g}" + ("" if cross else ", no cross-diff.")
+                axes[panel].semilogx(t[1:], u[1:], ls, color=f"C{j % 2}", label=lab)
+                table.append({"panel": panel, "c_ion_mM": c_ion, "d": d,
+                              "cross_diffusion": cross, "max_swell": float(u.max()),
+                              "u_inf": u_inf, "steps": sim.stats.accepted,
+                              "newton_iterations": sim.stats.newton_iterations,
+                              "factorizations": sim.factorizations})
+                curves += [(panel, c_ion, d, cross, ti, ui) for ti, ui in zip(t, u)]
+        for panel, ax in axes.items():
             ax.axhline(0, color="0.6", lw=0.8)
             ax.set_xlabel("D1 t / L0²")
-            ax.set_ylabel("u_top / L0")
-            ax.set_title(f"Fig. 9{tag}")
+            ax.set_ylabel("free-end displacement u_top / L0")
+            ax.set_title(f"Fig. 9{panel}: NaCl tripled at t = 0+ (legend: salt before the jump)",
+                         fontsize=9)
             ax.legend(fontsize=7)
         fig.tight_layout()
-        fig.savefig(os.path.join(out, "fig9.png"), dpi=130)
+        fig.savefig(os.path.join(job.out, "fig9.png"), dpi=130)
         plt.close(fig)
-        write_json(os.path.join(out, "fig9.json"), table)
+        with open(os.path.join(job.out, "fig9.csv"), "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["panel", "c_ion_mM", "d", "cross_diffusion", "t", "u_top"])
+            for panel, c_ion, d, cross, ti, ui in curves:
+                w.writerow([panel, f"{c_ion:g}", f"{d:g}", int(cross), f"{ti:.12g}", f"{ui:.12g}"])
+        write_json(os.path.join(job.out, "fig9.json"), table)
         return table
 
 
@@ -297,7 +296,7 @@ def _phase_point(args):
            "t_min": float(t[int(u.argmin())]) if min_known else float("nan"),
            "overshoot": (float(max(0.0, (u_inf - u.min()) / abs(u_inf))) if u_inf < 0 else 0.0)
            if min_known else float("nan"),
-           "t_stop": float(t[-1]), "stop": reason, "steps": sim.stepper.stats.accepted,
+           "t_stop": float(t[-1]), "stop": reason, "steps": sim.stats.accepted,
            "wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0}
     if keep:
         row["curve"] = (t, u)

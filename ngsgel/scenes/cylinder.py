@@ -17,16 +17,47 @@ import os
 
 import numpy as np
 
-from ..inputs import Model, table1_gel, nacl, salt_bath
+from ..inputs import Model, table1_gel, nacl, salt_bath, TABLE1_PREPARED_J as J_PREPARED
 from ..protocol import Protocol
 from ..simulation import Simulation
-from ..equilibrium import solve_equilibrium
-from ._base import Scene, Setting, write_json
+from ..equilibrium import solve_equilibrium, write_fig5
+from ..observers import Timed, write_json
+from ..plotting import Section
+from ._base import Scene, Setting, Job
 
-J_PREPARED = 3.215
 SNAPSHOTS_H = (0.0, 3.97, 23.85, 24.25, 47.7)
 MODELS = ("axisymmetric", "3d")
+MODEL_WORDS = {"axisymmetric": "axisymmetric", "3d": "3D"}
 TABLE1 = table1_gel()
+
+
+class Snapshots(Timed):
+    """Fig. 6's data at its times (the steps land on them): J on the deformed (r, z) section
+    (the y = 0 face in 3D), element by element, and J at the centre and the corner."""
+    key = "fig6"
+
+    def __init__(self, times_h, scales, points):
+        super().__init__([scales.time_from_h(h) for h in times_h], land=True)
+        self.scales, self.points = scales, points
+        self.section = None
+        self.frames = {}         # hours -> {"xy": array, "J": array, "centre": J, "corner": J}
+
+    def act(self, sim):
+        if self.section is None:
+            mesh = sim.mesh
+            self.section = Section(mesh) if mesh.dim == 2 else Section(mesh, "y0", (0, 2))
+        J = sim.fields["J"]
+        xy, vals = self.section.sample(sim.u, J)
+        frame = {"xy": xy, "J": vals}
+        frame.update({k: float(J(mp)) for k, mp in self.points.items()})
+        self.frames[round(self.scales.time_to_h(sim.t), 6)] = frame
+
+    def state_dict(self):
+        return {"next": self._next, "frames": {str(h): f for h, f in self.frames.items()}}
+
+    def load_state(self, state):
+        self._next = int(state["next"])
+        self.frames = {float(h): f for h, f in state["frames"].items()}
 
 
 def _layers(p, n=None):
@@ -149,81 +180,60 @@ class Cylinder(Scene):
         return Protocol.cycle(low, high, low, sc.time_from_h(p["hours_high"]),
                               sc.time_from_h(p["hours_low"]), p["cycles"])
 
-    def simulate(self, p, kind=None, out=None, vtk=False, quiet=True, snapshots=True):
+    def simulate(self, p, kind=None, out=None, vtk=False, quiet=True, snapshots=True,
+                 control=None, summary=True):
         """One model's run; ``sim.series('t_h')``, ``sim.series('volume_ratio')``;
-        ``sim.snapshots``: {hours: (deformed section points, J)} at the Fig. 6 times."""
+        ``sim.snapshots``: the :class:`Snapshots` of Fig. 6 (None without ``snapshots``)."""
         kind = kind or (p["model"] if p["model"] != "both" else "axisymmetric")
         model = self.model(p)
         sc = model.scales
         mesh, bcs, centre, corner = self.mesh(p, kind)
         prot = self.protocol(p, sc)
-        sim = Simulation(mesh, model, kind, bcs, prot, out=out, vtk=vtk, quiet=quiet,
-                         rtol=p["rtol"], atol_u=p["atol_u"], atol_mu=p["atol_mu"],
-                         dt0=sc.time_from_s(p["dt0_s"]), newton_tol=p["newton_tol"],
-                         jacobian=self.jacobian(p, kind), name=f"cylinder_{kind}")
-        dry_volume = sim.problem.integrate(1.0)
-        sim.probes["t_h"] = lambda s: sc.time_to_h(s.t)
-        sim.probes["volume_ratio"] = lambda s: s.standard_values_cache["volume"] / dry_volume
-        sim.probes["volume_ratio_prepared"] = lambda s: s.probes["volume_ratio"](s) / J_PREPARED
-        J = sim.problem.state_cf(sim.problem.gf)["J"]
-        points = {"centre": mesh(*centre), "corner": mesh(*corner)}
-        sim.snapshots, sim.snapshot_J = {}, {}
         t_end = prot.jump_times[-1] + sc.time_from_h(p["hours_low"])
         t_snap = [sc.time_from_h(h) for h in SNAPSHOTS_H if sc.time_from_h(h) < t_end]
-
-        def snapshot(s, t):
-            if snapshots and any(abs(t - ts) <= 1e-9 * max(1.0, ts) for ts in t_snap):
-                h = round(sc.time_to_h(t), 6)
-                s.snapshots[h] = self._section_J(s)
-                s.snapshot_J[h] = {k: float(J(mp)) for k, mp in points.items()}
-
-        sim.run(t_end, t_out=t_snap + prot.jump_times[1:], on_output=snapshot)
+        snaps = Snapshots([h for h in SNAPSHOTS_H if sc.time_from_h(h) < t_end], sc,
+                          {"centre": mesh(*centre), "corner": mesh(*corner)}) \
+            if snapshots else None
+        sim = Simulation(mesh, model, kind, bcs, prot, out=out, vtk=vtk, quiet=quiet,
+                         vtk_times=[0.0] + t_snap + prot.jump_times[1:], vtk_land=True,
+                         time_unit=("t_h", sc.time_to_h),
+                         rtol=p["rtol"], atol_u=p["atol_u"], atol_mu=p["atol_mu"],
+                         dt0=sc.time_from_s(p["dt0_s"]), newton_tol=p["newton_tol"],
+                         jacobian=self.jacobian(p, kind), name=f"cylinder_{kind}",
+                         observers=[snaps] if snaps else (), summary=summary)
+        dry_volume = sim.dry_volume
+        sim.probes["volume_ratio"] = lambda s: s.values["volume"] / dry_volume
+        sim.probes["volume_ratio_prepared"] = lambda s: s.values["volume"] / dry_volume \
+            / J_PREPARED
+        sim.snapshots = snaps
+        sim.run(t_end, land_at=prot.jump_times[1:], control=control)
         return sim
 
-    @staticmethod
-    def _section_J(sim):
-        """Deformed positions and J at the vertices of the (r, z) section (y = 0 face in 3D)."""
-        mesh = sim.mesh
-        u = sim.problem.gf.components[0]
-        J = sim.problem.state_cf(sim.problem.gf)["J"]
-        pts, vals = [], []
-        for v in mesh.vertices:
-            p = v.point
-            if mesh.dim == 3 and abs(p[1]) > 1e-9:      # the y = 0 plane: the (x, z) section
-                continue
-            mp = mesh(*p)
-            d = u(mp)
-            pts.append((p[0] + d[0], p[-1] + d[-1]))
-            vals.append(J(mp))
-        return np.array(pts), np.array(vals)
-
     # ------------------------------------------------------------------------------------
-    def run(self, p, out, *, vtk=True, quiet=True):
+    def run(self, p, out, *, vtk=True, quiet=True, control=None):
         kinds = MODELS if p["model"] == "both" else (p["model"],)
         model = self.model(p)
         J_low = solve_equilibrium(model, salt_bath(p["c_low"])).J
         J_high = solve_equilibrium(model, salt_bath(p["c_high"])).J
         sims, summaries = {}, {}
-        for kind in kinds:
-            sub = out if len(kinds) == 1 else os.path.join(out, kind)
-            sim = self.simulate(p, kind, out=sub, vtk=vtk, quiet=quiet)
-            s = sim.summary
-            s.update({"settings": p, "J_equilibrium_low": J_low, "J_equilibrium_high": J_high},
-                     **self.numbers(sim, p))
-            write_json(os.path.join(sub, "summary.json"), s)
-            self.fig6(sim, sub)
-            sims[kind], summaries[kind] = sim, s
-        if len(kinds) == 1:
-            summary = summaries[kinds[0]]
-        else:
-            summary = {"models": summaries, **self.compare(sims["axisymmetric"], sims["3d"])}
-            write_json(os.path.join(out, "summary.json"), summary)
-        self.fig7(sims, out, J_low, J_high)
-        from ..cli import cmd_equilibrium   # Fig. 5 belongs to this benchmark's figure set
-        import argparse
-        cmd_equilibrium(argparse.Namespace(out=out, c_min=1.0, c_max=1000.0, n=61,
-                                           prepared_J=J_PREPARED, quiet=True))
-        return summary
+        with Job(self, out, control, quiet) as job:
+            for kind in kinds:
+                sub = out if len(kinds) == 1 else os.path.join(out, kind)
+                sim = self.simulate(p, kind, out=sub, vtk=vtk, quiet=quiet, control=job.control,
+                                    summary=len(kinds) > 1)
+                s = dict(sim.summary, settings=p, J_equilibrium_low=J_low,
+                         J_equilibrium_high=J_high, **self.numbers(sim, p))
+                self.fig6(sim, sub)
+                sims[kind], summaries[kind] = sim, s
+                if len(kinds) > 1:
+                    write_json(os.path.join(sub, "summary.json"), dict(s, status="finished"))
+            if len(kinds) == 1:
+                summary = summaries[kinds[0]]
+            else:
+                summary = {"models": summaries, **self.compare(sims["axisymmetric"], sims["3d"])}
+            self.fig7(sims, out, J_low, J_high)
+            write_fig5(out, prepared_J=J_PREPARED)    # Fig. 5 belongs to this benchmark
+            return job.finish(summary)
 
     def numbers(self, sim, p):
         """End-of-segment volumes, the repeat of the cycles and who leads in Fig. 6."""
@@ -240,7 +250,7 @@ class Cylinder(Scene):
         # than the centre's since the transfer (0 h → 3.97 h shrinking, 23.85 h → 24.25 h
         # swelling); the centre starts elsewhere (it swells while the surface shrinks)
         lead = {}
-        snapJ = sim.snapshot_J
+        snapJ = sim.snapshots.frames if sim.snapshots else {}
         for h0, h, phase, sign in ((0.0, 3.97, "shrinking", -1), (23.85, 24.25, "swelling", 1)):
             if h0 in snapJ and h in snapJ:
                 dc = snapJ[h]["centre"] - snapJ[h0]["centre"]
@@ -251,7 +261,8 @@ class Cylinder(Scene):
         return {"volume_ratio_initial": float(V[0]), "volume_ratio_final": float(V[-1]),
                 "volume_ratio_min": float(V.min()), "volume_ratio_max": float(V.max()),
                 "segment_end_volume_ratio": ends, "cycle_repeat_max_rel_diff": repeat,
-                "snapshot_J": {str(h): v for h, v in snapJ.items()}, "corner_lead": lead}
+                "snapshot_J": {str(h): {k: v[k] for k in ("centre", "corner")}
+                               for h, v in snapJ.items()}, "corner_lead": lead}
 
     @staticmethod
     def compare(axi, full):
@@ -261,8 +272,9 @@ class Cylinder(Scene):
         return {"max_rel_diff_3d_vs_axisymmetric": float(np.max(np.abs(V - Va) / Va)),
                 "ndof": {"axisymmetric": axi.problem.ndof, "3d": full.problem.ndof},
                 "elements": {"axisymmetric": axi.mesh.ne, "3d": full.mesh.ne},
-                "wall_s": {"axisymmetric": axi.wall, "3d": full.wall},
-                "cost_ratio_3d_over_axisymmetric": full.wall / axi.wall}
+                "wall_s": {"axisymmetric": axi.summary["wall_s"], "3d": full.summary["wall_s"]},
+                "cost_ratio_3d_over_axisymmetric": full.summary["wall_s"]
+                / axi.summary["wall_s"]}
 
     # ------------------------------------------------------------------------------------
     @staticmethod
@@ -270,7 +282,8 @@ class Cylinder(Scene):
         from ..plotting import plt
         fig, ax = plt.subplots(figsize=(6, 4))
         for (kind, sim), style in zip(sims.items(), ("-", "--")):
-            ax.plot(sim.series("t_h"), sim.series("volume_ratio"), style, label=kind)
+            ax.plot(sim.series("t_h"), sim.series("volume_ratio"), style,
+                    label=f"{MODEL_WORDS[kind]} model")
         ax.axhline(J_low, color="0.5", ls=":", lw=1, label=f"J(c_low) = {J_low:.2f}")
         ax.axhline(J_high, color="0.5", ls="-.", lw=1, label=f"J(c_high) = {J_high:.2f}")
         ax.set_xlabel("t [h]")
@@ -283,31 +296,38 @@ class Cylinder(Scene):
 
     @staticmethod
     def fig6(sim, out):
-        snaps = sim.snapshots
+        """J on the deformed section at the snapshot times (fig6.png; fig6.csv: every sample
+        point of every element, as drawn)."""
+        snaps = sim.snapshots.frames if sim.snapshots else {}
         if not snaps:
             return
-        import matplotlib.tri as mtri
-        from ..plotting import plt
-        vmin = min(v.min() for _, v in snaps.values())
-        vmax = max(v.max() for _, v in snaps.values())
-        fig, axes = plt.subplots(1, len(snaps), figsize=(3 * len(snaps), 4.2), squeeze=False)
-        for ax, (h, (pts, vals)) in zip(axes[0], sorted(snaps.items())):
-            tri = mtri.Triangulation(pts[:, 0], pts[:, 1])
-            im = ax.tripcolor(tri, vals, shading="gouraud", vmin=vmin, vmax=vmax, cmap="viridis")
-            ax.set_aspect("equal")
+        from ..plotting import plt, draw_section
+        frames = sorted(snaps.items())
+        vmin = min(f["J"].min() for _, f in frames)
+        vmax = max(f["J"].max() for _, f in frames)
+        allxy = np.vstack([f["xy"] for _, f in frames])
+        width = np.ptp(allxy[:, 0]) / max(np.ptp(allxy[:, 1]), 1e-12)
+        fig, axes = plt.subplots(1, len(frames), figsize=(1.2 + len(frames) * 3.2 * min(
+            1.0, 1.6 * width), 4.2), squeeze=False, sharey=True, constrained_layout=True)
+        tris = sim.snapshots.section.triangles
+        for ax, (h, f) in zip(axes[0], frames):
+            im = draw_section(ax, tris, f["xy"], f["J"], vmin, vmax)
+            ax.set_xlim(0, allxy[:, 0].max() * 1.02)
+            ax.set_ylim(0, allxy[:, 1].max() * 1.02)
             ax.set_title(f"t = {h:g} h", fontsize=9)
             ax.set_xlabel("r [mm]")
         axes[0][0].set_ylabel("z [mm]")
-        fig.colorbar(im, ax=list(axes[0]), label="swelling ratio J")
-        fig.suptitle(f"Fig. 6: J on the mid (r, z) section, deformed ({sim.problem.kin.name})")
+        fig.colorbar(im, ax=list(axes[0]), label="swelling ratio J", shrink=0.9)
+        fig.suptitle(f"Fig. 6: J on the mid (r, z) section, deformed "
+                     f"({MODEL_WORDS[sim.forms.kin.name]} model)", fontsize=10)
         fig.savefig(os.path.join(out, "fig6.png"), dpi=130)
         plt.close(fig)
-        with open(os.path.join(out, "fig6.csv"), "w", newline="") as f:
-            w = csv.writer(f)
+        with open(os.path.join(out, "fig6.csv"), "w", newline="") as fh:
+            w = csv.writer(fh)
             w.writerow(["t_h", "r_mm", "z_mm", "J"])
-            for h, (pts, vals) in sorted(snaps.items()):
-                for (r, z), J in zip(pts, vals):
-                    w.writerow([h, f"{r:.6g}", f"{z:.6g}", f"{J:.6g}"])
+            for h, f in frames:
+                for (r, z), J in zip(f["xy"], f["J"]):
+                    w.writerow([h, f"{r:.9g}", f"{z:.9g}", f"{J:.9g}"])
 
 
 SCENE = Cylinder()

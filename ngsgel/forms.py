@@ -1,0 +1,347 @@
+"""The discrete gel: spaces, fields and the forms of one time step (docs/theory.md §6–7).
+
+One time step is the stationary point of the incremental potential
+    Π_n(u, μ) = ∫_B0 [ Ŵ(F, μ) + Σ_k μ_k (c_old C_k^n + c_older C_k^{n−1}) − β Δt Φ(Grad μ) ] w dV
+(w = r for axisymmetry, w = R or R² for the radial kinematics), written with NGSolve's
+``Variation`` on the compound space u ∈ H1 order 2 (vector in 2D/3D) × μ_k ∈ H1 order 1 (the
+solvent and every mobile solute), so that Newton's matrix is the automatic linearisation.
+The time-discretisation coefficients (c_old, c_older, β Δt) come from the stepper
+(:func:`ngsgel.stepper.bdf_coefficients`), every equation from ``ngsgel.material``.
+
+``mobility="lagged"`` takes the mobilities of Φ at a known state (a pure, symmetric energy);
+``"implicit"`` at the new state: the energy without Φ plus the residual term
+−β Δt B(Grad μ, Grad s) of :func:`ngsgel.material.mobility_form` (non-symmetric Jacobian).
+
+:class:`GelForms` is the nonlinear system a :class:`ngsgel.solvers.NewtonSolver` solves
+(residual, linearisation, norms) and knows nothing of time stepping or linear solvers.
+"""
+import numpy as np
+import ngsolve as ng
+from ngsolve import BilinearForm, GridFunction, FESpace, H1, VectorH1, Variation, dx
+
+from . import material, boundary
+from .kinematics import make_kinematics
+
+_ELEMENT_TYPES = (ng.ET.SEGM, ng.ET.TRIG, ng.ET.QUAD, ng.ET.TET, ng.ET.PRISM, ng.ET.PYRAMID,
+                  ng.ET.HEX)
+
+
+class GelForms:
+    """Fields and forms of one gel body.
+
+    mesh: netgen/NGSolve mesh of the dry body (dimensionless coordinates, length / L0).
+    model: ``ngsgel.Model``. kinematics: a name of ``ngsgel.kinematics.KINEMATICS`` or a
+    Kinematics. bcs: boundary name -> condition (``ngsgel.boundary``). intorder: quadrature
+    order of every integral (default 2·order_u; one explicit rule per element type, shared by
+    the forms and every reported integral, so that the discrete balances hold exactly).
+    compile: compile the CoefficientFunctions (``Compile()``).
+    """
+
+    def __init__(self, mesh, model, kinematics, bcs, *, order_u=2, order_mu=1,
+                 mobility="implicit", intorder=None, compile=True, threads=None):
+        if mobility not in ("lagged", "implicit"):
+            raise ValueError(f"mobility must be 'lagged' or 'implicit', got {mobility!r}")
+        self.mesh, self.model = mesh, model
+        self.kin = make_kinematics(kinematics)
+        if self.kin.mesh_dim != mesh.dim:
+            raise ValueError(f"kinematics '{self.kin.name}' needs a {self.kin.mesh_dim}D mesh, "
+                             f"got a {mesh.dim}D mesh")
+        self.mobility, self._compile = mobility, compile
+        # NGSolve's TaskManager pays only where an assembly takes far longer than its ~40 ms
+        # entry cost (3D P2, large 2D meshes); None: decide by size
+        self.threads = (mesh.dim == 3 or mesh.ne > 3000) if threads is None else bool(threads)
+        self.permeable, fixed, fixed_bb = boundary.parse(bcs, mesh)
+        self.n_mu = 1 + model.n_solutes
+        self.field_names = ["u", "mu_solvent"] + [f"mu_{n}" for n in model.names]
+        self._spaces(order_u, order_mu, fixed, fixed_bb)
+        self.gf = GridFunction(self.X)        # state n+1 (the unknown)
+        self.gf_old = GridFunction(self.X)    # state n
+        self.gf_older = GridFunction(self.X)  # state n−1 (BDF2)
+        self.gf_mob = GridFunction(self.X)    # state of the lagged mobilities
+        self.c_old, self.c_older = ng.Parameter(1.0), ng.Parameter(0.0)
+        self.beta_dt = ng.Parameter(1.0)
+        self.bath_mu = [ng.Parameter(0.0) for _ in range(self.n_mu)]
+        self.w = self.kin.weight(mesh)
+        q = self.intorder = 2 * order_u if intorder is None else int(intorder)
+        self.dx = dx(intrules={et: ng.IntegrationRule(et, q) for et in _ELEMENT_TYPES})
+        self.a = self._step_form()
+        self.history = self._history_form()
+        self.flux_form = self._flux_form()
+        self._masks = self._boundary_masks()
+        self._diag_mu = [ng.Parameter(0.0) for _ in range(self.n_mu)]
+        self._diag_cf = None
+        self._res = self.gf.vec.CreateVector()
+
+    # ---------------------------------------------------------------------- construction
+    def _spaces(self, order_u, order_mu, fixed, fixed_bb):
+        mesh = self.mesh
+        if mesh.dim == 1:
+            U = H1(mesh, order=order_u, dirichlet=boundary.regex(fixed[0]))
+        else:
+            kw = {f"dirichlet{'xyz'[c]}": boundary.regex(fixed[c]) for c in range(mesh.dim)}
+            kw.update({f"dirichlet{'xyz'[c]}_bbnd": boundary.regex(fixed_bb[c])
+                       for c in range(mesh.dim) if fixed_bb[c]})
+            U = VectorH1(mesh, order=order_u, **kw)
+        self.M = H1(mesh, order=order_mu, dirichlet=boundary.regex(self.permeable))
+        self.X = FESpace([U] + [self.M] * self.n_mu)
+        self.freedofs = self._freedofs()
+        free = np.array([self.freedofs[i] for i in range(self.X.ndof)], dtype=bool)
+        self._free_idx, self._fixed_idx = np.nonzero(free)[0], np.nonzero(~free)[0]
+        self._free_mu_idx = self._free_idx[self._free_idx >= self.X.Range(1).start]
+
+    def _c(self, cf):
+        return cf.Compile() if self._compile else cf
+
+    def _step_form(self):
+        """Π_n without its history term: Ŵ − β Δt Φ (lagged), or Ŵ and the flux residual."""
+        model, kin = self.model, self.kin
+        trial = self.X.TrialFunction()
+        u, mu = trial[0], list(trial[1:])
+        I1, J = kin.invariants(u)
+        grads = [kin.grad(m) for m in mu]
+        energy = material.grand_energy(I1, J, mu, model)
+        if self.mobility == "lagged":
+            st = self.state_cf(self.gf_mob)
+            energy = energy - self.beta_dt * material.dissipation_potential(
+                grads, st["C"], st["Minv"], model)
+        a = BilinearForm(self.X, symmetric=False)
+        a += Variation(self._c(energy * self.w) * self.dx)
+        if self.mobility == "implicit":
+            tests = [kin.grad(s) for s in self.X.TestFunction()[1:]]
+            C = material.nominal_concentrations(J, mu, model)
+            flux = material.mobility_form(grads, tests, C, kin.metric_inv(u), model)
+            a += self._c(-self.beta_dt * flux * self.w) * self.dx
+        return a
+
+    def _history_form(self):
+        """The history term Σ μ_k (c_old C_k^n + c_older C_k^{n−1}) of Π_n is linear in μ: its
+        gradient is a load vector, assembled once per solve instead of being carried (with its
+        zero Hessian) through every linearisation (half the assembly time)."""
+        C_old = self.state_cf(self.gf_old)["C"]
+        C_older = self.state_cf(self.gf_older)["C"]
+        tests = list(self.X.TestFunction()[1:])
+        load = sum((self.c_old * C_old[k] + self.c_older * C_older[k]) * tests[k]
+                   for k in range(self.n_mu))
+        f = ng.LinearForm(self.X)
+        f += self._c(load * self.w) * self.dx
+        return f
+
+    def _flux_form(self):
+        """B(Grad μ, Grad s) with the step's mobilities, whose rows at the permeable dofs are the
+        inflow rates (the reaction of the mass equations)."""
+        src = self.gf_mob if self.mobility == "lagged" else self.gf
+        st_src, st_new = self.state_cf(src), self.state_cf(self.gf)
+        tests = [self.kin.grad(s) for s in self.X.TestFunction()[1:]]
+        f = BilinearForm(self.X, symmetric=False, nonassemble=True)
+        f += material.mobility_form(st_new["grads"], tests, st_src["C"], st_src["Minv"],
+                                    self.model) * self.w * self.dx
+        return f
+
+    def _freedofs(self):
+        free = self.X.FreeDofs()
+        # no permeable face and ions present: fix the electric gauge (μ_m + z_m δ is a null
+        # direction of the closed problem) by pinning the counter-ion potential at one vertex
+        if not self.permeable and any(z != 0 for z in self.model.z):
+            k = 2 + next(m for m, z in enumerate(self.model.z) if z != 0)   # blocks: u, μ1, μ_m
+            free = ng.BitArray(free)
+            free.Clear(self.X.Range(k).start)
+        return free
+
+    def _boundary_masks(self):
+        """Dirichlet μ dofs of each species (global indices) and their indicator vectors."""
+        M = self.M
+        if self.permeable:
+            bits = M.GetDofs(self.mesh.Boundaries(boundary.regex(self.permeable)))
+            local = np.array([i for i in range(M.ndof) if bits[i]], dtype=int)
+        else:
+            local = np.zeros(0, dtype=int)
+        self._bnd_dofs = [local + self.X.Range(1 + k).start for k in range(self.n_mu)]
+        self._phi_bnd = GridFunction(M)
+        self._phi_bnd.vec.FV().NumPy()[local] = 1.0
+        masks = []
+        for idx in self._bnd_dofs:
+            m = self.gf.vec.CreateVector()
+            m[:] = 0.0
+            m.FV().NumPy()[idx] = 1.0
+            masks.append(m)
+        return masks
+
+    # ---------------------------------------------------------------------- state
+    def state_cf(self, gf=None):
+        """Derived fields of a state as CoefficientFunctions: u, μ, I1, J, C_k, c_k, φ, Π,
+        Cg⁻¹ and Grad μ (default: the unknown state)."""
+        gf = self.gf if gf is None else gf
+        u = gf.components[0]
+        mu = list(gf.components[1:])
+        I1, J = self.kin.invariants(u)
+        C = material.nominal_concentrations(J, mu, self.model)
+        return {"u": u, "mu": mu, "I1": I1, "J": J, "C": C,
+                "c": [Ck / J for Ck in C],
+                "phi": material.electric_potential(J, mu, self.model),
+                "Pi": material.osmotic_pressure(J, mu, self.model),
+                "Minv": self.kin.metric_inv(u),
+                "grads": [self.kin.grad(m) for m in mu]}
+
+    def set_bath(self, mu_bar, gf=None):
+        """Set μ_k = μ̄_k on the permeable faces of ``gf`` (default: the unknown), dofs only
+        (``GridFunction.Set(..., BND)`` would zero the interior)."""
+        gf = self.gf if gf is None else gf
+        values = gf.vec.FV().NumPy()
+        for k, value in enumerate(mu_bar):
+            self.bath_mu[k].Set(value)
+            values[self._bnd_dofs[k]] = value
+
+    def set_homogeneous(self, eq):
+        """Homogeneous state of an ``Equilibrium`` in every state: u = (λ − 1) X, μ = its values."""
+        for gf in (self.gf, self.gf_old, self.gf_older, self.gf_mob):
+            gf.components[0].Set(self.kin.reference_displacement(eq.stretches))
+            for k, value in enumerate(eq.mu):
+                gf.components[1 + k].Set(value)
+            self.set_bath(eq.mu, gf)
+
+    def set_step(self, coefficients, extrapolation=(1.0, 0.0)):
+        """The step's time discretisation: ``coefficients`` (c_old, c_older, β Δt) of
+        C^{n+1} − c_old C^n − c_older C^{n−1} = β Δt Div(L Grad μ); the lagged mobilities at
+        e_old x_n + e_older x_{n−1} (``extrapolation``), or at x_n where that extrapolation
+        leaves the admissible set (J <= 1 somewhere)."""
+        c_old, c_older, beta_dt = coefficients
+        self.c_old.Set(c_old)
+        self.c_older.Set(c_older)
+        self.beta_dt.Set(beta_dt)
+        if self.mobility != "lagged":
+            return
+        e_old, e_older = extrapolation
+        if e_older == 0.0 and e_old == 1.0:
+            self.gf_mob.vec.data = self.gf_old.vec
+            return
+        self.gf_mob.vec.data = e_old * self.gf_old.vec + e_older * self.gf_older.vec
+        J = self.state_cf(self.gf_mob)["J"]
+        if ng.Integrate(ng.IfPos(J - 1.0 - 1e-12, 0.0, 1.0), self.mesh) > 0:
+            self.gf_mob.vec.data = self.gf_old.vec
+
+    def keep_fixed(self, source):
+        """Copy the fixed (Dirichlet, gauge) dofs of ``source`` into the unknown: a predictor
+        must not move them (extrapolated round-off would translate the body)."""
+        x = self.gf.vec.FV().NumPy()
+        x[self._fixed_idx] = source.FV().NumPy()[self._fixed_idx]
+
+    # ---------------------------------------------------------------------- nonlinear system
+    @property
+    def x(self):
+        """The unknown (state n+1), updated in place by the nonlinear solver."""
+        return self.gf.vec
+
+    def begin_solve(self):
+        """Assemble the step's history load; return the size of the residual's terms (the
+        storage load ∫ C_k s_i): rows are differences of terms of that size, so ||R|| below
+        ~1e-12 of it is round-off."""
+        self.history.Assemble()
+        return self.free_norm(self.history.vec)
+
+    def residual(self, vec, out, assemble_history=False):
+        """out = R(vec): the gradient of the step's incremental potential (with the implicit
+        flux terms), the history load included (assembled by :meth:`begin_solve`)."""
+        if assemble_history:
+            self.history.Assemble()
+        self.a.Apply(vec, out)
+        out.data += self.history.vec
+
+    def linearization(self, vec):
+        """Newton's matrix at ``vec`` (assembled; factorise it on :attr:`freedofs`)."""
+        self.a.AssembleLinearization(vec)
+        return self.a.mat
+
+    def free_norm(self, vec, idx=None):
+        """Euclidean norm over the free rows (``idx``: a subset of them)."""
+        v = vec.FV().NumPy()[self._free_idx if idx is None else idx]
+        return float(np.sqrt(np.dot(v, v)))
+
+    def balance_norm(self, res):
+        """Norm of the residual's mass rows: each unbalanced row is an amount created or lost."""
+        return self.free_norm(res, self._free_mu_idx)
+
+    def update_norm(self, du):
+        """Max-norm of an update (u in L0, μ in kT), the electric gauge direction removed."""
+        return float(max(np.abs(b).max(initial=0.0) for b in self._gauge_free_blocks(du)))
+
+    def where(self, du=None):
+        """Where the iterate is worst: the element of smallest J (after subtracting the update
+        ``du``, if given), as text for error messages."""
+        try:
+            if du is not None:
+                self.gf.vec.data -= du
+            g = GridFunction(ng.L2(self.mesh, order=0))
+            g.Set(self.state_cf(self.gf)["J"])
+            if du is not None:
+                self.gf.vec.data += du
+            v = g.vec.FV().NumPy()
+            bad = ~np.isfinite(v)
+            i = int(np.argmax(bad)) if bad.any() else int(np.argmin(v))
+            el = self.mesh[ng.ElementId(ng.VOL, i)]
+            pts = np.array([self.mesh[vert].point for vert in el.vertices])
+            centre = ", ".join(f"{c:.4g}" for c in pts.mean(axis=0))
+            return f"smallest J = {v[i]:.4g} in element {i} near ({centre}) of the dry mesh"
+        except Exception:      # diagnostics must never hide the original failure
+            return "location unavailable"
+
+    def _gauge_free_blocks(self, vec):
+        """Blocks of a compound vector (u, μ1, μ_2, …) as numpy arrays, with the electric gauge
+        direction μ_m += z_m δ removed from the solute blocks.
+
+        That direction moves no concentration; at small Δt it is set only by the Δt-weighted
+        current, so its round-off (up to ~1e-6 on coarse far-field elements) would otherwise
+        stall Newton's update test and the time-error estimate."""
+        v = vec.FV().NumPy()
+        r = [self.X.Range(k) for k in range(1 + self.n_mu)]
+        blocks = [v[r[k].start:r[k].stop] for k in range(1 + self.n_mu)]
+        z = np.array(self.model.z, float)
+        zz = float(z @ z)
+        if zz > 0:
+            ions = np.array(blocks[2:])
+            ions = ions - np.outer(z, z @ ions / zz)
+            blocks[2:] = list(ions)
+        return blocks
+
+    def block_norms(self, vec):
+        """Max-norm of every block (0 = u, 1 = μ1, 2.. = solutes, gauge-free) of a vector.
+
+        The max norm, not an RMS: errors live in boundary layers a few elements wide, which a
+        mesh-wide RMS would dilute."""
+        return [float(np.abs(b).max(initial=0.0)) for b in self._gauge_free_blocks(vec)]
+
+    # ---------------------------------------------------------------------- integrals
+    def integrate(self, cf):
+        """∫_B0 cf w dV on the reference body, in the quadrature of the weak form (so that
+        amounts obey the discrete balance exactly)."""
+        return ng.Integrate(cf * self.w * self.dx, self.mesh)
+
+    def boundary_inflow(self):
+        """Rate of inflow of each species through the permeable faces, from the flux
+        residual at the Dirichlet dofs (consistent with the discrete balance)."""
+        self.flux_form.Apply(self.gf.vec, self._res)
+        return [ng.InnerProduct(m, self._res) for m in self._masks]
+
+    def diagnostics(self, mu_bar):
+        """Volume ∫ J w dV (per radian for axisymmetry), amounts ∫ C_k, boundary-hat amounts
+        B_k = ∫ C_k φ_Γ (φ_Γ: the P1 function that is 1 at the permeable dofs, the amount its
+        hat functions carry, part of what the bath supplies) and the grand potential
+        ∫ (W − Σ μ̄_k C_k) of the unknown state, in one integration of a compiled vector
+        CoefficientFunction (built once)."""
+        if self._diag_cf is None:
+            st = self.state_cf(self.gf)
+            G = material.grand_potential_density(st["I1"], st["J"], st["mu"], self._diag_mu,
+                                                 self.model)
+            parts = [st["J"]] + st["C"] + [Ck * self._phi_bnd for Ck in st["C"]] + [G]
+            self._diag_cf = (ng.CoefficientFunction(tuple(parts)) * self.w).Compile()
+        for par, value in zip(self._diag_mu, mu_bar):
+            par.Set(value)
+        # the vector form of Integrate takes an order, not dx's rules: the same rule of order
+        # self.intorder for every element type (checked against the scalar integrals)
+        v = ng.Integrate(self._diag_cf, self.mesh, order=self.intorder)
+        n = self.n_mu
+        return {"volume": v[0], "amounts": list(v[1:1 + n]),
+                "boundary_amounts": list(v[1 + n:1 + 2 * n]), "grand_potential": v[1 + 2 * n]}
+
+    @property
+    def ndof(self):
+        return self.X.ndof

@@ -1,0 +1,156 @@
+"""Linear and nonlinear solvers (docs/theory.md §8); they know nothing of gels.
+
+A linear solver factorises a matrix on a set of free dofs and solves with it:
+:class:`DirectSolver` (NGSolve's sparse direct solvers). The nonlinear solver
+(:class:`NewtonSolver`) takes a linear solver and solves R(x) = 0 for a *system* that offers
+
+- ``x``: the iterate (an NGSolve BaseVector, updated in place; the initial guess on entry),
+- ``begin_solve()`` -> the size of the residual's terms (its round-off scale),
+- ``residual(x, out)``, ``linearization(x)`` -> the assembled matrix, ``freedofs``,
+- ``free_norm(r)``, ``balance_norm(r)`` (the rows that must balance, e.g. mass rows),
+- ``update_norm(du)`` (max norm in the units of the tolerance), ``where(du=None)`` (text).
+"""
+import math
+
+from ._blas import blas_threads
+
+
+class NewtonFailure(RuntimeError):
+    """A nonlinear solve that did not converge (the caller rejects the step)."""
+
+
+class DirectSolver:
+    """A sparse direct solver of NGSolve: ``inverse`` = "umfpack" (safe for the non-symmetric
+    systems of the implicit mobility) or "sparsecholesky" (symmetric systems only: silently
+    wrong otherwise). ``blas_threads``: threads of the BLAS the factorisation calls (1:
+    fronts of gel matrices are far too small to share, see ``ngsgel._blas``)."""
+
+    def __init__(self, inverse="umfpack", blas_threads=1):
+        if inverse not in ("umfpack", "sparsecholesky", "pardiso", "mumps", "masterinverse"):
+            raise ValueError(f"inverse must be an NGSolve direct solver such as 'umfpack', "
+                             f"got {inverse!r}")
+        self.inverse, self.blas_threads = inverse, blas_threads
+        self.factorizations = 0
+        self._inv = None
+
+    def factor(self, mat, freedofs):
+        """Factorise ``mat`` on ``freedofs`` (kept until the next call)."""
+        with blas_threads(self.blas_threads):
+            self._inv = mat.Inverse(freedofs, inverse=self.inverse)
+        self.factorizations += 1
+
+    def solve(self, rhs, out):
+        """out = A⁻¹ rhs with the last factorisation."""
+        with blas_threads(self.blas_threads):
+            out.data = self._inv * rhs
+
+
+class NewtonSolver:
+    """Damped Newton (``jacobian="fresh"``: a new matrix at every iteration) or chord
+    iterations (``"reuse"``: the solve's first factorisation kept while the iterations
+    contract by 4x or more) on a nonlinear system.
+
+    Damping: the update is shortened until the state is admissible (a finite residual) and
+    ||R|| decreases — on the residual, since a saddle point (min in u, max in μ) rules out a
+    line search on an energy. Convergence (:meth:`converged`): the update, or the error left
+    after it, below ``tol`` in the system's update norm, and the balance rows below
+    ``tol`` × the residual scale; or ||R|| at its round-off floor (1e-12 of that scale).
+    """
+
+    def __init__(self, linear_solver=None, *, tol=1e-9, maxit=25, jacobian="fresh"):
+        if jacobian not in ("fresh", "reuse"):
+            raise ValueError(f"jacobian must be 'fresh' (Newton) or 'reuse' (chord iterations "
+                             f"with one factorisation per solve while they contract), got "
+                             f"{jacobian!r}")
+        self.linear = linear_solver or DirectSolver()
+        self.tol, self.maxit, self.jacobian = tol, maxit, jacobian
+        self.damped = 0            # damping halvings of the last solve
+        self._res = self._du = None
+
+    @property
+    def factorizations(self):
+        return self.linear.factorizations
+
+    def solve(self, system):
+        """Solve ``system`` for ``system.x``; returns the iterations. Raises NewtonFailure
+        (NaN, divergence, no admissible update, no convergence in ``maxit``)."""
+        if self._res is None or len(self._res) != len(system.x):
+            self._res, self._du = system.x.CreateVector(), system.x.CreateVector()
+        res, du = self._res, self._du
+        scale = system.begin_solve()
+        floor = 1e-12 * scale
+        system.residual(system.x, res)
+        rnorm = system.free_norm(res)
+        if not math.isfinite(rnorm):
+            raise NewtonFailure("residual of the initial guess is not finite: J <= 1 or a "
+                                f"negative concentration at some integration point "
+                                f"({system.where()})")
+        self.damped, dprev, refresh = 0, None, True
+        for it in range(1, self.maxit + 1):
+            if refresh:
+                self.linear.factor(system.linearization(system.x), system.freedofs)
+            self.linear.solve(res, du)
+            dmax = system.update_norm(du)
+            if not math.isfinite(dmax):
+                raise NewtonFailure(f"Newton update is not finite (iteration {it})")
+            alpha, new, noise = self._damped_update(system, du, dmax, rnorm, floor, it)
+            if noise:
+                return it
+            rnorm = new
+            theta = dmax / dprev if (alpha == 1.0 and dprev) else 1.0
+            if alpha == 1.0 and self.converged(system, res, dmax, theta, scale, floor):
+                return it
+            dprev = dmax if alpha == 1.0 else None
+            # the matrix is kept while chord iterations contract fast; a damped update or a
+            # slow contraction (θ > 1/4: more iterations than a fresh factorisation costs)
+            # refreshes it at the current iterate
+            refresh = self.jacobian != "reuse" or alpha < 1.0 or (it > 1 and theta > 0.25)
+            if dmax > 1e4:
+                raise NewtonFailure(f"Newton diverged (update {dmax:.3g} at iteration {it}; "
+                                    f"{system.where()})")
+        raise NewtonFailure(f"Newton did not converge in {self.maxit} iterations "
+                            f"(last update {dmax:.3g}, tolerance {self.tol:g}; "
+                            f"{system.where()})")
+
+    def _damped_update(self, system, du, dmax, rnorm, floor, it):
+        """x -= α du with the first α = 1, 1/2, … that gives an admissible state and a
+        decreasing ||R||. Returns (α, new ||R||, noise): ``noise`` when the full update only
+        adds round-off at the residual's floor (then the state is kept, not the update)."""
+        x, res = system.x, self._res
+        alpha = 1.0
+        for _ in range(16):
+            x.data -= alpha * du
+            system.residual(x, res)
+            new = system.free_norm(res)
+            if alpha == 1.0 and math.isfinite(new) and new > (1 - 1e-4) * rnorm and (
+                    rnorm <= floor or (dmax < 1e3 * self.tol and new < 10 * rnorm)):
+                # at the round-off floor ||R|| cannot decrease any more: the update is noise
+                # along a nearly singular direction (seen at tiny Δt on coarse meshes)
+                x.data += du
+                return alpha, new, True
+            if math.isfinite(new) and (new <= (1 - 1e-4 * alpha) * rnorm or alpha < 1e-3
+                                       or dmax * alpha < self.tol):
+                return alpha, new, False
+            x.data += alpha * du
+            alpha *= 0.5
+            self.damped += 1
+        raise NewtonFailure(f"no admissible Newton update at iteration {it} (J <= 1 or a "
+                            f"negative concentration for every damping factor; "
+                            f"{system.where(du)})")
+
+    def converged(self, system, res, dmax, theta, scale, floor):
+        """The update dmax, or the error left after it, is below ``tol``, and the balance rows
+        are below ``tol`` × scale.
+
+        Full Newton steps converge quadratically, |du_{k+1}| ≈ K |du_k|² with
+        K = |du_k|/|du_{k−1}|², so the error left is ≈ θ²|du_k|, θ = |du_k|/|du_{k−1}|; once
+        θ < 0.1 shows that regime, the bound is θ²|du_k| (or the linear θ/(1 − θ)|du_k|, if
+        smaller). Chord iterations converge linearly: θ/(1 − θ)|du_k| once θ < 1/2.
+        The mass rows must also balance: at large Δt their residual is ~ Δt L/h² times the μ
+        error left, and every unbalanced row is an amount created or lost."""
+        if self.jacobian == "reuse":
+            left = dmax * theta / (1 - theta) if theta < 0.5 else math.inf
+        else:
+            left = dmax * min(theta / (1 - theta), theta * theta) if theta < 0.1 else math.inf
+        return (dmax < self.tol or left < self.tol) and \
+            system.balance_norm(res) <= max(self.tol * scale, floor)
