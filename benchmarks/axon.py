@@ -1,7 +1,10 @@
 """Issue 5 (axon benchmark, paper Sec. 5.1, Figs. 3–4): convergence study behind the presets.
 
-Run:  /opt/venv/bin/python benchmarks/axon.py [--quick]
-Writes benchmarks/axon.md (the tables of what was measured) next to this file.
+Run:  /opt/venv/bin/python benchmarks/axon.py [--quick] [--smoke] [--only ABCDEF] [--out DIR]
+Writes benchmarks/axon.md (the tables of what was measured) next to this file (a full run
+only; ``--out DIR``: DIR/axon.md instead). ``--smoke``: the --quick sections with every run
+shrunk to a coarse mesh and t <= 0.01 (the code paths only; the numbers mean nothing), into
+a temporary folder unless ``--out`` is given.
 
 A. the radial FD reference against itself (cells, rtol, first step);
 B. the 2D FEM on the plain quarter_disk mesh (no boundary layers): the first step;
@@ -30,10 +33,13 @@ import numpy as np
 from _report import LINES, out, table   # noqa: E402  (benchmarks/ is on sys.path)
 
 HERE = pathlib.Path(__file__).resolve().parent
+from ngsgel.observers import Timed           # noqa: E402
 from ngsgel.scenes import axon as ax          # noqa: E402
 import ngsolve                                 # noqa: E402
 
 S = ax.SCENE
+SMOKE = False       # --smoke: every run shrunk (see shrink)
+SMOKE_T = 1e-2      # --smoke: the end time of every run
 FD_PAPER = {"fd_cells": 200, "fd_rtol": 1e-6}
 M1 = {"maxh": 0.3, "boundary_maxh": 0.2, "layers": 4, "layer0": 0.004, "layer_growth": 2.0}
 M2 = {"maxh": 0.15, "boundary_maxh": 0.15, "layers": 6, "layer0": 0.002, "layer_growth": 1.6}
@@ -41,8 +47,24 @@ M2a = dict(M2, boundary_maxh=0.1)
 M3 = {"maxh": 0.1, "boundary_maxh": 0.05, "layers": 8, "layer0": 0.001, "layer_growth": 1.5}
 
 
+def shrink(p):
+    """--smoke: the run of settings ``p`` on a coarse mesh, to t = SMOKE_T (numbers
+    meaningless)."""
+    return dict(p, maxh=max(p["maxh"], 0.4), boundary_maxh=max(p["boundary_maxh"], 0.3),
+                layers=min(p["layers"], 2), n_radial=min(p["n_radial"], 10),
+                t_end=min(p["t_end"], SMOKE_T), fd_cells=min(p["fd_cells"], 20),
+                fd_rtol=max(p["fd_rtol"], 1e-4))
 
 
+def sample_times(t_last, n):
+    """0 and ``n`` log-spaced times from 1e-6 to ``t_last`` (SMOKE_T at most with --smoke)."""
+    t_last = min(t_last, SMOKE_T) if SMOKE else t_last
+    return np.concatenate([[0.0], np.logspace(-6, np.log10(t_last), n)])
+
+
+def reference(p, t):
+    """The FD reference of settings ``p`` at the times ``t`` (coarse with --smoke)."""
+    return S.reference(shrink(p) if SMOKE else p, t)
 
 
 def load():
@@ -50,18 +72,20 @@ def load():
         return " ".join(f.read().split()[:3])
 
 
-def fem(over, cross=True, t_out=None):
+def fem(over, cross=True, land_at=None):
     """One FEM run (paper preset + ``over``) and its comparison with the paper FD."""
     p = S.resolve("paper", dict(over, cross_diffusion=cross, figures=False))
+    if SMOKE:
+        p = shrink(p)
     w, c = time.perf_counter(), time.process_time()
-    sim = S.simulate(p, t_out=t_out)
+    sim = S.simulate(p, land_at=land_at)
     w, c = time.perf_counter() - w, time.process_time() - c
     t, lam = sim.series("t"), sim.series("stretch")
-    fd = S.reference(dict(p, **FD_PAPER), t)
+    fd = reference(dict(p, **FD_PAPER), t)
     rel = np.abs(lam - fd.stretch) / fd.stretch
     i = int(np.argmax(rel))
-    st = sim.stepper.stats
-    return {"p": p, "sim": sim, "t": t, "ne": sim.mesh.ne, "ndof": sim.problem.ndof,
+    st = sim.stats
+    return {"p": p, "sim": sim, "t": t, "ne": sim.mesh.ne, "ndof": sim.forms.ndof,
             "steps": st.accepted, "rej": st.rejected_error + st.rejected_newton,
             "newton": st.newton_iterations, "wall": w, "cpu": c, "max": rel[i], "t_max": t[i],
             "first": rel[1], "late": rel[t >= 1e-3].max(), "t_end": t[-1],
@@ -87,7 +111,7 @@ FEM_HEAD = ["run", "elements", "ndof", "steps (rejected)", "Newton its", "wall s
 def section_a(quick):
     out("## A. FD reference against itself")
     out()
-    t = np.concatenate([[0.0], np.logspace(-6, np.log10(900.0), 241)])
+    t = sample_times(900.0, 241)
     p = S.resolve("paper")
     cfgs = [(100, 1e-5, 1e-6), (200, 1e-6, 1e-6), (200, 1e-7, 1e-6), (200, 1e-7, 1e-8),
             (400, 1e-7, 1e-6)]
@@ -96,7 +120,7 @@ def section_a(quick):
     res = {}
     for n, rtol, fs in cfgs:
         w, c = time.perf_counter(), time.process_time()
-        r = S.reference(dict(p, fd_cells=n, fd_rtol=rtol, dt0=fs), t)
+        r = reference(dict(p, fd_cells=n, fd_rtol=rtol, dt0=fs), t)
         res[(n, rtol, fs)] = (r, time.perf_counter() - w, time.process_time() - c)
     best = res[cfgs[-1]][0]
     rows, diff = [], {}
@@ -217,32 +241,44 @@ def section_d(quick, cpu_2d=None):
     return keep
 
 
+class Profiles(Timed):
+    """A table row per time of ``times`` (the steps land on them): J and the true Na+
+    concentration at the radii ``radii``, the nominal one at the first."""
+
+    def __init__(self, times, radii, label, rows):
+        super().__init__(times, land=True)
+        self.radii, self.label, self.rows = radii, label, rows
+
+    def act(self, sim):
+        st, mM = sim.fields, sim.model.scales.conc_to_mM
+        pts = [sim.mesh(r) for r in self.radii]
+        self.rows.append([self.label, f"{sim.t:g}"]
+                         + [f"{st['J'](q):.3f}" for q in pts]
+                         + [f"{mM(st['c'][1](q)):.2f}" for q in pts]
+                         + [f"{mM(st['C'][1](pts[0])):.2f}"])
+
+
 def profiles():
     """J and the true Na+ concentration along the radius (1D radial FEM, paper preset)."""
     from ngsgel.simulation import Simulation
     from ngsgel.protocol import Protocol
     R = (0.0, 0.5, 0.9)
     T = (1.0, 10.0, 36.0, 100.0, 200.0)
+    if SMOKE:
+        T = (1e-3, SMOKE_T)
     rows = []
     for cross in (True, False):
         p = S.resolve("paper", {"model": "radial", "cross_diffusion": cross})
+        if SMOKE:
+            p = shrink(p)
         model = ax.axon_model(cross_diffusion=cross)
         before, after = ax.axon_baths()
         mesh, kin, bcs, _, _ = S.mesh(p)
         with ax.single_blas_thread():
             sim = Simulation(mesh, model, kin, bcs, Protocol.step(before, after),
-                             rtol=p["rtol"], dt0=p["dt0"])
-            st = sim.problem.state_cf(sim.problem.gf)
-            mM = model.scales.conc_to_mM
-
-            def snap(s, t):
-                if t in T:
-                    pts = [mesh(r) for r in R]
-                    rows.append(["with" if cross else "without", f"{t:g}"]
-                                + [f"{st['J'](q):.3f}" for q in pts]
-                                + [f"{mM(st['c'][1](q)):.2f}" for q in pts]
-                                + [f"{mM(st['C'][1](pts[0])):.2f}"])
-            sim.run(max(T), t_out=T, on_output=snap)
+                             rtol=p["rtol"], dt0=p["dt0"],
+                             observers=[Profiles(T, R, "with" if cross else "without", rows)])
+            sim.run(max(T))
     eq0 = ax.solve_equilibrium(model, before, "plane_strain")
     eq1 = ax.solve_equilibrium(model, after, "plane_strain")
     return rows, eq0, eq1, model
@@ -297,7 +333,7 @@ def section_e(quick, keep_c, keep_d):
     out("## E. Fig. 4: centre Na+ and Cl− with and without cross-diffusion")
     out()
     p = S.resolve("paper")
-    t = np.concatenate([[0.0], np.logspace(-6, 4, 801)])
+    t = sample_times(1e4, 801)
     fds = [(200, 1e-7), (400, 1e-7)] if not quick else [(100, 1e-5), (200, 1e-6)]
     ext = {}
     for cross in (True, False):
@@ -306,7 +342,7 @@ def section_e(quick, keep_c, keep_d):
         out()
         rows = []
         for n, rtol in fds:
-            r = S.reference(dict(p, fd_cells=n, fd_rtol=rtol, cross_diffusion=cross), t)
+            r = reference(dict(p, fd_cells=n, fd_rtol=rtol, cross_diffusion=cross), t)
             rows.append([f"FD {n} cells, rtol {rtol:g}"] + centre(r.t, r.C_center_mM, cross))
             ext[(cross, "FD")] = ax.extremum(r.t, r.C_center_mM["Na"], "max" if cross else "min")
         radial = [(60, 1e-3), (120, 1e-4), (240, 1e-5)] if not quick else [(30, 3e-3)]
@@ -347,46 +383,66 @@ def section_f(quick):
             ("paper", ["--set", "model=radial"])]
     if quick:
         runs = runs[:2]
+    smoke = []
+    if SMOKE:     # the settings of shrink
+        for k, v in shrink(S.resolve("fast")).items():
+            if k in ("maxh", "boundary_maxh", "layers", "n_radial", "t_end", "fd_cells",
+                     "fd_rtol"):
+                smoke += ["--set", f"{k}={v}"]
     rows = []
     for preset, extra in runs:
         with tempfile.TemporaryDirectory() as d:
             la = load()
-            w = time.perf_counter()
+            w, c0 = time.perf_counter(), os.times()
             r = subprocess.run([sys.executable, "-m", "ngsgel", "run", "axon", "--preset", preset,
-                                "--no-vtk", "--quiet", "--out", d] + extra,
+                                "--no-vtk", "--quiet", "--out", d] + extra + smoke,
                                capture_output=True, text=True)
-            w = time.perf_counter() - w
+            w, c1 = time.perf_counter() - w, os.times()
+            cpu = (c1.children_user + c1.children_system) - (c0.children_user +
+                                                             c0.children_system)
             if r.returncode:
                 out(f"FAILED {preset} {extra}: {r.stderr.strip()}")
                 continue
-            s = json.load(open(os.path.join(d, "summary.json")))
+            with open(os.path.join(d, "summary.json")) as f:
+                s = json.load(f)
         f4 = s["fig4"]
         rows.append([preset + (" " + " ".join(extra[1:]) if extra else ""),
-                     s["mesh"]["elements"], s["steps_accepted"], f"{s['fem_wall_s']:.1f}",
-                     f"{s['fd_wall_s']:.1f}", f"{s['wall_total_s']:.1f}",
-                     f"{s['cpu_total_s']:.1f}", f"{w:.1f}", la, e(s["fd_fem_max_rel_diff"]),
+                     s["mesh"]["elements"], s["steps_accepted"], f"{s['wall_s']:.1f}",
+                     f"{s['cpu_s']:.1f}", f"{w:.1f}", f"{cpu:.1f}", la,
+                     e(s["fd_fem_max_rel_diff"]),
                      f"{s['stretch_initial']:.6f}", f"{s['stretch_final']:.6f}",
                      f"{s['C_Na_center_peak']:.3f} / {s['C_Cl_center_peak']:.2f}",
                      (f"{f4['no_cross']['fem']['C_Na_center_min']:.3f}"
                       if "no_cross" in f4 else "–")])
-    table(["preset", "elements", "steps", "FEM wall s (cross run)", "FD wall s", "scene wall s",
-           "scene CPU s", "process wall s", "load avg before", "fd_fem_max_rel_diff",
+    table(["preset", "elements", "steps", "FEM wall s (cross run)", "FEM CPU s (cross run)",
+           "process wall s", "process CPU s", "load avg before", "fd_fem_max_rel_diff",
            "stretch t=0", "stretch end", "Na / Cl peak mM", "Na dip (no cross) mM"], rows)
-    out("The scene's wall and CPU time include the second FEM run without cross-diffusion "
-        "(Fig. 4; not in `fast`) and both FD solves; 'FEM wall' is the run with cross-"
-        "diffusion alone, the issue's benchmark number.")
+    out("The process's wall and CPU time include the start of the interpreter, the second "
+        "FEM run without cross-diffusion (Fig. 4; not in `fast`), both FD solves and the "
+        "figures; 'FEM wall' is the run with cross-diffusion alone, the issue's benchmark "
+        "number.")
     out()
 
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--quick", action="store_true", help="fewer, coarser runs (smoke test)")
+    ap.add_argument("--quick", action="store_true", help="fewer, coarser runs (only printed)")
+    ap.add_argument("--smoke", action="store_true", help="--quick with every run shrunk to a "
+                    "coarse mesh and t <= 0.01: the code paths only, into a temporary folder")
     ap.add_argument("--only", default="ABCDEF")
+    ap.add_argument("--out", help="folder of axon.md (default: benchmarks/; with --smoke a "
+                    "temporary folder, where the smoke run writes its axon.md)")
     args = ap.parse_args()
+    global SMOKE
+    if args.smoke:
+        SMOKE, args.quick = True, True
+    folder = pathlib.Path(args.out or (tempfile.mkdtemp(prefix="axon_smoke_") if args.smoke
+                                       else HERE))
     t0 = time.perf_counter()
     out("# Axon benchmark (issue 5): convergence of the FEM against the FD reference")
     out()
-    out(f"Generated by `benchmarks/axon.py{' --quick' if args.quick else ''}` (ngsolve "
+    flag = " --smoke" if SMOKE else " --quick" if args.quick else ""
+    out(f"Generated by `benchmarks/axon.py{flag}` (ngsolve "
         f"{ngsolve.__version__}, {os.cpu_count()} cores, load average at start {load()}: "
         "other jobs shared the machine, so wall times are inflated; CPU times are the "
         "process's own). Dimensionless units: t = D1 t / R0², stretch = r(R0)/R0. "
@@ -409,8 +465,10 @@ def main():
     if "F" in args.only:
         section_f(args.quick)
     out(f"Total study time {time.perf_counter() - t0:.0f} s; load average at end {load()}.")
-    if not args.quick and args.only == "ABCDEF":      # partial runs only print
-        (HERE / "axon.md").write_text("\n".join(LINES) + "\n")
+    if SMOKE or (not args.quick and args.only == "ABCDEF"):   # partial runs only print
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / "axon.md").write_text("\n".join(LINES) + "\n")
+        print(f"written {folder / 'axon.md'}")
 
 
 if __name__ == "__main__":

@@ -1,9 +1,13 @@
 """Issue 7 (beam bending, paper Sec. 5.4, Figs. 11–12): Fig. 12 and the convergence behind the
 presets.
 
-Run:  /opt/venv/bin/python benchmarks/beam.py [--quick] [--no-3d] [--workers 2]
+Run:  /opt/venv/bin/python benchmarks/beam.py [--quick] [--no-3d] [--workers 2] [--smoke]
+      [--out DIR]
 Writes benchmarks/beam.md (tables of what was measured) next to this file, and the curves
-(CSV), Fig. 12a/12b and the 3D comparison (PNG) into benchmarks/results/beam/.
+(CSV), Fig. 12a/12b and the 3D comparison (PNG) into benchmarks/results/beam/ (``--out DIR``:
+DIR/beam.md and DIR/results/beam/). ``--smoke``: the --quick sections (or those of --d1e-2,
+--only-3d) with every run shrunk to a few cells and t <= 0.1 (the code paths only; the numbers
+mean nothing), into a temporary folder unless ``--out`` is given.
 
 A. mesh convergence (plane strain, d = 1e-3, 0.2 M → 0.24 M): cells across the width, their
    grading (the first cell sets the size of the first step's discretisation bump), cells
@@ -36,13 +40,18 @@ import numpy as np
 from _report import LINES, out, table   # noqa: E402  (benchmarks/ is on sys.path)
 
 HERE = pathlib.Path(__file__).resolve().parent
-RES = HERE / "results" / "beam"
+OUT = HERE                          # where the .md files go (--out)
+RES = OUT / "results" / "beam"
 from ngsgel.scenes import beam as bm          # noqa: E402
 
 S = bm.SCENE
 # finer than the paper preset (ny 80, grading 1000, nz 5) in ny and in time; nz 5 (nz 5 -> 10
 # moves u2_min at d = 1e-2 by 0.3 %, beam_d1e-2.md A5)
 FINE = {"ny": 120, "grading": 1000.0, "nz": 5, "rtol": 3e-4, "atol_u": 3e-5, "atol_mu": 3e-4}
+# --smoke: every run on a few cells to t = 0.1 (the code paths only); set by main, passed to
+# the workers with each job
+SMOKE = None
+SMOKE_RUN = {"ny": 4, "grading": 100.0, "nz": 2, "nx": 1, "t_end": 0.1}
 
 
 def load():
@@ -50,23 +59,26 @@ def load():
         return " ".join(f.read().split()[:3])
 
 
-def case(over, preset="paper"):
-    """One run (preset + ``over``): the curve and its numbers."""
-    p = S.resolve(preset, dict(over, figures=False, n_vtk=0))
+def case(over, preset="paper", smoke=None):
+    """One run (preset + ``over``, then ``smoke``: the shrunk run of --smoke): the curve and
+    its numbers."""
+    p = S.resolve(preset, dict(over, figures=False, n_vtk=0, **(smoke or SMOKE or {})))
     w, c = time.perf_counter(), time.process_time()
     sim = S.simulate(p)
     w, c = time.perf_counter() - w, time.process_time() - c
     t, u = sim.series("t"), sim.series("u2_over_W")
     r = S.numbers(t, u, p["sign_floor"])
-    st = sim.stepper.stats
-    r.update({"over": over, "ne": sim.mesh.ne, "ndof": sim.problem.ndof, "steps": st.accepted,
+    st = sim.stats
+    r.update({"over": over, "ne": sim.mesh.ne, "ndof": sim.forms.ndof, "steps": st.accepted,
               "rej": st.rejected_error + st.rejected_newton, "newton": st.newton_iterations,
-              "wall": w, "cpu": c, "first": float(u[1]), "settled": sim.tracker.settled(sim),
+              "wall": w, "cpu": c, "first": float(u[1]),
+              "settled": bool(sim.stop_condition(sim)),
               "min_u_all": float(u.min()), "t": t.tolist(), "u": u.tolist()})
     return r
 
 
 def run_all(jobs, workers):
+    jobs = [tuple(j) + (SMOKE,) for j in jobs]     # spawned workers do not see main's SMOKE
     if workers > 1 and len(jobs) > 1:
         with get_context("spawn").Pool(workers) as pool:
             return pool.starmap(case, jobs, chunksize=1)
@@ -132,11 +144,24 @@ def main():
     ap.add_argument("--d1e-2", dest="d1e2", action="store_true", help="the d = 1e-2 "
                     "convergence study only (into beam_d1e-2.md)")
     ap.add_argument("--rerun", action="store_true", help="with --d1e-2: ignore cached runs")
+    ap.add_argument("--smoke", action="store_true", help="every run shrunk to a few cells and "
+                    "t <= 0.1: the code paths only, into a temporary folder")
+    ap.add_argument("--out", help="folder of the .md files and results/beam/ (default: "
+                    "benchmarks/; with --smoke a temporary folder)")
     args = ap.parse_args()
+    global OUT, RES, D12_CACHE, SMOKE
+    if args.smoke:
+        SMOKE = SMOKE_RUN
+    if args.out or args.smoke:
+        OUT = pathlib.Path(args.out or tempfile.mkdtemp(prefix="beam_smoke_"))
+        RES = OUT / "results" / "beam"
+        D12_CACHE = RES / "d1e-2_runs.jsonl"
     RES.mkdir(parents=True, exist_ok=True)
     if args.d1e2:
+        if SMOKE:       # the left bend at d = 1e-2 needs t ~ 1 on the smoke mesh
+            SMOKE = dict(SMOKE_RUN, t_end=1.0)
         study_d1e2(args.rerun)
-        (HERE / "beam_d1e-2.md").write_text("\n".join(LINES) + "\n")
+        write(OUT / "beam_d1e-2.md")
         return
     out("# Benchmark 4: beam bending reversed by cross-diffusion (issue 7)")
     out()
@@ -150,7 +175,7 @@ def main():
     base = {"d": 1e-3, "c_ion": 200.0}
     if args.only_3d:
         section_3d(args, base, load_curves("fig12a"))
-        (HERE / "beam_3d.md").write_text("\n".join(LINES) + "\n")
+        write(OUT / "beam_3d.md")
         return
     if not args.quick:
         out("## A. Mesh (plane strain, d = 1e-3, 0.2 M → 0.24 M, paper tolerances)")
@@ -242,8 +267,12 @@ def main():
     if not args.no_3d:
         section_3d(args, base, {lab: r for lab, (r, _) in by.items()})
     section_cli()
-    name = "beam_quick.md" if args.quick else "beam.md"
-    (HERE / name).write_text("\n".join(LINES) + "\n")
+    write(OUT / ("beam_quick.md" if args.quick else "beam.md"))
+
+
+def write(path):
+    path.write_text("\n".join(LINES) + "\n")
+    print(f"written {path}")
 
 
 def load_curves(name):
@@ -274,10 +303,11 @@ def section_3d(args, base, ps_curves):
           ["plane strain", "3d", "3d, no cross-diffusion", "plane strain, no cross-diffusion"],
           "d = 1e-3, 0.2 M → 0.24 M: 3D vs plane strain")
     save_curves("fig12_3d", res, [lab for lab, _ in d3])
-    out(f"3D / plane strain at d = 1e-3: u2_min {res[0]['u2_min'] / ps['u2_min']:.3f}, "
-        f"u2_max {res[0]['u2_max'] / ps['u2_max']:.3f}, t_min "
-        f"{res[0]['t_u2_min'] / ps['t_u2_min']:.3f}, t_max "
-        f"{res[0]['t_u2_max'] / ps['t_u2_max']:.3f}. Figure: `results/beam/fig12_3d.png`.")
+    q = {k: res[0][k] / ps[k] if ps[k] else float("nan")     # nan: no such extremum
+         for k in ("u2_min", "u2_max", "t_u2_min", "t_u2_max")}
+    out(f"3D / plane strain at d = 1e-3: u2_min {q['u2_min']:.3f}, u2_max {q['u2_max']:.3f}, "
+        f"t_min {q['t_u2_min']:.3f}, t_max {q['t_u2_max']:.3f}. Figure: "
+        "`results/beam/fig12_3d.png`.")
     out()
 
 
@@ -285,12 +315,13 @@ def section_cli():
     out("## E. `ngsgel run beam` as a user runs it (one at a time)")
     out()
     rows = []
+    smoke = [a for k, v in (SMOKE or {}).items() for a in ("--set", f"{k}={v}")]
     for preset in ("fast", "paper"):
         with tempfile.TemporaryDirectory() as tmp:
             w, c0 = time.perf_counter(), os.times()
             r = subprocess.run([sys.executable, "-m", "ngsgel", "run", "beam", "--preset",
-                                preset, "--quiet", "--out", tmp], cwd=tmp, capture_output=True,
-                               text=True)
+                                preset, "--quiet", "--out", tmp] + smoke, cwd=tmp,
+                               capture_output=True, text=True)
             w = time.perf_counter() - w
             c1 = os.times()
             cpu = (c1.children_user + c1.children_system) - (c0.children_user +
@@ -300,7 +331,7 @@ def section_cli():
                 continue
             with open(os.path.join(tmp, "summary.json")) as f:
                 s = json.load(f)
-            rows.append([preset, f"{w:.1f}", f"{cpu:.1f}", f"{s['fem_wall_s']:.1f}",
+            rows.append([preset, f"{w:.1f}", f"{cpu:.1f}", f"{s['wall_s']:.1f}",
                          s["steps_accepted"], s["signs"], g(s["u2_min"]), g(s["u2_max"]),
                          s.get("no_cross", {}).get("signs", "–"), load()])
     table(["preset", "wall s (total)", "CPU s", "FEM wall s (main run)", "steps", "signs",
@@ -362,7 +393,10 @@ D12_FAMILIES = {
 
 
 def d12_key(spec, over=None):
-    return json.dumps(dict(spec, **(over or {})), sort_keys=True)
+    key = dict(spec, **(over or {}))
+    if SMOKE:           # shrunk runs never pass for the study's own in a shared cache
+        key["smoke"] = SMOKE
+    return json.dumps(key, sort_keys=True)
 
 
 def d12_cached(rerun):
@@ -412,7 +446,7 @@ def richardson(h, u):
 
 
 def pct(a, b):
-    return f"{100 * (a - b) / abs(b):+.2f}"
+    return f"{100 * (a - b) / abs(b):+.2f}" if b else "–"
 
 
 def study_d1e2(rerun):

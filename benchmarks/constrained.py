@@ -1,8 +1,11 @@
 """Benchmark 3 (issue 4): 1D constrained swelling — accuracy, cost, convergence, phase diagram.
 
-Run:  /opt/venv/bin/python benchmarks/constrained.py [--sections a,b,...] [--quick]
+Run:  /opt/venv/bin/python benchmarks/constrained.py [--sections a,b,...] [--quick] [--out DIR]
 Writes benchmarks/constrained.md (the tables) and benchmarks/results/constrained/
-(phase.csv, phase.png, phase_summary.json, fem_vs_reference.png, cached reference curves).
+(phase.csv, phase.png, phase_summary.json, fem_vs_reference.png, cached reference curves);
+``--out DIR``: DIR/constrained.md and DIR/results/constrained/ instead. ``--smoke``: every
+section's code path with every run shrunk to a few cells and a short time (the numbers mean
+nothing), into a temporary folder unless ``--out`` is given (~1 min).
 
 Sections (default: all): preset, space, equilibrium, convergence, reference, phase, threed.
 Times are measured on the machine that runs the script: CPU = process time of the run, wall =
@@ -15,6 +18,7 @@ import argparse
 import math
 import os
 import pathlib
+import tempfile
 import time
 
 import numpy as np
@@ -22,22 +26,27 @@ import numpy as np
 from _report import LINES, out, table   # noqa: E402  (benchmarks/ is on sys.path)
 
 HERE = pathlib.Path(__file__).resolve().parent
-RES = HERE / "results" / "constrained"
+OUT = HERE                          # where constrained.md goes (--out)
+RES = OUT / "results" / "constrained"
 
 from ngsgel.equilibrium import solve_equilibrium                    # noqa: E402
 from ngsgel.geometries import interval_nodes                        # noqa: E402
-from ngsgel.inputs import salt_bath                                 # noqa: E402
+from ngsgel.forms import GelForms                                   # noqa: E402
+from ngsgel.inputs import salt_bath, table1_model                   # noqa: E402
 from ngsgel.kinematics import Confined1D                            # noqa: E402
 from ngsgel.reference import solve_confined1d                       # noqa: E402
 from ngsgel.scenes import constrained as sc                         # noqa: E402
 
 SCENE = sc.SCENE
 REPEAT = 3
+SMOKE = False       # --smoke: every run shrunk (code paths only, see shrink)
 
 
-
-
-
+def shrink(p):
+    """--smoke: the run of settings ``p`` on a few cells, to t = 1 at most, on a coarse
+    tetrahedral column (its numbers mean nothing)."""
+    return dict(p, n_cells=min(p["n_cells"], 8), t_end=min(p["t_end"], 1.0),
+                maxh=max(p["maxh"], 0.5), top_maxh=max(p["top_maxh"], 0.25))
 
 def pct(x, digits=3):
     return f"{100 * x:.{digits}f} %"
@@ -46,6 +55,8 @@ def pct(x, digits=3):
 # ---------------------------------------------------------------------------------------
 # reference curves (cached) and the error measure
 def reference(c=200.0, d=1e-2, cross=True, n=400, rtol=1e-7, t_end=1e7):
+    if SMOKE:
+        n, rtol, t_end = min(n, 20), max(rtol, 1e-4), min(t_end, 1.0)
     os.makedirs(RES / "cache", exist_ok=True)
     f = RES / "cache" / f"ref_{c:g}_{d:g}_{int(cross)}_{n}_{rtol:g}_{t_end:g}.npz"
     if f.exists():
@@ -54,7 +65,7 @@ def reference(c=200.0, d=1e-2, cross=True, n=400, rtol=1e-7, t_end=1e7):
     decades = math.log10(t_end) + 9
     tt = np.concatenate([[0.0], np.logspace(-9, math.log10(t_end), int(60 * decades) + 1)])
     c0 = time.process_time()
-    r = solve_confined1d(sc.model_for(d, cross), salt_bath(c), salt_bath(3 * c), n_cells=n,
+    r = solve_confined1d(table1_model(d, cross), salt_bath(c), salt_bath(3 * c), n_cells=n,
                          rtol=rtol, t_out=tt, t_end=t_end)
     cpu = time.process_time() - c0
     np.savez(f, t=r.t, u=r.u_top, uinf=r.u_inf, cpu=cpu)
@@ -86,12 +97,14 @@ def error_by_decade(t, u, ref, lo=-8, hi=6):
 
 def fem(params, repeat=1, **kw):
     """Run ``SCENE.simulate``; returns a dict with the curve and the costs."""
+    if SMOKE:
+        params = shrink(params)
     best = None
     for _ in range(repeat):
         t0, c0 = time.perf_counter(), time.process_time()
         sim, u_inf, lz0 = SCENE.simulate(params, **kw)
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-        st = sim.stepper.stats
+        st = sim.stats
         r = {"t": sim.series("t"), "u": sim.series("u_top"), "u_inf": u_inf, "lz0": lz0,
              "wall": wall, "cpu": cpu, "steps": st.accepted, "newton": st.newton_iterations,
              "rejected": st.rejected_error + st.rejected_newton, "sim": sim}
@@ -147,7 +160,7 @@ def section_preset(quick):
         p = paper(**over)
         kw = {}
         if extra.get("t_out_vtk"):    # as found: every run landed on 12 VTK output times
-            kw = {"t_out": list(np.logspace(-6, 5, 12)), "stop_when": "equilibrium"}
+            kw = {"land_at": list(np.logspace(-6, 5, 12)), "stop_when": "equilibrium"}
         r = fem(p, repeat=REPEAT, **kw)
         e, te = error(r["t"], r["u"], ref)
         abs_u = f"{p['atol_u_rel']:g} abs(u_inf)" if p["atol_u_rel"] > 0 else f"{p['atol_u']:g}"
@@ -163,21 +176,20 @@ def section_preset(quick):
     # what the per-step diagnostics of Simulation cost (proposed option, measured by patch)
     p = paper()
     base = fem(p, repeat=REPEAT)
-    from ngsgel import simulation as simmod
-    orig_sv, orig_inflow = simmod.Simulation.standard_values, None
-    simmod.Simulation.standard_values = lambda self: {}
-    from ngsgel import fem as femmod
-    orig_inflow = femmod.GelProblem.boundary_inflow
-    femmod.GelProblem.boundary_inflow = lambda self: [0.0] * self.n_mu
+    from ngsgel.simulation import Simulation
+    orig_sv, orig_inflow = Simulation.standard_values, GelForms.boundary_inflow
+    Simulation.standard_values = lambda self, diagnostics=None: {}
+    GelForms.boundary_inflow = lambda self: [0.0] * self.n_mu
     try:
         lean = fem(p, repeat=REPEAT)
     finally:
-        simmod.Simulation.standard_values = orig_sv
-        femmod.GelProblem.boundary_inflow = orig_inflow
+        Simulation.standard_values = orig_sv
+        GelForms.boundary_inflow = orig_inflow
     out(f"Per-step diagnostics: the paper preset takes {base['cpu']:.2f} s CPU ({base['wall']:.2f} "
-        f"s wall); without Simulation.standard_values and boundary_inflow (volume, amounts, "
-        f"inflow, grand potential: series.csv columns the scene does not need; patched out "
-        f"here, not in ngsgel) {lean['cpu']:.2f} s CPU ({lean['wall']:.2f} s wall), same curve "
+        f"s wall); without Simulation.standard_values and GelForms.boundary_inflow (volume, "
+        f"amounts, inflow, grand potential: series.csv columns the scene does not need; "
+        f"patched out here, not in ngsgel; the grand potential of the stepper's energy check "
+        f"is still computed) {lean['cpu']:.2f} s CPU ({lean['wall']:.2f} s wall), same curve "
         f"(max |Δu| {np.abs(lean['u'] - base['u']).max():.1e}).")
     out()
 
@@ -208,14 +220,14 @@ def section_space(quick):
 
 
 def section_equilibrium(quick):
-    out("## 2. Homogeneous states (THEORY.md §8)")
+    out("## 2. Homogeneous states (docs/theory.md §8)")
     out()
-    m = sc.model_for(1e-2)
+    m = table1_model(1e-2)
     rows = []
     for c, quoted in ((10.0, 6.850), (100.0, 4.679), (300.0, 4.072)):
         lam = solve_equilibrium(m, salt_bath(c), Confined1D(2.0)).stretches[2]
         rows.append([f"{c:g}", f"{quoted:.3f}", f"{lam:.6f}", f"{(lam - quoted) / quoted:+.1e}"])
-    table(["c_ion [mM]", "λz0 THEORY.md", "λz0 scene", "relative difference"], rows)
+    table(["c_ion [mM]", "λz0 docs/theory.md", "λz0 scene", "relative difference"], rows)
     r = fem(paper(t_end=1e6), stop_when=None)
     r2 = fem(paper())
     out(f"u∞ (200 → 600 mM) = λz∞ − λz0 = {r['u_inf']:.8f} from the equilibrium solver. FEM "
@@ -328,8 +340,9 @@ def section_reference(quick):
     fine = reference()
     r = fem(SCENE.resolve("fast"))
     c0 = time.process_time()
-    cheap = solve_confined1d(sc.model_for(1e-2), salt_bath(200.0), salt_bath(600.0),
-                             n_cells=100, rtol=1e-5, t_out=r["t"], t_end=float(r["t"][-1]))
+    cheap = solve_confined1d(table1_model(1e-2), salt_bath(200.0), salt_bath(600.0),
+                             n_cells=20 if SMOKE else 100, rtol=1e-4 if SMOKE else 1e-5,
+                             t_out=r["t"], t_end=float(r["t"][-1]))
     cpu = time.process_time() - c0
     e_fast = error(r["t"], r["u"], fine)[0]
     e_cheap = error(r["t"], cheap.u_top, fine)[0]
@@ -345,6 +358,9 @@ def section_phase(quick):
     out("## 4. Phase diagram (Fig. 10), 8 salts × 6 d × {with, without cross-diffusion}")
     out()
     n_salt, n_d = (8, 6) if not quick else (3, 2)
+    over = None
+    if SMOKE:
+        n_salt, n_d, over = 2, 1, {"n_cells": 8, "t_end": 1.0}
     res = {}
     for name, preset, early in (("diagram (fast preset), early stop", "fast", True),
                                 ("fast preset, full runs", "fast", False),
@@ -352,7 +368,7 @@ def section_phase(quick):
         if quick and preset == "paper":
             continue
         o = RES if (preset == "fast" and early) else None
-        rows, summ = sc.phase_diagram(o, preset, None, n_salt=n_salt, n_d=n_d, workers=2,
+        rows, summ = sc.phase_diagram(o, preset, over, n_salt=n_salt, n_d=n_d, workers=2,
                                       early_stop=early)
         res[name] = (rows, summ)
     key = lambda r: (round(r["c_ion_mM"], 6), round(r["d"], 9), r["cross_diffusion"])  # noqa
@@ -407,7 +423,7 @@ def section_threed(quick):
         b = fem(paper(n_cells=n, model="3d"))
         same = len(a["t"]) == len(b["t"])
         du = np.abs(a["u"] - b["u"]).max() / abs(a["u_inf"]) if same else float("nan")
-        ndof = (a["sim"].problem.ndof, b["sim"].problem.ndof)
+        ndof = (a["sim"].forms.ndof, b["sim"].forms.ndof)
         rows.append([n, f"{ndof[0]} / {ndof[1]}", f"{a['steps']} / {b['steps']}",
                      f"{a['newton']} / {b['newton']}", f"{a['cpu']:.2f}", f"{b['cpu']:.1f}",
                      f"{b['cpu'] / a['cpu']:.0f}", f"{du:.1e}"])
@@ -423,30 +439,30 @@ def section_threed(quick):
 def section_tets(quick):
     out("## 5b. 3D column of netgen tetrahedra (``mesh3d=tets``): short runs")
     out()
-    t_out = [1e-4, 1e-3]
+    land_at = [1e-4, 1e-3]
     cases = [(0.25, 0.06, 1e-4), (0.25, 0.06, 1e-8), (0.25, 0.03, 1e-4)]
     if quick:
         cases = cases[:1]
     rows = []
     for maxh, top, dt0 in cases:
-        p1 = paper(t_end=t_out[-1], dt0=dt0)
-        one = fem(p1, t_out=t_out)
-        p = paper(t_end=t_out[-1], dt0=dt0, model="3d", mesh3d="tets", maxh=maxh, top_maxh=top)
+        p1 = paper(t_end=land_at[-1], dt0=dt0)
+        one = fem(p1, land_at=land_at)
+        p = paper(t_end=land_at[-1], dt0=dt0, model="3d", mesh3d="tets", maxh=maxh, top_maxh=top)
         try:
-            r = fem(p, t_out=t_out)
+            r = fem(p, land_at=land_at)
         except Exception as err:       # report what fails
             rows.append([maxh, top, f"{dt0:g}", "–", "–", "–", f"failed: {err}"[:200], "", ""])
             continue
         vals = []
-        for t in t_out:
+        for t in land_at:
             a = r["u"][int(np.argmin(abs(r["t"] - t)))]
             b = one["u"][int(np.argmin(abs(one["t"] - t)))]
             vals.append(f"{a:+.4f} / {b:+.5f}")
-        rows.append([maxh, top, f"{dt0:g}", r["sim"].mesh.ne, r["sim"].problem.ndof,
-                     r["steps"], f"{r['newton']} ({r['sim'].stepper.stats.rejected_newton} "
+        rows.append([maxh, top, f"{dt0:g}", r["sim"].mesh.ne, r["sim"].forms.ndof,
+                     r["steps"], f"{r['newton']} ({r['sim'].stats.rejected_newton} "
                      "rejected)", f"{r['cpu'] / r['steps']:.1f}"] + vals)
     table(["maxh", "top_maxh", "dt0", "tets", "ndof", "steps", "Newton its", "CPU/step [s]"] +
-          [f"u_top tets / 1d at t = {t:g}" for t in t_out], rows)
+          [f"u_top tets / 1d at t = {t:g}" for t in land_at], rows)
     out("Nothing fails (Newton converges, no rejected step), but the result is wrong from the "
         "first step on: the top moves at once by −(0.8–1.1) × top_maxh, i.e. 6.6 % and 18 % "
         "of |u∞|, and stays there (1D has the same O(h) first-step response of an unresolved "
@@ -489,7 +505,7 @@ def section_notes(quick):
         "`geometries.column` (left/right = X walls, front/back = Y walls; "
         "`MakeStructured3DMesh` calls the X walls back/front); (3) the first-step response "
         "of an unresolved boundary layer (§1b, §5b) is O(h_top) — a lumped (nodal-quadrature) "
-        "storage term is the usual cure and worth a test in fem.py.")
+        "storage term is the usual cure and worth a test in forms.py.")
     out()
 
 
@@ -506,8 +522,18 @@ SECTIONS = {"notes": section_notes, "preset": section_preset, "space": section_s
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sections", default=",".join(ORDER))
-    ap.add_argument("--quick", action="store_true", help="a few cases of each (smoke test)")
+    ap.add_argument("--quick", action="store_true", help="a few cases of each")
+    ap.add_argument("--smoke", action="store_true", help="--quick with every run shrunk to a "
+                    "few cells and t <= 1: the code paths only, into a temporary folder")
+    ap.add_argument("--out", help="folder of constrained.md and results/constrained/ "
+                    "(default: benchmarks/; with --smoke a temporary folder)")
     args = ap.parse_args()
+    global OUT, RES, SMOKE, REPEAT
+    if args.smoke:
+        SMOKE, REPEAT, args.quick = True, 1, True
+    if args.out or args.smoke:
+        OUT = pathlib.Path(args.out or tempfile.mkdtemp(prefix="constrained_smoke_"))
+        RES = OUT / "results" / "constrained"
     import ngsolve
     t0 = time.perf_counter()
     os.makedirs(RES / "sections", exist_ok=True)
@@ -516,7 +542,7 @@ def main():
         load = os.getloadavg()[0]
         SECTIONS[name](args.quick)
         out(f"(section {name}: {time.perf_counter() - s0:.0f} s wall, load average at its "
-            f"start {load:.1f}{', --quick' if args.quick else ''}; "
+            f"start {load:.1f}{', --smoke' if SMOKE else ', --quick' if args.quick else ''}; "
             f"{time.strftime('%Y-%m-%d %H:%M')})")
         out()
         _section_path(name).write_text("\n".join(LINES[l0:]) + "\n")
@@ -527,8 +553,8 @@ def main():
             "t in L0²/D1, u_top in L0 (free-end displacement from the initial equilibrium). "
             "Sections in the order of the issue's deliverables.", ""]
     body = [_section_path(n).read_text() for n in ORDER if _section_path(n).exists()]
-    (HERE / "constrained.md").write_text("\n".join(head) + "\n" + "\n".join(body))
-    print(f"total {time.perf_counter() - t0:.0f} s")
+    (OUT / "constrained.md").write_text("\n".join(head) + "\n" + "\n".join(body))
+    print(f"total {time.perf_counter() - t0:.0f} s; written {OUT / 'constrained.md'}")
 
 
 if __name__ == "__main__":

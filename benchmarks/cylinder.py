@@ -1,8 +1,11 @@
 """Issue 6 (cylinder benchmark, paper Sec. 5.2, Figs. 5–7): the studies behind the presets.
 
-Run:  /opt/venv/bin/python benchmarks/cylinder.py [--skip-3d] [--quick]
+Run:  /opt/venv/bin/python benchmarks/cylinder.py [--skip-3d] [--quick] [--smoke] [--out DIR]
 Writes benchmarks/cylinder.md (tables of what was measured), CSV and PNG into
-benchmarks/results/cylinder/.
+benchmarks/results/cylinder/ (``--out DIR``: DIR/cylinder.md and DIR/results/cylinder/).
+``--smoke``: every section with every run shrunk to the fast preset's mesh and under an hour
+of baths (the code paths only; the numbers mean nothing), into a temporary folder unless
+``--out`` is given; with ``--only-3d`` or ``--only-default`` those sections.
 
 A. mesh (axisymmetric): one 24 h bath at 0.2 M + 1 h back at 0.05 M, each mesh against the
    finest (error = max_t |V − V_ref| / V_ref on the reference's steps);
@@ -19,6 +22,7 @@ import argparse
 import os
 import pathlib
 import sys
+import tempfile
 import time
 
 import numpy as np
@@ -26,12 +30,19 @@ import numpy as np
 from _report import LINES, out, table, e   # noqa: E402  (benchmarks/ is on sys.path)
 
 HERE = pathlib.Path(__file__).resolve().parent
-RESULTS = HERE / "results" / "cylinder"
+OUT = HERE                          # where the .md files go (--out)
+RESULTS = OUT / "results" / "cylinder"
 from ngsgel import solve_equilibrium, salt_bath   # noqa: E402
 from ngsgel.scenes import cylinder as cy           # noqa: E402
 import ngsolve                                     # noqa: E402
 
 S = cy.SCENE
+# --smoke: every run on the fast preset's mesh (one sector in 3d), baths of minutes
+SMOKE = None
+SMOKE_RUN = {"hours_high": 0.05, "hours_low": 0.05, "dt0_s": 3.0, "maxh": 1.2,
+             "boundary_maxh": 0.5, "layers": 4, "layer0": 0.004, "layer_growth": 2.5,
+             "layer_max": 0.125, "sectors_3d": 1, "maxh_3d": 1.2, "boundary_maxh_3d": 0.6,
+             "layers_3d": 2}
 STUDY = {"cycles": 1, "hours_high": 24.0, "hours_low": 1.0}
 MESHES = {   # name: settings (axisymmetric); "ref" is the reference of study A
     "coarse": {"maxh": 1.2, "boundary_maxh": 0.5, "layers": 4, "layer_growth": 2.5},
@@ -50,12 +61,12 @@ def load():
 
 
 def run(over, kind="axisymmetric", preset="paper"):
-    p = S.resolve(preset, over)
+    p = S.resolve(preset, dict(over, **(SMOKE or {})))
     w, c = time.perf_counter(), time.process_time()
     sim = S.simulate(p, kind, snapshots=over.get("cycles", p["cycles"]) >= 1)
     w, c = time.perf_counter() - w, time.process_time() - c
-    st = sim.stepper.stats
-    return {"p": p, "sim": sim, "wall": w, "cpu": c, "ndof": sim.problem.ndof,
+    st = sim.stats
+    return {"p": p, "sim": sim, "wall": w, "cpu": c, "ndof": sim.forms.ndof,
             "ne": sim.mesh.ne, "steps": st.accepted, "its": st.newton_iterations,
             "rejected": st.rejected_error + st.rejected_newton,
             "t": sim.series("t_h"), "V": sim.series("volume_ratio")}
@@ -94,6 +105,8 @@ def time_within(r, target, start, t0, frac=0.01):
     t, V = r["t"], r["V"]
     seg = (t >= t0) & (t <= t0 + 5000.0)
     far = np.nonzero(seg & (np.abs(V - target) > frac * abs(target - start)))[0]
+    if len(far) and far[-1] + 1 >= len(t):
+        return float("nan")         # not within frac by the end of the run
     return float(t[far[-1] + 1] - t0) if len(far) else 0.0
 
 
@@ -130,13 +143,25 @@ def main():
                     help="section C only, into cylinder_default.md")
     ap.add_argument("--only-3d", action="store_true",
                     help="the 3D model against the axisymmetric one, into cylinder_3d.md")
+    ap.add_argument("--smoke", action="store_true", help="every run shrunk (fast mesh, baths "
+                    "of minutes): the code paths only, into a temporary folder")
+    ap.add_argument("--out", help="folder of the .md files and results/cylinder/ (default: "
+                    "benchmarks/; with --smoke a temporary folder)")
     a = ap.parse_args()
+    global OUT, RESULTS, SMOKE
+    if a.smoke:     # the 3d study: baths of seconds (its 3d runs still take ~2 min in all)
+        SMOKE = dict(SMOKE_RUN, hours_high=0.003, hours_low=0.003) if a.only_3d else SMOKE_RUN
+    if a.out or a.smoke:
+        OUT = pathlib.Path(a.out or tempfile.mkdtemp(prefix="cylinder_smoke_"))
+        RESULTS = OUT / "results" / "cylinder"
+    OUT.mkdir(parents=True, exist_ok=True)
     if a.only_3d:
         return main_3d()
     out("# Benchmark 2: cylinder under cyclic ionic strength — measured")
     out()
     out(f"NGSolve {ngsolve.__version__}, {os.cpu_count()} cores; load average at start {load()}. "
-        f"Regenerate: `/opt/venv/bin/python benchmarks/cylinder.py`.")
+        f"Regenerate: `/opt/venv/bin/python benchmarks/cylinder.py`."
+        + (" **--smoke: every run shrunk, the numbers mean nothing.**" if SMOKE else ""))
     out()
     model = S.model(S.resolve())
     J_low = solve_equilibrium(model, salt_bath(50.0)).J
@@ -146,7 +171,8 @@ def main():
 
     if a.only_default:
         section_default(J_low, J_high)
-        (HERE / "cylinder_default.md").write_text("\n".join(LINES) + "\n")
+        (OUT / "cylinder_default.md").write_text("\n".join(LINES) + "\n")
+        print(f"written {OUT / 'cylinder_default.md'}")
         return
     out("## A. Mesh (axisymmetric), 24 h at 0.2 M then 1 h at 0.05 M")
     out()
@@ -200,11 +226,12 @@ def main():
     save_csv("cycles", allruns)
     plot("cycles", allruns, "Fig. 7: two cycles")
     out(f"Load average at the end: {load()}.")
-    (HERE / "cylinder.md").write_text("\n".join(LINES) + "\n")
+    (OUT / "cylinder.md").write_text("\n".join(LINES) + "\n")
+    print(f"written {OUT / 'cylinder.md'}")
 
 
 def row3d(k, r):
-    return [k, r["ne"], r["ndof"], r["steps"], r["its"], r["sim"].problem.factorizations,
+    return [k, r["ne"], r["ndof"], r["steps"], r["its"], r["sim"].factorizations,
             f"{r['wall']:.1f}", f"{r['cpu']:.1f}"]
 
 
@@ -269,7 +296,8 @@ def main_3d():
     out()
     save_csv("sectors", runs)
     out(f"Load average at the end: {load()}.")
-    (HERE / "cylinder_3d.md").write_text("\n".join(LINES) + "\n")
+    (OUT / "cylinder_3d.md").write_text("\n".join(LINES) + "\n")
+    print(f"written {OUT / 'cylinder_3d.md'}")
 
 
 if __name__ == "__main__":

@@ -14,29 +14,30 @@ import numpy as np
 
 from _report import LINES, out, table   # noqa: E402  (benchmarks/ is on sys.path)
 
-from ngsgel import fit, table1_gel      # noqa: E402
+from ngsgel import calibration, table1_gel      # noqa: E402
+from ngsgel.inputs import TABLE1_D1             # noqa: E402
 
 HERE = pathlib.Path(__file__).resolve().parent
 TRUE = table1_gel()
 NAMES = ("N_Omega", "chi", "C_f_mM")
 SALTS = np.logspace(0.0, 3.0, 12)
-START = fit.make_gel({"N_Omega": 5e-3, "chi": 0.4, "C_f_mM": 500.0})
-D_TRUE = {"D1": 4.69e-8, "D_ion": 5e-10}
-D_START = {"D1": 1.5 * 4.69e-8, "D_ion": 0.6 * 5e-10}
+START = calibration.make_gel({"N_Omega": 5e-3, "chi": 0.4, "C_f_mM": 500.0})
+D_TRUE = {"D1": TABLE1_D1, "D_ion": 5e-10}
+D_START = {"D1": 1.5 * TABLE1_D1, "D_ion": 0.6 * 5e-10}
 
 
 def equilibrium_section():
     out("## 1. Equilibrium: NΩ, χ, C_f from J(I), 12 salts 1 mM – 1 M")
     out("Start NΩ = 5e-3, χ = 0.4, C_f = 500 mM (the grid start then picks the best of 28).")
     out()
-    J0 = fit.equilibrium_J(SALTS, TRUE)
+    J0 = calibration.equilibrium_J(SALTS, TRUE)
     rows = []
     for noise, seed in ((0.0, 0), (0.02, 0), (0.02, 1), (0.02, 2)):
         J = J0 * (1 + noise * np.random.default_rng(seed).standard_normal(len(SALTS)))
         walls = []
         for _ in range(5):
             t0 = time.perf_counter()
-            r = fit.fit_equilibrium(SALTS, J, NAMES, START)
+            r = calibration.fit_equilibrium(SALTS, J, NAMES, START)
             walls.append(time.perf_counter() - t0)
         cells = []
         for n in NAMES:
@@ -54,13 +55,13 @@ def equilibrium_section():
 
 
 def kinetic_fit(scene, settings, noise, seed=0, n_t=49):
-    truth = fit.VolumeHistory(scene, "fast", settings)
+    truth = calibration.VolumeHistory(scene, "fast", settings)
     th, V = truth({})
     t = np.linspace(0.0, th[-1], n_t)
     Vd = np.interp(t, th, V) * (1 + noise * np.random.default_rng(seed).standard_normal(n_t))
-    forward = fit.VolumeHistory(scene, "fast", {**settings, **D_START})
+    forward = calibration.VolumeHistory(scene, "fast", {**settings, **D_START})
     t0 = time.perf_counter()
-    r = fit.fit_kinetics(t, Vd, forward)
+    r = calibration.fit_kinetics(t, Vd, forward)
     return r, time.perf_counter() - t0, truth.wall
 
 
@@ -71,13 +72,13 @@ def kinetics_section(cylinder=True):
     cases = [("sphere", {}, 0.0), ("sphere", {}, 0.002), ("sphere", {}, 0.005),
              ("sphere", {}, 0.02)]
     if cylinder:
-        cases += [("cylinder", fit.COARSE["cylinder"], 0.0),
-                  ("cylinder", fit.COARSE["cylinder"], 0.005)]
+        cases += [("cylinder", calibration.COARSE["cylinder"], 0.0),
+                  ("cylinder", calibration.COARSE["cylinder"], 0.005)]
     rows = []
     for scene, settings, noise in cases:
         try:
             r, wall, one = kinetic_fit(scene, settings, noise)
-        except fit.NotIdentifiable as err:
+        except calibration.NotIdentifiable as err:
             rows.append([scene, f"{100 * noise:g} %", str(err), "", "", "", ""])
             continue
         cells = [f"{r[n]['value'] / D_TRUE[n] - 1:+.2%} ± {r[n]['stderr'] / r[n]['value']:.2%}"
@@ -87,9 +88,9 @@ def kinetics_section(cylinder=True):
                      f"{wall:.0f} (one run {one:.1f})"])
     table(["forward model", "noise", "D1 error ± rel. stderr", "D_ion error ± rel. stderr",
            "corr", "forward runs", "wall s"], rows)
-    out("cylinder = the axisymmetric scene at `ngsgel.fit.COARSE` (the default forward model of "
-        f"`ngsgel fit kinetics`): {fit.COARSE['cylinder']}. sphere = `ngsgel.fit.SPHERE`, "
-        "fast preset (20 cells, grading 20, rtol 3e-3).")
+    out("cylinder = the axisymmetric scene at `ngsgel.calibration.COARSE` (the default forward "
+        f"model of `ngsgel fit kinetics`): {calibration.COARSE['cylinder']}. sphere = "
+        "`ngsgel.scenes.sphere.SCENE`, fast preset (20 cells, grading 20, rtol 3e-3).")
     out()
 
 

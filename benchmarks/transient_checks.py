@@ -1,17 +1,17 @@
 """Acceptance checks of issue 3 (transient solver) at higher resolution than tests/test_transient.py.
 
-Run:  /opt/venv/bin/python benchmarks/transient_checks.py [--quick]
-Writes benchmarks/transient_checks.md (tables of what was measured) next to this file.
+Run:  /opt/venv/bin/python benchmarks/transient_checks.py [--quick] [--smoke] [--out DIR]
+Writes benchmarks/transient_checks.md (tables of what was measured) next to this file
+(``--out DIR``: DIR/transient_checks.md). ``--smoke``: every check on coarse meshes, short
+runs and few steps (the code paths only; the numbers mean nothing), into a temporary folder
+unless ``--out`` is given.
 
 The checks are the same as in tests/test_transient.py (whose helpers are imported), with finer
-meshes, tighter tolerances and longer runs.  Where a check exposes a defect of ngsgel, the
-table gives the number of the code as it is and, marked "with proposed fix", the number
-obtained when the fix proposed in the verification report is applied by a monkeypatch in
-this script (ngsgel itself is not changed).
+meshes, tighter tolerances and longer runs. (The fix of the predictor that these checks once
+measured by a monkeypatch, "with proposed fix", has landed in the stepper.)
 """
 import argparse
 import math
-import os
 import pathlib
 import sys
 import tempfile
@@ -29,82 +29,87 @@ import ngsgel as g                                              # noqa: E402
 from ngsgel.equilibrium import solve_equilibrium                # noqa: E402
 from ngsgel.geometries import interval, quarter_disk            # noqa: E402
 from ngsgel.kinematics import Confined1D                        # noqa: E402
+from ngsgel.observers import Observer                           # noqa: E402
 from ngsgel.protocol import Protocol                            # noqa: E402
 from ngsgel.reference import analytic                           # noqa: E402
 from ngsgel.simulation import Simulation, SimulationError       # noqa: E402
 import test_transient as tt                                     # noqa: E402
 
 LF = tt.LF
+SMOKE = False       # --smoke: coarse meshes, short runs (see span, column, disk)
 
 
+def span(t_end):
+    """The end time of a run (at most 1 with --smoke)."""
+    return min(t_end, 1.0) if SMOKE else t_end
 
 
+def column(n=20, grading=100.0):
+    """The column of n cells (at most 10 with --smoke)."""
+    return interval(1.0, min(n, 10) if SMOKE else n, grading)
 
 
-
-
-# ---------------------------------------------------------------------------------------
-# proposed fixes, applied by monkeypatch (for the "with proposed fix" columns only)
-def patch_predictor_dirichlet(sim):
-    """Fix 1: after the prediction, restore the non-free dofs (fixed displacements, the
-    gauge pin) from the last accepted state; set_bath then sets the permeable μ dofs."""
-    p = sim.problem
-    nonfree = np.array([i for i in range(p.X.ndof) if not p.freedofs[i]], int)
-    ad = sim.stepper.p
-    orig = ad.set_boundary
-
-    def set_boundary(t):
-        x = p.gf.vec.FV().NumPy()
-        x[nonfree] = p.gf_old.vec.FV().NumPy()[nonfree]
-        orig(t)
-    ad.set_boundary = set_boundary
+def disk(maxh=0.3, boundary_maxh=0.15):
+    """The quarter disk (coarse with --smoke)."""
+    if SMOKE:
+        maxh, boundary_maxh = max(maxh, 0.5), max(boundary_maxh, 0.4)
+    return quarter_disk(1.0, maxh=maxh, boundary_maxh=boundary_maxh)
 
 
 def disk_fine():
-    return quarter_disk(1.0, maxh=0.2, boundary_maxh=0.05)
+    return disk(0.2, 0.05)
 
 
 def column_fine():
-    return interval(1.0, 60, 1000.0)
+    return column(60, 1000.0)
 
 
 # ---------------------------------------------------------------------------------------
+class Deviation(Observer):
+    """Largest departure of the state from the one at the start: per block (gauge-free), and
+    raw in the ion potentials from the bath's values."""
+    key = "deviation"
+
+    def __init__(self):
+        self.max = {"u": 0.0, "mu1": 0.0, "ion": 0.0, "raw": 0.0}
+
+    def start(self, sim, resumed=False):
+        self.x0 = sim.forms.gf.vec.CreateVector()
+        self.x0.data = sim.forms.gf.vec
+        self.mu_bar = sim.bath_mu_at(0.0)        # the bath after the change at t = 0
+
+    def accepted(self, sim):
+        p, dev, mu_bar = sim.forms, self.max, self.mu_bar
+        d = self.x0.CreateVector()
+        d.data = p.gf.vec - self.x0
+        norms = p.block_norms(d)
+        dev["u"] = max(dev["u"], norms[0])
+        dev["mu1"] = max(dev["mu1"], norms[1])
+        dev["ion"] = max([dev["ion"]] + norms[2:])
+        v = p.gf.vec.FV().NumPy()
+        for k in range(1, p.n_mu):
+            r = p.X.Range(1 + k)
+            dev["raw"] = max(dev["raw"], float(np.abs(v[r.start:r.stop] - mu_bar[k]).max()))
+
+
 def check_stay_put():
     out("## 1. Started at equilibrium: stays put (bath 200 mM → 200 mM, t = 0 … 1e6)")
     out()
     rows = []
     for case in ("1d", "plane_strain"):
-        for fix in (False,):          # the predictor fix has landed in the stepper
-            model = tt.ionic_model()
-            if case == "1d":
-                mesh, kin, bcs = column_fine(), Confined1D(LF), tt.BCS_1D
-            else:
-                mesh, kin, bcs = disk_fine(), "plane_strain", tt.BCS_DISK
-            sim = Simulation(mesh, model, kin, bcs,
-                             Protocol.step(g.salt_bath(200), g.salt_bath(200)), dt0=1e-8)
-            if fix:
-                patch_predictor_dirichlet(sim)
-            p = sim.problem
-            x0 = p.gf.vec.CreateVector()
-            x0.data = p.gf.vec
-            mu_bar = sim.bath_mu_after(0.0)
-            dev = {"u": 0.0, "mu1": 0.0, "ion": 0.0, "raw": 0.0}
-
-            def probe(s):
-                d = x0.CreateVector()
-                d.data = p.gf.vec - x0
-                v = p.gf.vec.FV().NumPy()
-                dev["u"] = max(dev["u"], p.block_norm(d, 0))
-                dev["mu1"] = max(dev["mu1"], p.block_norm(d, 1))
-                dev["ion"] = max(dev["ion"], max(p.block_norm(d, k) for k in range(2, 1 + p.n_mu)))
-                for k in range(1, p.n_mu):
-                    r = p.X.Range(1 + k)
-                    dev["raw"] = max(dev["raw"], float(np.abs(v[r.start:r.stop] - mu_bar[k]).max()))
-                return 0.0
-            sim.probes["_dev"] = probe
-            sim.run(1e6)
-            rows.append([case + (" (with proposed fix 1)" if fix else ""), len(sim.rows) - 1,
-                         e(dev["u"]), e(dev["mu1"]), e(dev["ion"]), e(dev["raw"])])
+        model = tt.ionic_model()
+        if case == "1d":
+            mesh, kin, bcs = column_fine(), Confined1D(LF), tt.BCS_1D
+        else:
+            mesh, kin, bcs = disk_fine(), "plane_strain", tt.BCS_DISK
+        dev = Deviation()
+        sim = Simulation(mesh, model, kin, bcs,
+                         Protocol.step(g.salt_bath(200), g.salt_bath(200)), dt0=1e-8,
+                         observers=[dev])
+        sim.run(span(1e6))
+        d = dev.max
+        rows.append([case, len(sim.rows) - 1, e(d["u"]), e(d["mu1"]), e(d["ion"]),
+                     e(d["raw"])])
     table(["case", "steps", "max‖u−u0‖∞", "max|μ1−μ̄1|", "max|μ_ion−μ̄| gauge-free",
            "max|μ_ion−μ̄| raw"], rows)
     out("Meshes: column 60 cells graded 1000; quarter disk maxh 0.2 / 0.05 on the arc. "
@@ -121,6 +126,7 @@ def check_conservation():
     rows = []
     for case, t_end in (("1d", 1e5), ("plane_strain", 100.0), ("axisymmetric", 100.0)):
         model = tt.ionic_model()
+        t_end = span(t_end)
         if case == "1d":
             sim = Simulation(column_fine(), model, Confined1D(LF), tt.BCS_1D,
                              Protocol.step(g.salt_bath(200), g.salt_bath(600)), dt0=1e-8)
@@ -142,13 +148,15 @@ def check_conservation():
 
     rows = []
     for case in ("1d", "plane_strain", "axisymmetric"):
-        s2, A, moved = tt._closed_box(case, tt.neutral_model(), tt.neutral_baths(50.0))
+        s2, A, moved = tt._closed_box(case, tt.neutral_model(), tt.neutral_baths(50.0),
+                                      t_end=span(100.0))
         Acol = s2.series("amount_solvent")
         rows.append([f"neutral gel, {case}", e(moved),
                      e(np.abs(Acol - Acol[0]).max() / abs(Acol[0])),
                      e((np.abs(A - A[0]).max(axis=0) / np.abs(A[0])).max())])
     for case in ("1d", "plane_strain"):
-        s2, A, moved = tt._closed_box(case, tt.ionic_model(), (g.salt_bath(200), g.salt_bath(250)))
+        s2, A, moved = tt._closed_box(case, tt.ionic_model(),
+                                      (g.salt_bath(200), g.salt_bath(250)), t_end=span(100.0))
         Acol = np.array([s2.series(f"amount_{n}") for n in ["solvent", "Na", "Cl"]]).T
         rows.append([f"Table 1 gel + NaCl, {case}", e(moved),
                      e((np.abs(Acol - Acol[0]).max(axis=0) / np.abs(Acol[0])).max()),
@@ -168,18 +176,17 @@ def check_dissipation():
     rows = []
     for case in ("1d", "plane_strain", "axisymmetric"):
         for order in (1, 2):
-            for rtol in (1e-3, 1e-4):
+            for rtol in ((1e-3, 1e-4) if not SMOKE else (1e-3,)):
                 model = tt.ionic_model()
                 if case == "1d":
                     sim = Simulation(column_fine(), model, Confined1D(LF), tt.BCS_1D,
                                      Protocol.step(g.salt_bath(200), g.salt_bath(600)),
-                                     dt0=1e-8, rtol=rtol)
+                                     dt0=1e-8, rtol=rtol, max_order=order)
                 else:
                     sim = Simulation(disk_fine(), model, case, tt.BCS_DISK,
                                      Protocol.step(g.salt_bath(200), g.salt_bath(250)),
-                                     dt0=1e-6, rtol=rtol)
-                sim.stepper.max_order = order
-                sim.run(1e5)
+                                     dt0=1e-6, rtol=rtol, max_order=order)
+                sim.run(span(1e5))
                 G = sim.series("grand_potential")
                 dG = np.diff(G)
                 rise = dG.max() / np.abs(G).max()
@@ -200,31 +207,28 @@ def check_long_time():
     out()
     rows = []
     model = tt.ionic_model()
-    for fix in (False,):
-        b0, b1 = g.salt_bath(200), g.salt_bath(600)
-        sim = Simulation(column_fine(), model, Confined1D(LF), tt.BCS_1D, Protocol.step(b0, b1),
-                         probes={"u_top": tt.u_top}, dt0=1e-8)
-        if fix:
-            patch_predictor_dirichlet(sim)
-        sim.run(1e6)
-        e0 = solve_equilibrium(model, b0, Confined1D(LF))
-        e1 = solve_equilibrium(model, b1, Confined1D(LF))
-        u = sim.series("u_top")
-        p = sim.problem
-        err_mu = max(float(np.abs(p.gf.components[1 + k].vec.FV().NumPy() - e1.mu[k]).max())
-                     for k in range(p.n_mu))
-        rows.append(["1d, 200→600 mM" + (" (with proposed fix 1)" if fix else ""),
-                     f"u_top − (λz∞ − 1) = {e(u[-1] - (e1.free_stretch - 1))} "
-                     f"(/ change: {e((u[-1] - (e1.free_stretch - 1)) / (e1.free_stretch - e0.free_stretch))})",
-                     e(sim.series('volume')[-1] / e1.J - 1), e(err_mu)])
+    b0, b1 = g.salt_bath(200), g.salt_bath(600)
+    sim = Simulation(column_fine(), model, Confined1D(LF), tt.BCS_1D, Protocol.step(b0, b1),
+                     probes={"u_top": tt.u_top}, dt0=1e-8)
+    sim.run(span(1e6))
+    e0 = solve_equilibrium(model, b0, Confined1D(LF))
+    e1 = solve_equilibrium(model, b1, Confined1D(LF))
+    u = sim.series("u_top")
+    p = sim.forms
+    err_mu = max(float(np.abs(p.gf.components[1 + k].vec.FV().NumPy() - e1.mu[k]).max())
+                 for k in range(p.n_mu))
+    rows.append(["1d, 200→600 mM",
+                 f"u_top − (λz∞ − 1) = {e(u[-1] - (e1.free_stretch - 1))} "
+                 f"(/ change: {e((u[-1] - (e1.free_stretch - 1)) / (e1.free_stretch - e0.free_stretch))})",
+                 e(sim.series('volume')[-1] / e1.J - 1), e(err_mu)])
     for case in ("plane_strain", "axisymmetric"):
         b0, b1 = g.salt_bath(200), g.salt_bath(250)
         mesh = disk_fine()
         sim = Simulation(mesh, model, case, tt.BCS_DISK, Protocol.step(b0, b1), dt0=1e-6)
-        sim.run(1e6)
+        sim.run(span(1e6))
         e1 = solve_equilibrium(model, b1, case)
-        dry = ng.Integrate(sim.problem.w, mesh)
-        p = sim.problem
+        p = sim.forms
+        dry = ng.Integrate(p.w, mesh)
         err_mu = max(float(np.abs(p.gf.components[1 + k].vec.FV().NumPy() - e1.mu[k]).max())
                      for k in range(p.n_mu))
         rows.append([f"{case}, 200→250 mM", "–",
@@ -246,21 +250,24 @@ def check_convergence(quick):
     rows = []
     cases = [
         ("neutral column, 20 cells (grading 10), IS 0 → 20 mM", tt.neutral_model(),
-         tt.neutral_baths(20.0), lambda: interval(1.0, 20, 10.0), Confined1D(LF), tt.BCS_1D,
+         tt.neutral_baths(20.0), lambda: column(20, 10.0), Confined1D(LF), tt.BCS_1D,
          5.0, 80.0),
         ("Table 1 column, 20 cells (grading 100), 200 → 600 mM", tt.ionic_model(),
-         (g.salt_bath(200), g.salt_bath(600)), lambda: interval(1.0, 20, 100.0), Confined1D(LF),
+         (g.salt_bath(200), g.salt_bath(600)), lambda: column(20, 100.0), Confined1D(LF),
          tt.BCS_1D, 1.0, 101.0),
         ("Table 1 disk, plane strain, maxh 0.3/0.15, 200 → 250 mM", tt.ionic_model(),
-         (g.salt_bath(200), g.salt_bath(250)), lambda: tt.disk(), "plane_strain", tt.BCS_DISK,
+         (g.salt_bath(200), g.salt_bath(250)), lambda: disk(), "plane_strain", tt.BCS_DISK,
          0.1, 10.1),
     ]
-    Ns = [4, 8, 16, 32, 64]
+    Ns, n_ref = ([4, 8, 16, 32, 64], 1024) if not SMOKE else ([2, 4], 8)
     for label, model, baths, mesh, kin, bcs, t1, T in cases:
-        sim = Simulation(mesh(), model, kin, bcs, Protocol.step(*baths), rtol=1e-6,
-                         atol_u=1e-10, atol_mu=1e-10, dt0=1e-8, newton_tol=1e-12)
-        errs = tt.time_convergence(sim, t1, T, Ns, 1024)
-        names = sim.problem.field_names
+        mesh = mesh()               # one mesh: the runs hand their states over
+
+        def make(protocol, **kw):
+            return Simulation(mesh, model, kin, bcs, protocol, rtol=1e-6, atol_u=1e-10,
+                              atol_mu=1e-10, dt0=1e-8, newton_tol=1e-12, **kw)
+        errs = tt.time_convergence(make, baths, t1, T, Ns, n_ref)
+        names = ["u", "mu_solvent"] + [f"mu_{n}" for n in model.names]
         for order, err in errs.items():
             rows.append([label, f"[{t1:g}, {T:g}]", "BE" if order == 1 else "BDF2"]
                         + [" ".join(e(v, 1) for v in err[:, 0])]
@@ -277,8 +284,12 @@ def check_convergence(quick):
              ("Table 1 column, 200 → 600 mM, T = 100, Δt = 1", tt.ionic_model(),
               (g.salt_bath(200), g.salt_bath(600)), 100.0, 100,
               [8, 16, 32, 64, 128] if not quick else [8, 16, 32])]
+    n_ref = 1024 if not quick else 256
+    if SMOKE:
+        specs = [(label, model, baths, T, 4, [4, 8]) for label, model, baths, T, N, ns in specs]
+        n_ref = 16
     for label, model, baths, T, N, ns in specs:
-        err = tt.space_convergence(model, baths, T, N, ns, 1024 if not quick else 256)
+        err = tt.space_convergence(model, baths, T, N, ns, n_ref)
         names = ["u", "mu_solvent"] + [f"mu_{n}" for n in model.names] + ["u_top"]
         rows.append([label, " ".join(str(n) for n in ns),
                      "; ".join(f"{n} " + " ".join(e(v, 1) for v in err[:, k])
@@ -300,11 +311,12 @@ def check_neutral(quick):
     out()
     model = tt.neutral_model()
     rows = []
-    for c in (0.5, 1.0, 2.0, 5.0):
+    for c in ((0.5, 1.0, 2.0, 5.0) if not SMOKE else (5.0,)):
         b0, b1 = tt.neutral_baths(c)
-        sim = Simulation(interval(1.0, 80, 1000.0), model, Confined1D(LF), tt.BCS_1D,
-                         Protocol.step(b0, b1), probes={"u_top": tt.u_top}, rtol=1e-5,
-                         atol_u=1e-10, atol_mu=1e-10, dt0=1e-8)
+        sim = Simulation(column(80, 1000.0), model, Confined1D(LF), tt.BCS_1D,
+                         Protocol.step(b0, b1), probes={"u_top": tt.u_top},
+                         rtol=1e-5 if not SMOKE else 1e-2, atol_u=1e-10, atol_mu=1e-10,
+                         dt0=1e-8)
         e0 = solve_equilibrium(model, b0, Confined1D(LF))
         e1 = solve_equilibrium(model, b1, Confined1D(LF))
         D = analytic.confined_diffusivity(model, e1.free_stretch, LF)
@@ -336,17 +348,20 @@ def check_neutral(quick):
     if quick:
         hs = [(0.4, 0.2, 2), (0.2, 0.1, 2)]
     tau = sp.tau_exact
+    rtol, dt_max = 1e-5, tau / 100
+    if SMOKE:
+        hs, rtol, dt_max = [(0.5, 0.4, 2)], 1e-2, tau / 4
     for maxh, bh, intorder in hs:
         mesh = quarter_disk(1.0, maxh=maxh, boundary_maxh=bh)
         sim = Simulation(mesh, model, "axisymmetric",
                          {"outer": "permeable", "xsym": "fix_y", "ysym": "fix_x"},
-                         Protocol.step(b0, b1), rtol=1e-5, atol_u=1e-10, atol_mu=1e-10,
-                         dt0=1e-6, dt_max=tau / 100, intorder=intorder)
+                         Protocol.step(b0, b1), rtol=rtol, atol_u=1e-10, atol_mu=1e-10,
+                         dt0=1e-6, dt_max=dt_max, intorder=intorder)
         t0 = time.perf_counter()
         sim.run(8 * tau)
         wall = time.perf_counter() - t0
         t, V = sim.series("t"), sim.series("volume")
-        dev = V - e1.J * ng.Integrate(sim.problem.w, mesh)
+        dev = V - e1.J * ng.Integrate(sim.forms.w, mesh)
         sel = (t > 3 * tau) & (t <= 8 * tau)
         rate = -np.polyfit(t[sel], np.log(np.abs(dev[sel])), 1)[0]
         rows.append([f"{maxh:g} / {bh:g}, intorder {intorder}", mesh.ne, len(t) - 1, f"{rate:.6g}",
@@ -368,12 +383,10 @@ def check_failures():
     rows = []
     for mode in ("fixed_dt_newton_maxit_1", "dt_min_too_large"):
         d = tempfile.mkdtemp()
-        kw = dict(fixed_dt=1.0) if mode.startswith("fixed") else dict(dt0=1e-2, dt_min=1e-2,
-                                                                       rtol=1e-6)
-        sim = Simulation(tt.column(), tt.ionic_model(), Confined1D(LF), tt.BCS_1D,
+        kw = dict(fixed_dt=1.0, newton_maxit=1) if mode.startswith("fixed") else \
+            dict(dt0=1e-2, dt_min=1e-2, rtol=1e-6)
+        sim = Simulation(column(), tt.ionic_model(), Confined1D(LF), tt.BCS_1D,
                          Protocol.step(g.salt_bath(200), g.salt_bath(600), t=5.0), out=d, **kw)
-        if mode.startswith("fixed"):
-            sim.problem.newton_maxit = 1
         try:
             sim.run(20.0)
             msg = "(no error)"
@@ -392,7 +405,7 @@ def check_failures():
     for intorder in (2, None):
         sim, bal, J_min = tt._disk_large_jump(intorder)
         nan_cols = sorted({k for r in sim.rows for k, v in r.items() if not math.isfinite(v)})
-        rows.append([str(intorder), len(sim.rows) - 1, sim._adapter.continuation_steps,
+        rows.append([str(intorder), len(sim.rows) - 1, sim.summary["continuation_steps"],
                      f"{J_min:.3f}", ", ".join(nan_cols) or "none",
                      e(bal.errors()[0].max())])
     table(["intorder", "steps", "continuation sub-solves", "min J at order-8 points (t = 1)",
@@ -406,13 +419,23 @@ def check_failures():
 # ---------------------------------------------------------------------------------------
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="smaller h-studies (for a smoke test)")
+    ap.add_argument("--quick", action="store_true", help="smaller h-studies")
+    ap.add_argument("--smoke", action="store_true", help="coarse meshes, short runs, few "
+                    "steps: the code paths only, into a temporary folder")
+    ap.add_argument("--out", help="folder of transient_checks.md (default: benchmarks/; with "
+                    "--smoke a temporary folder)")
     args = ap.parse_args()
+    global SMOKE
+    if args.smoke:
+        SMOKE = args.quick = True
+    folder = pathlib.Path(args.out or (tempfile.mkdtemp(prefix="transient_checks_smoke_")
+                                       if args.smoke else HERE))
     t0 = time.perf_counter()
     out("# Transient solver: acceptance checks of issue 3")
     out()
-    out(f"Generated by `benchmarks/transient_checks.py{' --quick' if args.quick else ''}` "
-        f"(ngsolve {ng.__version__}). Dimensionless units (THEORY.md §1): time D1 t / L0², "
+    flag = " --smoke" if SMOKE else " --quick" if args.quick else ""
+    out(f"Generated by `benchmarks/transient_checks.py{flag}` "
+        f"(ngsolve {ng.__version__}). Dimensionless units (docs/theory.md §1): time D1 t / L0², "
         "lengths / L0 (dry), μ in kT. Ionic model: Table 1 gel, Na+/Cl−, D_ion = 0.01 D1, "
         "λf = 2 for the column. Neutral model: NΩ = 0.01, χ = 0.4, C_f = 0, no solute, bath "
         "change by an impermeable solute (IS).")
@@ -423,7 +446,9 @@ def main():
     check_neutral(args.quick)
     check_failures()
     out(f"Total wall time {time.perf_counter() - t0:.0f} s.")
-    (HERE / "transient_checks.md").write_text("\n".join(LINES) + "\n")
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "transient_checks.md").write_text("\n".join(LINES) + "\n")
+    print(f"written {folder / 'transient_checks.md'}")
 
 
 if __name__ == "__main__":

@@ -3,7 +3,7 @@ removed from its bath.
 
 Plane-strain quarter disk of dry radius R0 = 1 um, equilibrated with Na+/K+/Cl- and 402.7 mM
 of an impermeable solute (stretch 2.0003); at t = 0+ the solute is gone and the axon swells to
-the stretch 2.6973 (THEORY.md §8). The centre Na+ and Cl- overshoot their final values.
+the stretch 2.6973 (docs/theory.md §8). The centre Na+ and Cl- overshoot their final values.
 
     python examples/axon.py [--fast] [--out DIR]
 

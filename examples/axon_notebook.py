@@ -14,8 +14,9 @@
 # A plane-strain quarter disk of dry radius R0 (the axon's cross-section) is equilibrated
 # with Na⁺/K⁺/Cl⁻ plus 402.7 mM of an impermeable solute; at t = 0⁺ the solute is removed
 # and the axon swells from stretch 2.0003 to 2.6973. We run it with the public API, keep
-# snapshots of the displacement and of the Na⁺ concentration, and show them in
-# `ngsolve.webgui` on the deformed mesh with a time slider ("Multidim" in the controls).
+# snapshots of the displacement and of the Na⁺ concentration (an observer of the run), and
+# show them in `ngsolve.webgui` on the deformed mesh with a time slider ("Multidim" in the
+# controls).
 #
 # Environment: `NGSGEL_FAST=1` for the short CI setting, `NGSGEL_OUT` for the output folder.
 
@@ -48,19 +49,20 @@ before, after = axon_baths()
 print(mesh.ne, "elements; boundaries", set(mesh.GetBoundaries()))
 
 # %% [markdown]
-# Snapshots (`ngsgel.webgui.Snapshots`): at every output time the run
-# keeps a copy of the displacement and of the true Na⁺ concentration (mM, P1) for webgui.
+# The simulation, with a probe (the stretch r(R0)/R0, a callable of the simulation) and an
+# observer, `ngsgel.webgui.Snapshots`: at the given times (the steps land on them) it keeps
+# a copy of the displacement and of the true Na⁺ concentration (mM, P1) for webgui.
 
 # %%
 from ngsgel.webgui import Snapshots, standalone_html
 
-print(kinematics, bcs)
+times = [0.0, 1e-3, 1e-2, 0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0, 300.0]
 sim = Simulation(mesh, model, kinematics, bcs, Protocol.step(before, after), rtol=p["rtol"],
-                 dt0=p["dt0"], probes={"stretch": lambda s: 1 + s.problem.gf.components[0](edge)[0]},
-                 out=OUT, vtk=True, name="axon")
-snapshot = Snapshots(sim, model.scales.conc_to_mM(sim.problem.state_cf(sim.problem.gf)["c"][1]))
-t_out = [1e-3, 1e-2, 0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0]
-sim.run(t_end=300.0, t_out=t_out, on_output=snapshot)
+                 dt0=p["dt0"], probes={"stretch": lambda s: 1 + s.u(edge)[0]},
+                 out=OUT, vtk=True, vtk_times=times, name="axon")
+na_mM = model.scales.conc_to_mM(sim.fields["c"][1])             # true Na⁺ concentration
+snapshot = sim.add_observer(Snapshots(times, na_mM))
+sim.run(t_end=300.0)
 t, lam = sim.series("t"), sim.series("stretch")
 lam_inf = g.solve_equilibrium(model, after, "plane_strain").free_stretch
 print(f"{len(t) - 1} steps; stretch {lam[0]:.4f} -> {lam[-1]:.4f} (equilibrium {lam_inf:.4f})")
@@ -86,7 +88,7 @@ plt.show()
 # standalone HTML page that needs no internet (`ngsgel.webgui.standalone_html`).
 
 # %%
-u1, c1 = snapshot.frame(snapshot.times.index(1.0))
+u1, c1 = snapshot.frame(snapshot.frame_times.index(1.0))
 view = Draw(c1, sim.mesh, "c_Na [mM]", deformation=u1)
 standalone_html(view, os.path.join(OUT, "axon_t1.html"))
 
@@ -95,4 +97,4 @@ lo, hi = snapshot.range()
 movie = Draw(c_t, sim.mesh, "c_Na [mM]", deformation=u_t, interpolate_multidim=True, min=lo,
              max=hi, settings={"Multidim": {"t": 0, "speed": 1, "animate": False}})
 standalone_html(movie, os.path.join(OUT, "axon_movie.html"))
-print("frames at t =", [f"{t:.3g}" for t in snapshot.times])
+print("frames at t =", [f"{t:.3g}" for t in snapshot.frame_times])

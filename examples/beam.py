@@ -14,12 +14,12 @@ for a user's own 2D body in ~30 lines.
     python examples/beam.py [--fast] [--out DIR]
 
 ``--fast``: a coarse mesh (4 boundary layers), rtol 3e-3, and the run stops once the beam is
-on its way back from the right bend (u2 < 0.9 of its peak). Prints the extreme bending to either side and the final u2; writes DIR/series.csv,
-DIR/summary.json, DIR/vtk/beam.pvd and DIR/u2.png.
+on its way back from the right bend (u2 < 0.9 of its peak). Prints the extreme bending to
+either side and the final u2; writes DIR/series.csv, DIR/summary.json, DIR/vtk/beam.pvd and
+DIR/u2.png.
 """
 import json
 import os
-
 
 import ngsgel as g
 from ngsgel.geometries import beam_section
@@ -27,7 +27,9 @@ from ngsgel.protocol import Protocol
 from ngsgel.simulation import Simulation
 
 
-def beam_simulation(d=1e-3, cross_diffusion=True, fast=False, out=None, vtk=False):
+def beam_simulation(d=1e-3, cross_diffusion=True, fast=False, out=None, vtk_times=None):
+    """The beam's Simulation (not run yet); ``vtk_times``: VTK frames there, the steps land
+    on them (None: no VTK)."""
     D1 = 4.69e-8
     model = g.Model(g.table1_gel(D1=D1), g.nacl(d * D1, d * D1), L0=1e-3,
                     cross_diffusion=cross_diffusion)
@@ -38,13 +40,14 @@ def beam_simulation(d=1e-3, cross_diffusion=True, fast=False, out=None, vtk=Fals
     tip = mesh(0.0, 10.0)
     sim = Simulation(mesh, model, "plane_strain", bcs,
                      Protocol.step(g.salt_bath(200.0), g.salt_bath(240.0)),
-                     probes={"u2": lambda s: s.problem.gf.components[0](tip)[0]},
-                     out=out, vtk=vtk, rtol=3e-3 if fast else 1e-3, dt0=1e-6, name="beam")
+                     probes={"u2": lambda s: s.u(tip)[0]}, out=out,
+                     vtk=vtk_times is not None, vtk_times=vtk_times or (), vtk_land=True,
+                     rtol=3e-3 if fast else 1e-3, dt0=1e-6, name="beam")
     return sim
 
 
 def main(fast=False, out="results/examples/beam"):
-    sim = beam_simulation(fast=fast, out=out, vtk=True)
+    sim = beam_simulation(fast=fast, out=out, vtk_times=[1e-3, 1e-2, 0.1, 1, 10, 100, 1e3])
 
     def straight_again(s):            # after the left and the right bend, back to straight
         u2 = s.series("u2")
@@ -52,7 +55,7 @@ def main(fast=False, out="results/examples/beam"):
         back = 0.9 * right if fast else 1e-4    # fast: stop once it turns back
         return u2.min() < -1e-3 and right > 1e-3 and u2[-1] < back
 
-    sim.run(t_end=1e6, t_out=[1e-3, 1e-2, 0.1, 1.0, 10.0, 100.0, 1e3], stop_when=straight_again)
+    sim.run(t_end=1e6, stop_when=straight_again)
     t, u2 = sim.series("t"), sim.series("u2")
     i = int(u2.argmin())
     j = i + int(u2[i:].argmax())

@@ -31,16 +31,18 @@ FAST = os.environ.get("NGSGEL_FAST") == "1"
 OUT = os.environ.get("NGSGEL_OUT", os.path.join("results", "notebooks", "beam"))
 os.makedirs(OUT, exist_ok=True)
 
-sim = beam_simulation(d=1e-2, fast=FAST, out=OUT, vtk=True)
+times = [0.0, 1e-4, 1e-3, 1e-2, 0.1, 1.0, 3.0, 10.0, 30.0, 100.0, 300.0, 1e3, 3e3, 1e4]
+sim = beam_simulation(d=1e-2, fast=FAST, out=OUT, vtk_times=times)
 print(sim.mesh.ne, "elements; boundaries", sorted(set(sim.mesh.GetBoundaries())),
       "points", sorted(set(sim.mesh.GetBBoundaries()) - {""}))
 
 # %% [markdown]
-# Snapshots of the displacement and of the true Na⁺ concentration (mM) at the output times;
-# the run stops once the beam, after its right bend, is on its way back (fast) or straight.
+# An observer keeps snapshots of the displacement and of the true Na⁺ concentration (mM)
+# at the times above; the run stops once the beam, after its right bend, is on its way back
+# (fast) or straight.
 
 # %%
-snapshot = Snapshots(sim, sim.model.scales.conc_to_mM(sim.problem.state_cf(sim.problem.gf)["c"][1]))
+snapshot = sim.add_observer(Snapshots(times, sim.model.scales.conc_to_mM(sim.fields["c"][1])))
 
 
 def turned_back(s):
@@ -49,8 +51,7 @@ def turned_back(s):
     return u2.min() < -1e-3 and right > 1e-3 and u2[-1] < (0.9 * right if FAST else 1e-4)
 
 
-t_out = [1e-4, 1e-3, 1e-2, 0.1, 1.0, 3.0, 10.0, 30.0, 100.0, 300.0, 1e3, 3e3, 1e4]
-sim.run(t_end=1e6, t_out=t_out, on_output=snapshot, stop_when=turned_back)
+sim.run(t_end=1e6, stop_when=turned_back)
 t, u2 = sim.series("t"), sim.series("u2")
 print(f"{len(t) - 1} steps to t = {t[-1]:.4g}; left bend u2 = {u2.min():.4f} W at "
       f"t = {t[u2.argmin()]:.3g}, right bend {u2[u2.argmin():].max():.3f} W")
@@ -69,7 +70,7 @@ plt.show()
 # snapshots with the time slider ("Multidim" in the controls). Both also as standalone HTML.
 
 # %%
-u_last, c_last = snapshot.frame(len(snapshot.times) - 1)
+u_last, c_last = snapshot.frame(len(snapshot) - 1)
 scene = Draw(c_last, sim.mesh, "c_Na [mM]", deformation=u_last)
 standalone_html(scene, os.path.join(OUT, "beam_last.html"))
 
@@ -78,4 +79,4 @@ lo, hi = snapshot.range()
 movie = Draw(c_t, sim.mesh, "c_Na [mM]", deformation=u_t, interpolate_multidim=True, min=lo,
              max=hi, settings={"Multidim": {"t": 0, "speed": 1, "animate": False}})
 standalone_html(movie, os.path.join(OUT, "beam_movie.html"))
-print("frames at t =", [f"{x:.3g}" for x in snapshot.times])
+print("frames at t =", [f"{x:.3g}" for x in snapshot.frame_times])

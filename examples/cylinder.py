@@ -10,9 +10,9 @@ so the volume ratio lags the equilibrium values.
     python examples/cylinder.py [--fast] [--out DIR]
 
 ``--fast``: the scene's fast preset (a coarse section with 4 boundary layers) and 2 h instead
-of 24 h per bath: the shape of the curve in seconds, not the paper's numbers. Prints the volume ratio V/V_dry at the start and
-at the end of each bath and the equilibrium values; writes DIR/series.csv, DIR/summary.json,
-DIR/vtk/cylinder_axisymmetric.pvd and DIR/volume.png.
+of 24 h per bath: the shape of the curve in seconds, not the paper's numbers. Prints the
+volume ratio V/V_dry at the start and at the end of each bath and the equilibrium values;
+writes DIR/series.csv, DIR/summary.json, DIR/vtk/cylinder_axisymmetric.pvd and DIR/volume.png.
 """
 import json
 import os

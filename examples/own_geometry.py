@@ -71,7 +71,7 @@ def main(fast=False, out="results/examples/own_geometry"):
     top = mesh(0.0, 1.0)                                                     # the pole
 
     def pole_z(sim):                      # deformed height of the pole, mm
-        return 1.0 + sim.problem.gf.components[0](top)[1]
+        return 1.0 + sim.u(top)[1]
 
     def settled(sim):                     # after the last change, volume still to 1e-7
         if sim.t <= t1 or len(sim.rows) < 3:
@@ -80,9 +80,9 @@ def main(fast=False, out="results/examples/own_geometry"):
         return abs(v1 - v0) < 1e-7 * v1 and sim.rows[-1]["dt"] > 1.0
 
     sim = Simulation(mesh, model, "axisymmetric", bcs, protocol, probes={"pole_z": pole_z},
-                     out=out, vtk=True, rtol=3e-3 if fast else 1e-3, dt0=1e-5,
-                     name="hollow_sphere")
-    sim.run(t_end=1e4, t_out=[0.1, 1.0, t1, 10.0, 100.0], stop_when=settled)
+                     out=out, vtk=True, vtk_times=[0.1, 1.0, t1, 10.0, 100.0], vtk_land=True,
+                     rtol=3e-3 if fast else 1e-3, dt0=1e-5, name="hollow_sphere")
+    sim.run(t_end=1e4, stop_when=settled)
 
     # ---- checks ------------------------------------------------------------------------
     names = ["solvent", "Na", "Cl", "Glc"]
@@ -92,9 +92,9 @@ def main(fast=False, out="results/examples/own_geometry"):
         inflow = sim.series(f"inflow_{n}")
         scale = np.abs(change).max()
         conservation[n] = float(np.abs(change - inflow).max() / scale)
-    dry = sim.problem.integrate(1.0)                      # dry volume (per radian)
+    dry = sim.dry_volume                                  # per radian
     eq = g.solve_equilibrium(model, crowded, "axisymmetric")
-    final = sim.rows[-1]
+    final = sim.values                                    # volume, amounts of the last row
     equilibrium = {"J": abs(final["volume"] / dry - eq.J) / eq.J}
     for n, C in zip(names, eq.C):
         equilibrium[f"C_{n}"] = abs(final[f"amount_{n}"] / dry - C) / C
@@ -102,7 +102,7 @@ def main(fast=False, out="results/examples/own_geometry"):
               "J_final": final["volume"] / dry, "J_equilibrium": eq.J,
               "J_initial": sim.rows[0]["volume"] / dry,
               "glucose_in_gel_mM_nominal": model.scales.conc_to_mM(final["amount_Glc"] / dry),
-              "steps": sim.stepper.stats.accepted, "t_end": sim.t}
+              "steps": sim.stats.accepted, "t_end": sim.t}
     with open(os.path.join(out, "checks.json"), "w") as f:
         json.dump(checks, f, indent=2)
 

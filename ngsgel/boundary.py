@@ -1,4 +1,4 @@
-"""Boundary conditions by boundary name (THEORY.md §7).
+"""Boundary conditions by boundary name (docs/theory.md §7).
 
 A condition is a string of '+'-joined tokens, or a sequence of tokens:
 - ``permeable``: μ_k = bath values of the moment (Dirichlet on every chemical potential);

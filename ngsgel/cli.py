@@ -97,35 +97,35 @@ def cmd_phase_diagram(args):
 
 def cmd_fit(args):
     """Calibration (paper Sec. 5.2): gel constants from J(I), diffusivities from V(t)."""
-    from . import fit
-    from .scenes._base import write_json
+    from . import calibration as cal
+    from .observers import write_json
     out = _outdir(args.out or os.path.join("results", f"fit-{args.kind}"))
     sets = _parse_sets(args.set)
     if args.kind == "equilibrium":
-        I, J = fit.equilibrium_data(args.data, args.prepared_J, args.water_content)
-        gel = fit.make_gel(fit.parse_gel_sets(sets))
-        result = fit.fit_equilibrium(I, J, args.fit or "N_Omega,chi,C_f_mM", gel)
-        fit.equilibrium_figure(result, os.path.join(out, "fit.png"), gel)
+        I, J = cal.equilibrium_data(args.data, args.prepared_J, args.water_content)
+        gel = cal.make_gel(cal.parse_gel_sets(sets))
+        result = cal.fit_equilibrium(I, J, args.fit or "N_Omega,chi,C_f_mM", gel)
+        cal.equilibrium_figure(result, os.path.join(out, "fit.png"), gel)
     else:
-        t, V = fit.kinetic_data(args.data, args.prepared_J, args.water_content)
+        t, V = cal.kinetic_data(args.data, args.prepared_J, args.water_content)
         if args.gel:
-            sets = {**fit.gel_settings(args.gel), **sets}
-        preset, settings = fit.forward_settings(args.scene, args.preset, sets)
-        forward = fit.VolumeHistory(args.scene, preset, settings)
-        result = fit.fit_kinetics(t, V, forward, args.fit or "D1,D_ion", fd_step=args.fd_step,
+            sets = {**cal.gel_settings(args.gel), **sets}
+        preset, settings = cal.forward_settings(args.scene, args.preset, sets)
+        forward = cal.VolumeHistory(args.scene, preset, settings)
+        result = cal.fit_kinetics(t, V, forward, args.fit or "D1,D_ion", fd_step=args.fd_step,
                                   max_runs=args.max_runs, quiet=args.quiet)
-        fit.kinetics_figure(result, os.path.join(out, "fit.png"))
+        cal.kinetics_figure(result, os.path.join(out, "fit.png"))
     write_json(os.path.join(out, "fit.json"), result)
     if not args.quiet:
-        print(f"fit {args.kind} ({args.data}):\n" + fit.report(result))
+        print(f"fit {args.kind} ({args.data}):\n" + cal.report(result))
         print(f"wrote {out}/fit.json and {out}/fit.png")
     return 0
 
 
 def cmd_stress(args):
-    """Numerical stability stress suite (ngsgel.stress): outcome of every case of a sparse
-    grid; stress.csv, stress.png, stress_summary.json."""
-    from .stress import stress
+    """Numerical stability stress suite (ngsgel.studies.stress): outcome of every case of a
+    sparse grid; stress.csv, stress.png, stress_summary.json."""
+    from .studies.stress import stress
     if not (args.cap > 0):
         raise ValueError(f"--cap must be > 0 s, got {args.cap!r}")
     out = _outdir(args.out or os.path.join("results", "stress"))
@@ -141,8 +141,8 @@ def cmd_stress(args):
 
 
 def cmd_bench(args):
-    """Work-precision benchmarks (ngsgel.bench): CPU time against error for each scene."""
-    from . import bench
+    """Work-precision benchmarks (ngsgel.studies.bench): CPU time against error per scene."""
+    from .studies import bench
     out = _outdir(args.out or os.path.join("results", "bench"))
     if not args.results_only:
         bench.bench(args.scenes or None, out, quick=args.quick, profile=args.profile,
@@ -164,16 +164,20 @@ def cmd_list(args):
 
 
 def build_parser():
-    p = argparse.ArgumentParser(prog="ngsgel", description=__doc__)
+    from .inputs import TABLE1_PREPARED_J
+    p = argparse.ArgumentParser(
+        prog="ngsgel", description="Kinetics of polyelectrolyte gels (Zhang, Dehghany & Hu "
+        "2020) on NGSolve. Every command takes --out DIR; 'ngsgel list' shows the scenes.")
     sub = p.add_subparsers(dest="command", required=True)
     e = sub.add_parser("equilibrium", help="equilibrium swelling curve J(I) of the Table 1 gel")
     e.add_argument("--out", help="output folder (default results/equilibrium/)")
     e.add_argument("--c-min", type=float, default=1.0, help="lowest salt [mM] (default 1)")
     e.add_argument("--c-max", type=float, default=1000.0, help="highest salt [mM] (default 1000)")
     e.add_argument("--n", type=int, default=61, help="number of salts (default 61)")
-    e.add_argument("--prepared-J", type=float, default=3.215,
-                   help="J of the as-prepared state w.r.t. dry (default 3.215, paper Sec. 5.2)")
-    e.add_argument("--quiet", action="store_true")
+    e.add_argument("--prepared-J", type=float, default=TABLE1_PREPARED_J,
+                   help=f"J of the as-prepared state w.r.t. dry (default {TABLE1_PREPARED_J}, "
+                        "paper Sec. 5.2)")
+    e.add_argument("--quiet", action="store_true", help="no progress output")
     e.set_defaults(func=cmd_equilibrium)
     r = sub.add_parser("run", help="run a scene (paper benchmark); see 'ngsgel list'")
     r.add_argument("scene")
@@ -186,14 +190,25 @@ def build_parser():
     r.add_argument("--resume", metavar="DIR", help="continue the interrupted or failed run "
                    "in DIR from its checkpoint.npz (same settings; --set overrides them)")
     r.set_defaults(func=cmd_run)
-    ph = sub.add_parser("phase-diagram", help="paper Fig. 10 (constrained scene)")
+    ph = sub.add_parser("phase-diagram", help="paper Fig. 10 (constrained scene): swells "
+                        "first or shrinks only, over salt and D_ion/D1 (phase.csv, phase.png)",
+                        description="Paper Fig. 10: runs the constrained scene on a grid of "
+                        "initial salts (10-300 mM, log-spaced) and D_ion/D1 (1e-3-1), with and "
+                        "without cross-diffusion, and flags each run 'swells first' when the "
+                        "free end rises by more than 1e-3 L0. Writes phase.csv, phase.png "
+                        "(with the boundary between the regions) and phase_summary.json.")
     ph.add_argument("--out", help="output folder (default results/phase-diagram/)")
-    ph.add_argument("--preset")
-    ph.add_argument("--set", action="append", metavar="KEY=VALUE")
-    ph.add_argument("--n-salt", type=int, default=8)
-    ph.add_argument("--n-d", type=int, default=6)
-    ph.add_argument("--workers", type=int, default=2)
-    ph.add_argument("--quiet", action="store_true")
+    ph.add_argument("--preset", help="constrained preset of every run (default fast: the same "
+                    "flags as paper at every grid point)")
+    ph.add_argument("--set", action="append", metavar="KEY=VALUE",
+                    help="override a constrained setting for every run (repeatable)")
+    ph.add_argument("--n-salt", type=int, default=8,
+                    help="salts on the grid, log-spaced in 10-300 mM (default 8)")
+    ph.add_argument("--n-d", type=int, default=6,
+                    help="D_ion/D1 values on the grid, log-spaced in 1e-3-1 (default 6)")
+    ph.add_argument("--workers", type=int, default=2,
+                    help="parallel processes (default 2)")
+    ph.add_argument("--quiet", action="store_true", help="no progress output")
     ph.set_defaults(func=cmd_phase_diagram)
     lst = sub.add_parser("list", help="the scenes, their settings, units and defaults")
     lst.set_defaults(func=cmd_list)
@@ -203,12 +218,12 @@ def build_parser():
     bp.add_argument("--out", help="output folder (default results/bench/)")
     bp.add_argument("--quick", action="store_true", help="a smaller ladder per scene")
     bp.add_argument("--profile", action="store_true",
-                    help="also cProfile the default runs of constrained and cylinder")
+                    help="also cProfile the default run of every scene")
     bp.add_argument("--results-md", metavar="PATH",
                     help="write the markdown report (table, plots, profile) to PATH")
     bp.add_argument("--results-only", action="store_true",
                     help="only rewrite --results-md from the bench.csv/bench.json in --out")
-    bp.add_argument("--quiet", action="store_true")
+    bp.add_argument("--quiet", action="store_true", help="no progress output")
     bp.set_defaults(func=cmd_bench)
     so = sub.add_parser("stress", help="numerical stability stress suite (1D confined grid, "
                         "axisymmetric cylinder points)")
@@ -217,7 +232,7 @@ def build_parser():
     so.add_argument("--workers", type=int, default=1, help="parallel processes (default 1)")
     so.add_argument("--cap", type=float, default=60.0,
                     help="wall-time cap per 1D case in s (cylinder: 4x; default 60)")
-    so.add_argument("--quiet", action="store_true")
+    so.add_argument("--quiet", action="store_true", help="no progress output")
     so.set_defaults(func=cmd_stress)
     fp = sub.add_parser("fit", help="fit gel parameters to swelling data (paper Sec. 5.2)")
     fsub = fp.add_subparsers(dest="kind", required=True)
@@ -236,12 +251,12 @@ def build_parser():
                        help="fixed values / start values (equilibrium: gel constants; "
                             "kinetics: forward-model settings)")
         f.add_argument("--out", help=f"output folder (default results/fit-{kind}/)")
-        f.add_argument("--quiet", action="store_true")
+        f.add_argument("--quiet", action="store_true", help="no progress output")
         if kind == "kinetics":
             f.add_argument("--scene", default="cylinder",
                            help="forward model: a scene or 'sphere' (1D, cheap); default cylinder")
             f.add_argument("--preset", help="scene preset (default: fast with the coarse "
-                                            "settings of ngsgel.fit.COARSE)")
+                                            "settings of ngsgel.calibration.COARSE)")
             f.add_argument("--gel", help="fit.json of 'fit equilibrium' for N_Omega, chi, C_f_mM")
             f.add_argument("--fd-step", type=float, default=0.05,
                            help="finite-difference step in ln D (default 0.05)")

@@ -1,4 +1,4 @@
-"""Homogeneous equilibrium of a gel in a bath (paper Eqs. 37–40, 49–52, 54; THEORY.md §8).
+"""Homogeneous equilibrium of a gel in a bath (paper Eqs. 37–40, 49–52, 54; docs/theory.md §8).
 
 μ_k = μ̄_k, electroneutral, stress free in the free directions: with free stretch λ,
 Π(J, μ̄) = NΩ (λ² − 1)/J. The unknown is one scalar, solved in y = ln(J − 1) on a bracket

@@ -81,40 +81,76 @@ class Gel:
         return cls(N_Omega=N * Omega, chi=chi, C_f_mM=C_f / AVOGADRO, z_f=z_f, Omega=Omega, **kw)
 
 
+#: valences of common mobile solutes, so that a Bath can check its charge when it is made
+KNOWN_VALENCES = {"H": +1, "Li": +1, "Na": +1, "K": +1, "NH4": +1, "Cs": +1,
+                  "Cl": -1, "Br": -1, "I": -1, "F": -1, "OH": -1, "NO3": -1, "HCO3": -1,
+                  "Glc": 0, "glucose": 0, "sucrose": 0, "urea": 0}
+
+
 @dataclass(frozen=True)
 class Bath:
-    """An external solution: true concentrations [mM] of the mobile solutes (``solutes``)
-    and of impermeable solutes that never enter the gel (``impermeable``)."""
+    """An external solution: true concentrations [mM] of the mobile solutes (``solutes``,
+    each > 0: a solute's potential is ln c) and of impermeable solutes that never enter the
+    gel (``impermeable``, >= 0). ``valences``: name -> z for solutes not in
+    :data:`KNOWN_VALENCES`. The bath must be electroneutral, Σ z c = 0 to 1e-9 relative
+    (docs/theory.md §3); this is checked here, when the bath is made."""
     solutes: dict
     impermeable: dict = field(default_factory=dict)
+    valences: dict = field(default_factory=dict)
 
     def __post_init__(self):
-        for group, values in (("solutes", self.solutes), ("impermeable", self.impermeable)):
+        for group, values in (("solutes", self.solutes), ("impermeable", self.impermeable),
+                              ("valences", self.valences)):
             if not isinstance(values, dict):
-                raise ValueError(f"Bath.{group} must be a dict name -> mM, got {type(values).__name__}")
-            for name, c in values.items():
-                _finite(f"bath concentration of '{name}' [mM]", c, nonnegative=True)
+                raise ValueError(f"Bath.{group} must be a dict name -> "
+                                 f"{'z' if group == 'valences' else 'mM'}, "
+                                 f"got {type(values).__name__}")
+        for name, c in self.solutes.items():
+            c = _finite(f"bath concentration of '{name}' [mM]", c, nonnegative=True)
+            if c == 0:
+                raise ValueError(
+                    f"bath concentration of '{name}' [mM] must be > 0, got 0: a mobile solute's "
+                    "potential is ln c (leave an absent solute out, or use a trace such as "
+                    "1e-6 mM)")
+        for name, c in self.impermeable.items():
+            _finite(f"bath concentration of '{name}' [mM]", c, nonnegative=True)
         both = set(self.solutes) & set(self.impermeable)
         if both:
             raise ValueError(f"bath lists {sorted(both)} as both mobile and impermeable")
+        charge = sum(self.valence(n) * c for n, c in self.solutes.items())
+        scale = sum(abs(self.valence(n)) * c for n, c in self.solutes.items()) or 1.0
+        if abs(charge) > 1e-9 * scale:
+            raise ValueError(f"bath is not electroneutral: sum z*c = {charge:+.6g} mM "
+                             f"(cations minus anions; must be 0 to within 1e-9 relative)")
+
+    def valence(self, name):
+        """z of the mobile solute ``name`` (``valences``, else :data:`KNOWN_VALENCES`)."""
+        z = self.valences.get(name, KNOWN_VALENCES.get(name))
+        if z is None:
+            raise ValueError(f"valence of bath solute '{name}' is unknown: pass "
+                             f"Bath(..., valences={{'{name}': z}}) (known: "
+                             f"{sorted(KNOWN_VALENCES)})")
+        if isinstance(z, (bool, np.bool_)) or not isinstance(z, numbers.Integral):
+            raise ValueError(f"valence of bath solute '{name}' must be an integer, got {z!r}")
+        return int(z)
 
     def scaled(self, factor):
         """The same bath with every concentration multiplied by ``factor`` (e.g. a 3× salt jump)."""
         return Bath({k: factor * v for k, v in self.solutes.items()},
-                    {k: factor * v for k, v in self.impermeable.items()})
+                    {k: factor * v for k, v in self.impermeable.items()}, dict(self.valences))
 
 
 @dataclass(frozen=True)
 class BathState:
     """Dimensionless bath: true concentrations c̄ (per mobile species, model order) and
-    the chemical potentials μ̄ = (μ̄1, μ̄_2, …) (THEORY.md §3)."""
+    the chemical potentials μ̄ = (μ̄1, μ̄_2, …) (docs/theory.md §3)."""
     c: tuple
     c_impermeable: float
     mu: tuple
 
 
 class Model:
-    """Dimensionless constitutive constants (THEORY.md §1–5) for one gel and its mobile solutes."""
+    """Dimensionless constitutive constants (docs/theory.md §1–5) for one gel and its mobile solutes."""
 
     def __init__(self, gel: Gel, species, L0=1e-3, cross_diffusion=True):
         species = tuple(species)
@@ -158,24 +194,22 @@ class Model:
         if unknown:
             raise ValueError(f"bath has unknown species {unknown}; the model's mobile species are "
                              f"{list(self.names)} (impermeable solutes go in Bath.impermeable)")
-        for name in self.names:
-            c = bath.solutes.get(name, 0.0)
-            if not c > 0:
+        for name, z in zip(self.names, self.z):
+            if name not in bath.solutes:
                 raise ValueError(
-                    f"bath concentration of '{name}' must be > 0 mM, got {c!r}: its chemical "
+                    f"bath concentration of '{name}' must be > 0 mM, got none: its chemical "
                     "potential ln c is needed (use a tiny value such as 1e-6 mM for a trace)")
-        charge = sum(z * bath.solutes[n] for n, z in zip(self.names, self.z))
-        scale = sum(abs(z) * bath.solutes[n] for n, z in zip(self.names, self.z)) or 1.0
-        if abs(charge) > 1e-9 * scale:
-            raise ValueError(f"bath is not electroneutral: sum z*c = {charge:+.6g} mM "
-                             f"(cations minus anions; must be 0 to within 1e-9 relative)")
+            if bath.valence(name) != z:
+                raise ValueError(f"species '{name}' has valence {z:+d} in the model but "
+                                 f"{bath.valence(name):+d} in the bath")
         c = tuple(self.scales.conc_from_mM(bath.solutes[n]) for n in self.names)
         c_imp = self.scales.conc_from_mM(sum(bath.impermeable.values()))
         return BathState(c=c, c_impermeable=c_imp, mu=tuple(bath_chemical_potentials(c, c_imp)))
 
 
 def salt_bath(c_mM, cation="Na", anion="Cl"):
-    """A 1:1 salt bath of concentration ``c_mM`` (ionic strength I = c)."""
+    """A 1:1 salt bath of concentration ``c_mM`` > 0 (ionic strength I = c); the same checks
+    as :class:`Bath` (zero is not a bath of the salt's ions: their potentials are ln c)."""
     return Bath({cation: c_mM, anion: c_mM})
 
 

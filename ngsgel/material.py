@@ -1,4 +1,4 @@
-"""The PE-gel material model of Zhang, Dehghany & Hu (2020), dimensionless (THEORY.md §2–5).
+"""The PE-gel material model of Zhang, Dehghany & Hu (2020), dimensionless (docs/theory.md §2–5).
 
 Every function takes plain numbers, numpy arrays or NGSolve CoefficientFunctions (via
 ``ngsgel._ops``), so the weak forms and the numpy solvers evaluate the same expressions.
@@ -36,7 +36,7 @@ def _ion_sums(mu, model):
 
 
 def donnan_factor(J, mu, model):
-    """x = e^{−φ} from electroneutrality, Eq. 35 (THEORY.md §4), and s = Σ_ions c_m.
+    """x = e^{−φ} from electroneutrality, Eq. 35 (docs/theory.md §4), and s = Σ_ions c_m.
 
     For monovalent ions Σ z c + q = 0 with q = z_f C_f/J gives a x² + q x − b = 0;
     the root is taken in the form that does not cancel at low salt (|q| ≫ √(ab)).
@@ -70,7 +70,7 @@ def ion_energy_hat(J, mu, model):
 
 
 def grand_energy(I1, J, mu, model):
-    """Ŵ(F, μ) per dry volume (THEORY.md §4): W_el + Legendre transforms of W_mix and W_sol.
+    """Ŵ(F, μ) per dry volume (docs/theory.md §4): W_el + Legendre transforms of W_mix and W_sol.
 
     ∂Ŵ/∂F = P (Eq. 31a) and −∂Ŵ/∂μ_k = C_k (Eq. 31b–c)."""
     return (elastic_energy(I1, J, model.N_Omega)
@@ -119,7 +119,7 @@ def stress(F, mu, model):
 
 
 def bath_chemical_potentials(c_bath, c_impermeable=0.0):
-    """Bath potentials (THEORY.md §3): μ̄1 = −Σ c̄ (van 't Hoff, impermeable solutes included),
+    """Bath potentials (docs/theory.md §3): μ̄1 = −Σ c̄ (van 't Hoff, impermeable solutes included),
     μ̄_m = ln c̄_m, φ̄ = 0. ``c_bath`` are the mobile solutes' true concentrations."""
     mu1 = -(sum(c_bath) + c_impermeable)
     return [mu1] + [float(np.log(c)) for c in c_bath]
@@ -137,14 +137,20 @@ def onsager_coefficients(C, model, cross_diffusion=None):
     """
     n = len(C)
     unit = [[1.0 if i == k else 0.0 for i in range(n)] for k in range(n)]
-    B = [[mobility_form(unit[k], unit[l], C, 1.0, model, cross_diffusion) for l in range(n)]
-         for k in range(n)]
+    B = [[mobility_form(unit[k], unit[l], C, None, model, cross_diffusion,
+                        pairing=_scalar_pairing)
+          for l in range(n)] for k in range(n)]
     return [[0.5 * (B[k][l] + B[l][k]) for l in range(n)] for k in range(n)]
 
 
-def mobility_form(grads, tests, C, metric_inv, model, cross_diffusion=None):
+def _scalar_pairing(g, h):
+    """g·h of scalar gradients whose coefficients may be arrays (finite-volume faces)."""
+    return g * h
+
+
+def mobility_form(grads, tests, C, metric_inv, model, cross_diffusion=None, pairing=None):
     """B(Grad μ, Grad s) = −Σ_k J_k · Grad s_k, the bilinear form of the kinetics (Eqs. 21–24):
-    with the solvent drag D = C1 Grad μ1 + Σ C_m Grad μ_m (THEORY.md §5),
+    with the solvent drag D = C1 Grad μ1 + Σ C_m Grad μ_m (docs/theory.md §5),
         B = D · Cg⁻¹ (Grad s1 + Σ (C_m/C1) Grad s_m) + Σ d_m C_m Grad μ_m · Cg⁻¹ Grad s_m,
     and without cross-diffusion B = C1 Grad μ1 · Cg⁻¹ Grad s1 + Σ d_m C_m Grad μ_m · Cg⁻¹ Grad s_m.
 
@@ -152,8 +158,10 @@ def mobility_form(grads, tests, C, metric_inv, model, cross_diffusion=None):
     fluxes J_k = −∂Φ/∂Grad μ_k (:func:`nominal_fluxes`) and the weak form's flux term all come
     from it. Written through the drag so that it never subtracts large numbers (far cheaper
     than Σ_kl L_kl). ``grads``, ``tests``: gradients (numpy vectors or CFs), solvent first;
-    ``metric_inv``: Cg⁻¹ on the directions the gradients live in (a scalar in 1D)."""
+    ``metric_inv``: Cg⁻¹ on the directions the gradients live in (a scalar in 1D);
+    ``pairing(g, h)`` replaces g·Cg⁻¹h where the "gradients" are unit scalars."""
     cross = model.cross_diffusion if cross_diffusion is None else cross_diffusion
+    pair = pairing or (lambda g, h: op.quad(g, metric_inv, h))
     n = len(C)
     if cross:
         drag = C[0] * grads[0]
@@ -162,16 +170,16 @@ def mobility_form(grads, tests, C, metric_inv, model, cross_diffusion=None):
         weight = tests[0]
         for m in range(1, n):
             weight = weight + (C[m] / C[0]) * tests[m]
-        total = op.quad(drag, metric_inv, weight)
+        total = pair(drag, weight)
     else:
-        total = C[0] * op.quad(grads[0], metric_inv, tests[0])
+        total = C[0] * pair(grads[0], tests[0])
     for m in range(1, n):
-        total = total + model.d[m - 1] * C[m] * op.quad(grads[m], metric_inv, tests[m])
+        total = total + model.d[m - 1] * C[m] * pair(grads[m], tests[m])
     return total
 
 
 def dissipation_potential(grads, C, metric_inv, model, cross_diffusion=None):
-    """Φ(Grad μ) = ½ B(Grad μ, Grad μ) (THEORY.md §5, from Eqs. 24a–b):
+    """Φ(Grad μ) = ½ B(Grad μ, Grad μ) (docs/theory.md §5, from Eqs. 24a–b):
     1/(2C1)|C1 Grad μ1 + Σ C_m Grad μ_m|² + Σ (d_m C_m/2)|Grad μ_m|², norms in Cg⁻¹."""
     return 0.5 * mobility_form(grads, grads, C, metric_inv, model, cross_diffusion)
 
@@ -193,7 +201,7 @@ def nominal_fluxes(grads, C, metric_inv, model, cross_diffusion=None):
 
 
 def grand_potential_density(I1, J, mu, mu_bar, model):
-    """W(F, C) − Σ μ̄_k C_k = Ŵ + Σ (μ_k − μ̄_k) C_k per dry volume (THEORY.md §4, §6): the free
+    """W(F, C) − Σ μ̄_k C_k = Ŵ + Σ (μ_k − μ̄_k) C_k per dry volume (docs/theory.md §4, §6): the free
     energy minus the work of a bath of potentials μ̄; its integral never increases while the
     bath is constant (the Lyapunov functional of the kinetics)."""
     C = nominal_concentrations(J, mu, model)

@@ -1,4 +1,4 @@
-"""Bath histories: piecewise-constant sequences of baths (THEORY.md §7).
+"""Bath histories: piecewise-constant sequences of baths (docs/theory.md §7).
 
 Times are in the scene's dimensionless time D1 t / L0² (``model.scales.time_from_h`` and
 friends convert). ``initial`` is the bath the gel is equilibrated with before t = 0; each

@@ -34,7 +34,9 @@ from . import observers as obs
 
 
 class SimulationError(RuntimeError):
-    """A run that stopped; its outputs up to the last accepted step are on disk."""
+    """A run that stopped; its outputs up to the last accepted step are on disk.
+    ``summary``: the run's summary at the stop (steps, Newton iterations, t reached, ...)."""
+    summary = None
 
 
 class SimulationInterrupted(SimulationError):
@@ -311,6 +313,10 @@ class Simulation:
         return min(max(frac, 0.0), 1.0), (text + "; " if text else "") + now
 
     # ------------------------------------------------------------------------ running
+    def observer(self, key):
+        """The observer with this ``key`` (e.g. a scene's figure data), or None."""
+        return next((o for o in self._user_observers if getattr(o, "key", None) == key), None)
+
     def add_observer(self, observer):
         """Watch the next runs with ``observer`` (see ``ngsgel.observers``)."""
         self._user_observers.append(observer)
@@ -417,11 +423,14 @@ class Simulation:
         kept = f"; outputs kept in {self.out}" if self.out else ""
         where = f"{self.name} stopped at t = {self.t:.6g} (last accepted step{kept})"
         if status == "failed":
-            raise SimulationError(f"{where}: {message}") from failure
-        if status == "interrupted":
+            err = SimulationError(f"{where}: {message}")
+        elif status == "interrupted":
             hint = f"; resume with --resume {self.out}" if self.out else ""
-            raise SimulationInterrupted(f"{where}: {message}{hint}", signum) from failure
-        return self
+            err = SimulationInterrupted(f"{where}: {message}{hint}", signum)
+        else:
+            return self
+        err.summary = self.summary         # the run's numbers so far, for its caller's report
+        raise err from failure
 
     # ------------------------------------------------------------------------ checkpoints
     def totals(self):

@@ -1,4 +1,4 @@
-"""SI at the user's surface, dimensionless inside (THEORY.md §1, paper App. B).
+"""SI at the user's surface, dimensionless inside (docs/theory.md §1, paper App. B).
 
 Scales: stress kT/Ω, length L0, time L0²/D1, concentration 1/Ω, chemical potential kT,
 electric potential kT/e, flux D1/(Ω L0), diffusivity D1.

@@ -9,6 +9,10 @@ disk in any browser with WebGL, with no network.
 """
 import re
 
+import numpy as np
+
+from .observers import Timed
+
 _CDN_TAG = re.compile(r'<script src="[^"]*webgui[^"]*\.js"></script>')
 
 
@@ -26,44 +30,74 @@ def standalone_html(scene, filename):
     return filename
 
 
-class Snapshots:
-    """Copies of the displacement and of one scalar field at chosen times, for webgui.
+class Snapshots(Timed):
+    """Copies of the displacement and of one scalar field at given times, for webgui.
 
-    ``sim.run(..., on_output=snaps)`` calls it at t = 0 and at every output time; ``field``
-    is a CoefficientFunction of the simulation's state (e.g. a concentration in mM),
-    interpolated to P1. ``frame(k)`` gives (u, f) GridFunctions of snapshot k,
-    ``multidim()`` all snapshots as multidim GridFunctions (webgui's time slider).
+    An observer (:class:`ngsgel.observers.Timed`): add it with ``Simulation(...,
+    observers=[snaps])`` or ``snaps = sim.add_observer(Snapshots(times, field))``. It copies
+    the state at every time of ``times`` (dimensionless; 0: the initial state; the steps land
+    on them unless ``land=False``). ``field``: a CoefficientFunction of the simulation's
+    state, or a callable(sim) -> CF built at the first snapshot, e.g.
+    ``lambda sim: sim.model.scales.conc_to_mM(sim.fields["c"][1])`` (true Na+ in mM); it is
+    interpolated to P1. ``frame_times``: the times of the snapshots taken (a run stopped
+    early takes fewer than asked); ``frame(k)`` gives (u, f) GridFunctions of snapshot k,
+    ``multidim()`` all snapshots as multidim GridFunctions (webgui's time slider),
+    ``range()`` the field's (min, max) over them. A resumed run keeps the snapshots of its
+    checkpoint.
     """
+    key = "snapshots"
 
-    def __init__(self, sim, field):
+    def __init__(self, times, field, land=True, key=None):
+        super().__init__(times, land)
+        self.field, self.key = field, key or self.key
+        self.V = self.Q = None
+        self.frame_times, self._u, self._f = [], [], []   # of the snapshots taken
+
+    def start(self, sim, resumed=False):
         import ngsolve as ng
-        self.sim, self.field = sim, field
-        self.V = sim.problem.gf.components[0].space
-        self.Q = ng.H1(sim.mesh, order=1)
-        self._f = ng.GridFunction(self.Q)
-        self.times, self._u, self._c = [], [], []
+        self.V, self.Q = sim.u.space, ng.H1(sim.mesh, order=1)
+        self._gf = ng.GridFunction(self.Q)
+        self._cf = self.field if isinstance(self.field, ng.CoefficientFunction) else None
+        super().start(sim, resumed)
 
-    def __call__(self, sim, t):
-        u = sim.problem.gf.components[0].vec
-        self._f.Interpolate(self.field)
-        for store, vec in ((self._u, u), (self._c, self._f.vec)):
-            store.append(vec.CreateVector())
-            store[-1].data = vec
-        self.times.append(t)
+    def act(self, sim):
+        if self._cf is None:
+            self._cf = self.field(sim)
+        self._gf.Interpolate(self._cf)
+        self._u.append(np.array(sim.u.vec.FV().NumPy()))
+        self._f.append(np.array(self._gf.vec.FV().NumPy()))
+        self.frame_times.append(float(sim.t))
+
+    def __len__(self):
+        return len(self.frame_times)
 
     def frame(self, k):
         import ngsolve as ng
         u, f = ng.GridFunction(self.V), ng.GridFunction(self.Q)
-        u.vec.data, f.vec.data = self._u[k], self._c[k]
+        u.vec.FV().NumPy()[:] = self._u[k]
+        f.vec.FV().NumPy()[:] = self._f[k]
         return u, f
 
     def multidim(self):
         import ngsolve as ng
         u, f = ng.GridFunction(self.V, multidim=0), ng.GridFunction(self.Q, multidim=0)
-        for a, b in zip(self._u, self._c):
-            u.AddMultiDimComponent(a)
-            f.AddMultiDimComponent(b)
+        for k in range(len(self)):
+            a, b = self.frame(k)
+            u.AddMultiDimComponent(a.vec)
+            f.AddMultiDimComponent(b.vec)
         return u, f
 
     def range(self):
-        return min(min(c) for c in self._c), max(max(c) for c in self._c)
+        """(min, max) of the field over all snapshots (a common colour scale)."""
+        return float(min(f.min() for f in self._f)), float(max(f.max() for f in self._f))
+
+    def state_dict(self):
+        return {"next": self._next, "frame_times": list(self.frame_times),
+                "u": np.array(self._u), "f": np.array(self._f)}
+
+    def load_state(self, state):
+        self._next = int(state["next"])
+        self.frame_times = [float(t) for t in state["frame_times"]]
+        n = len(self.frame_times)
+        self._u = [np.array(a) for a in state["u"]] if n else []
+        self._f = [np.array(a) for a in state["f"]] if n else []

@@ -1,7 +1,7 @@
 """Benchmark 1 (issue 5): the axon scene at the ``fast`` preset.
 
-THEORY.md §8 numbers (λ0 = 2.0003, λ∞ = 2.6973, nominal Na+ 50.1 → 82.4 mM, Cl− 351.3 →
-706.5 mM), the overshoot of paper Fig. 4, the FEM against the radial FD reference and the 1D
+docs/theory.md §8 numbers (λ0 = 2.0003, λ∞ = 2.6973, nominal Na+ 50.1 → 82.4 mM,
+Cl− 351.3 → 706.5 mM), the overshoot of paper Fig. 4, the FEM against the radial FD reference and the 1D
 radial FEM against the 2D disk.  Tolerances come from benchmarks/axon.md (measured there).
 """
 import subprocess
@@ -44,7 +44,7 @@ def radial_runs(fast):
     _, series, _ = fast
     p = SCENE.resolve("fast", {"model": "radial"})
     return {cross: SCENE.simulate(dict(p, cross_diffusion=cross),
-                                  t_out=series["t"] if cross else None)
+                                  land_at=series["t"] if cross else None)
             for cross in (True, False)}
 
 
@@ -55,6 +55,7 @@ def _equilibria():
             solve_equilibrium(model, after, "plane_strain"))
 
 
+@pytest.mark.slow
 def test_series_columns_and_status(fast):
     summary, series, columns = fast
     assert columns[:5] == ["t", "stretch", "C_Na_center", "C_K_center", "C_Cl_center"]
@@ -64,6 +65,7 @@ def test_series_columns_and_status(fast):
     assert summary["settings"]["model"] == "2d" and summary["kinematics"] == "plane_strain"
 
 
+@pytest.mark.slow
 def test_initial_and_final_stretch(fast):
     summary, series, _ = fast
     _, eq0, eq1 = _equilibria()
@@ -75,6 +77,7 @@ def test_initial_and_final_stretch(fast):
     assert summary["lambda_inf"] == pytest.approx(eq1.free_stretch, rel=1e-14)
 
 
+@pytest.mark.slow
 def test_nominal_concentrations_start_and_end(fast):
     _, series, _ = fast
     model, eq0, eq1 = _equilibria()
@@ -83,10 +86,11 @@ def test_nominal_concentrations_start_and_end(fast):
         c = series[f"C_{n}_center"]
         assert c[0] == pytest.approx(n0[n], rel=1e-4)
         assert c[-1] == pytest.approx(n1[n], rel=1e-4)
-    for n, a, b in (("Na", 50.1, 82.4), ("Cl", 351.3, 706.5)):       # THEORY.md §8
+    for n, a, b in (("Na", 50.1, 82.4), ("Cl", 351.3, 706.5)):       # docs/theory.md §8
         assert abs(n0[n] - a) < 0.05 and abs(n1[n] - b) < 0.05
 
 
+@pytest.mark.slow
 def test_centre_overshoot_with_cross_diffusion(fast):
     """Paper Fig. 4: Na+ and Cl− at the centre rise above their final values, then relax."""
     summary, series, _ = fast
@@ -102,6 +106,7 @@ def test_centre_overshoot_with_cross_diffusion(fast):
         assert t[np.argmax(c)] < t[-1]
 
 
+@pytest.mark.slow
 def test_fem_matches_fd_reference(fast):
     summary, series, _ = fast
     rel = np.abs(series["stretch"] - series["stretch_fd"]) / series["stretch_fd"]
@@ -111,10 +116,11 @@ def test_fem_matches_fd_reference(fast):
     assert abs(series["stretch_fd"][-1] - summary["lambda_inf"]) < 1e-4
 
 
+@pytest.mark.slow
 def test_radial_fem_agrees_with_2d(fast, radial_runs):
     summary, series, _ = fast
     sim = radial_runs[True]
-    assert sim.problem.kin.name == "radial" and sim.mesh.dim == 1
+    assert sim.forms.kin.name == "radial" and sim.mesh.dim == 1
     t, lam = sim.series("t"), sim.series("stretch")
     idx = np.searchsorted(t, series["t"])
     assert np.allclose(t[idx], series["t"], rtol=1e-12, atol=0)       # landed on every time
@@ -126,6 +132,7 @@ def test_radial_fem_agrees_with_2d(fast, radial_runs):
             summary[f"C_{n}_center_peak"], rel=3e-3)
 
 
+@pytest.mark.slow
 def test_no_cross_diffusion_dips_instead_of_overshooting(radial_runs):
     """Without the solvent–ion drag the centre loses ions first (dip, converged FD: Na 48.29 mM
     at t ≈ 36) and then fills monotonically: no overshoot."""

@@ -15,8 +15,8 @@ import pytest
 from conftest import read_run
 
 from ngsgel import solve_equilibrium
-from ngsgel.inputs import salt_bath
-from ngsgel.geometries._beam import beam_section, beam_section_structured, beam3d_structured
+from ngsgel.inputs import salt_bath, table1_model
+from ngsgel.geometries import beam_section, beam_section_structured, beam3d_structured
 from ngsgel.scenes import beam as bm
 
 SCENE = bm.SCENE
@@ -41,6 +41,7 @@ def _run(**over):
     return sim, t, u, SCENE.numbers(t, u, p["sign_floor"])
 
 
+@pytest.mark.slow
 def test_left_then_right_then_straight(fast):
     out, (summary, series, columns) = fast
     assert columns[:2] == ["t", "u2_over_W"]
@@ -54,13 +55,14 @@ def test_left_then_right_then_straight(fast):
     assert summary["t_u2_min"] < summary["t_u2_max"]
     assert abs(u[-1]) < 1e-4 and abs(u[-2]) < 1e-4                     # straight again
     # ... because the gel reached the new equilibrium everywhere
-    eq1 = solve_equilibrium(bm.model_for(1e-3), salt_bath(240.0), "plane_strain")
+    eq1 = solve_equilibrium(table1_model(1e-3), salt_bath(240.0), "plane_strain")
     assert series["volume"][-1] / 10.0 == pytest.approx(eq1.J, rel=1e-4)
     assert summary["J_final_equilibrium"] == pytest.approx(eq1.J, rel=1e-12)
     for f in ("deformed.png", "u2.png", "vtk/beam.pvd"):
         assert (out / f).is_file()
 
 
+@pytest.mark.slow
 def test_without_cross_diffusion_right_first_and_large():
     """No solvent-ion drag: the solvent leaves first, the right side shrinks: right.  Then the
     whole gel has over-shrunk and re-swells from the permeable face: left (the model
@@ -126,11 +128,13 @@ def test_structured_meshes():
 
 def test_3d_holds_the_initial_equilibrium():
     """3D half beam, no bath change: the homogeneous swollen state stays (u2 = 0, J = 31.62,
-    THEORY §8) — the support edge and the symmetry plane X = 0 do not fight free swelling."""
+    docs/theory.md §8) — the support edge and the symmetry plane X = 0 do not fight free
+    swelling."""
     p = SCENE.resolve("fast", {"model": "3d", "ratio": 1.0, "ny": 4, "nz": 2, "n_vtk": 0,
                                "t_end": 1e-2})
     sim = SCENE.simulate(p)
     u = sim.series("u2_over_W")
     assert np.abs(u).max() < 1e-10
-    assert sim.eq0.J == pytest.approx(31.63, rel=1e-3)       # THEORY §8: J(200 mM)
-    assert sim.series("volume")[-1] / 5.0 == pytest.approx(sim.eq0.J, rel=1e-10)
+    J0 = sim.summary["initial_J"]                            # the homogeneous initial state
+    assert J0 == pytest.approx(31.63, rel=1e-3)              # docs/theory.md §8: J(200 mM)
+    assert sim.series("volume")[-1] / 5.0 == pytest.approx(J0, rel=1e-10)

@@ -1,12 +1,13 @@
 """ngsgel bench: the error norm, and the quick constrained ladder against the scipy solver."""
 import csv
+import json
 import subprocess
 import sys
 
 import numpy as np
 import pytest
 
-from ngsgel import bench
+from ngsgel.studies import bench
 
 
 def test_error_norm_of_a_known_offset():
@@ -32,6 +33,7 @@ def quick(tmp_path_factory):
     return out, rows
 
 
+@pytest.mark.slow
 def test_quick_constrained_ladder_converges_to_the_scipy_solver(quick):
     out, rows = quick
     fem = [r for r in rows if r["solver"] == "ngsgel implicit"]
@@ -39,13 +41,21 @@ def test_quick_constrained_ladder_converges_to_the_scipy_solver(quick):
     e = [r["error_ref"] for r in fem]
     assert all(b < a for a, b in zip(e, e[1:]))       # finer mesh + tolerance: closer
     assert e[0] > 3 * e[-1]
-    # two independent discretisations of THEORY §1 agree to 0.5 % of |u_inf| (paper preset)
+    # two independent discretisations of docs/theory.md §1 agree to 0.5 % of |u_inf| (paper)
     (default,) = [r for r in fem if r["default"]]
     assert default["setting"].startswith("60 cells") and default["error_ref"] < 5e-3
     assert mol[0]["error_ref"] < 1e-2
     assert default["newton"] / default["steps"] <= 4.0
     with open(out / "bench.csv") as f:
         assert list(next(csv.reader(f))) == bench.COLUMNS
+    # the files hold the rows that produced them (floats to 6 digits)
+    for back, r in zip(bench.read_csv(str(out / "bench.csv")), rows, strict=True):
+        for k in ("dofs", "steps", "rejected", "newton", "default", "solver", "setting"):
+            assert back[k] == r[k], k
+        for k in ("wall_s", "cpu_s", "error_ref"):
+            assert back[k] == pytest.approx(r[k], rel=5e-6, nan_ok=True), k
+    meta = json.loads((out / "bench.json").read_text())
+    assert meta["scenes"]["constrained"]["monotone"] == json.loads(json.dumps(bench.monotone(rows)))
     assert (out / "constrained.png").stat().st_size > 10_000
     md = out / "R.md"
     bench.results_md(str(out), str(md))

@@ -30,7 +30,7 @@ def test_equilibrium_curve_csv_and_png(tmp_path):
     model = Model(table1_gel(), nacl())
     k = int(np.argmin(abs(I - 1000.0)))
     assert J[k] == pytest.approx(solve_equilibrium(model, salt_bath(I[k])).J, rel=1e-9)
-    assert J[k] == pytest.approx(25.68, abs=0.005)          # THEORY.md §8
+    assert J[k] == pytest.approx(25.68, abs=0.005)          # docs/theory.md §8
     assert (out / "equilibrium.png").stat().st_size > 10_000
 
 

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from ngsgel.equilibrium import solve_equilibrium
-from ngsgel.inputs import salt_bath
+from ngsgel.inputs import salt_bath, table1_model
 from ngsgel.kinematics import Confined1D
-from ngsgel.scenes.constrained import SCENE, Decided, model_for, _phase_point
+from ngsgel.scenes.constrained import SCENE, Decided, phase_point
 
 
 def fast(**over):
@@ -26,8 +26,8 @@ def run_200():
 # --- point 2: homogeneous states ---------------------------------------------------------
 @pytest.mark.parametrize("c_mM, lz0", [(10.0, 6.850), (100.0, 4.679), (300.0, 4.072)])
 def test_lambda_z0_theory(c_mM, lz0):
-    """THEORY.md §8: λz0 of the Table 1 gel at λf = 2 (quoted to 3 decimals)."""
-    sim_model = model_for(1e-2)
+    """docs/theory.md §8: λz0 of the Table 1 gel at λf = 2 (quoted to 3 decimals)."""
+    sim_model = table1_model(1e-2)
     lam = solve_equilibrium(sim_model, salt_bath(c_mM), Confined1D(2.0)).stretches[2]
     assert lam == pytest.approx(lz0, rel=1e-4)
     assert round(lam, 3) == lz0
@@ -39,7 +39,7 @@ def test_lambda_z0_theory(c_mM, lz0):
 
 def test_u_inf_is_the_equilibrium_change(run_200):
     sim, u_inf, lz0 = run_200
-    model = model_for(1e-2)
+    model = table1_model(1e-2)
     eq0 = solve_equilibrium(model, salt_bath(200.0), Confined1D(2.0))
     eq1 = solve_equilibrium(model, salt_bath(600.0), Confined1D(2.0))
     assert u_inf == pytest.approx(eq1.stretches[2] - eq0.stretches[2], rel=1e-13)
@@ -86,7 +86,7 @@ def test_no_cross_diffusion_never_swells_first(c_mM, d, overshoot):
     and 1.47 with it) but the gel overshoots its final shrinkage by ``overshoot`` |u∞|
     (phase diagram at the paper preset) and re-swells; the diagram's early stop waits for
     the minimum."""
-    row = _phase_point((fast(), c_mM, d, False, True, False))
+    row = phase_point(fast(), c_mM, d, False, True)
     assert row["max_swell"] <= 1e-3
     assert row["stop"] == "min decided"
     assert row["overshoot"] == pytest.approx(overshoot, rel=0.01)
@@ -95,8 +95,8 @@ def test_no_cross_diffusion_never_swells_first(c_mM, d, overshoot):
 
 def test_early_stop_keeps_max_swell():
     p = fast(c_ion=300.0, d=0.0631)
-    early = _phase_point((p, 300.0, 0.0631, True, True, False))
-    full = _phase_point((p, 300.0, 0.0631, True, False, False))
+    early = phase_point(p, 300.0, 0.0631, True, True)
+    full = phase_point(p, 300.0, 0.0631, True, False)
     assert early["stop"] == "max decided" and early["steps"] < full["steps"]
     assert early["max_swell"] == full["max_swell"] and early["nonmonotonic"]
 
@@ -134,7 +134,7 @@ def test_fem_matches_reference_solver(run_200):
     from ngsgel.reference import solve_confined1d
     sim, u_inf, _ = run_200
     t, u = sim.series("t"), sim.series("u_top")
-    ref = solve_confined1d(model_for(1e-2), salt_bath(200.0), salt_bath(600.0), n_cells=100,
+    ref = solve_confined1d(table1_model(1e-2), salt_bath(200.0), salt_bath(600.0), n_cells=100,
                            rtol=1e-5, t_out=t, t_end=float(t[-1]))
     assert ref.u_inf == pytest.approx(u_inf, rel=1e-12)
     assert np.max(np.abs(ref.u_top - u)) < 0.01 * abs(u_inf)

@@ -22,6 +22,14 @@ COARSE = {"maxh": 1.2, "boundary_maxh": 0.6, "layers": 3, "layer0": 0.004, "laye
           "maxh_3d": 1.2, "boundary_maxh_3d": 0.6}
 
 
+def max_rel_diff_3d(axi, full):
+    """``max_rel_diff_3d_vs_axisymmetric`` of ``Cylinder.compare``: max |V − V_axi| / V_axi
+    of V/V_dry on the 3d run's steps (V_axi interpolated in t_h)."""
+    th, V = full.series("t_h"), full.series("volume_ratio")
+    Va = np.interp(th, axi.series("t_h"), axi.series("volume_ratio"))
+    return float(np.max(np.abs(V - Va) / Va))
+
+
 @pytest.fixture(scope="module")
 def fast(tmp_path_factory):
     """`ngsgel run cylinder --preset fast` as a user types it."""
@@ -41,6 +49,7 @@ def equilibria():
             solve_equilibrium(model, salt_bath(200.0)).J)
 
 
+@pytest.mark.slow
 def test_outputs_and_columns(fast):
     out, summary, s = fast
     for name in ("series.csv", "summary.json", "fig6.png", "fig6.csv", "fig7.png",
@@ -55,13 +64,15 @@ def test_outputs_and_columns(fast):
     assert summary["status"] == "finished"
 
 
+@pytest.mark.slow
 def test_initial_volume_is_J_at_50mM(fast, equilibria):
     _, summary, s = fast
     J_low, _ = equilibria
-    assert abs(J_low - 48.8636) < 5e-5          # THEORY.md §8 / Table 1: 48.86
+    assert abs(J_low - 48.8636) < 5e-5          # docs/theory.md §8 / Table 1: 48.86
     assert s["volume_ratio"][0] == pytest.approx(J_low, rel=1e-9)
 
 
+@pytest.mark.slow
 def test_shrinks_in_high_salt_and_swells_back(fast, equilibria):
     _, summary, s = fast
     J_low, J_high = equilibria
@@ -75,6 +86,7 @@ def test_shrinks_in_high_salt_and_swells_back(fast, equilibria):
     assert s["volume_ratio"][i] < end_high - 0.2
 
 
+@pytest.mark.slow
 def test_conservation_and_dissipation(fast):
     _, _, s = fast
     for k in ("solvent", "Na", "Cl"):
@@ -87,6 +99,7 @@ def test_conservation_and_dissipation(fast):
     assert np.all(np.diff(G[low][1:]) <= 1e-10 * np.abs(G).max())
 
 
+@pytest.mark.slow
 def test_corner_leads_the_core_on_shrinking(fast):
     _, summary, _ = fast
     lead = summary["corner_lead"]["shrinking"]
@@ -95,6 +108,7 @@ def test_corner_leads_the_core_on_shrinking(fast):
     assert lead["dJ_corner"] < -10.0 and lead["dJ_centre"] > 0.0    # measured −16.6, +8.2
 
 
+@pytest.mark.slow
 def test_long_time_limits_equal_the_equilibrium_solver(equilibria):
     """One long bath each way: the end states are the homogeneous equilibria to 1e-3."""
     J_low, J_high = equilibria
@@ -104,9 +118,10 @@ def test_long_time_limits_equal_the_equilibrium_solver(equilibria):
     end_high, end_low = s["segment_end_volume_ratio"]
     assert end_high == pytest.approx(J_high, rel=1e-3)
     assert end_low == pytest.approx(J_low, rel=1e-3)
-    assert abs(J_high - 31.62) < 0.01           # Table 1 (THEORY.md §8 writes 31.63)
+    assert abs(J_high - 31.62) < 0.01           # Table 1 (docs/theory.md §8 writes 31.63)
 
 
+@pytest.mark.slow
 def test_axisymmetric_and_3d_agree_on_the_same_coarse_section(tmp_path):
     """The 3D 1/8 model on the coarse section revolved in 2 sectors against the axisymmetric
     section itself, 2 h at 0.2 M and 1 h back at 0.05 M: measured 2.7e-4 apart (the
@@ -115,11 +130,11 @@ def test_axisymmetric_and_3d_agree_on_the_same_coarse_section(tmp_path):
     p = SCENE.resolve("paper", dict(COARSE, cycles=1, hours_high=2.0, hours_low=1.0))
     axi = SCENE.simulate(p, "axisymmetric", snapshots=False)
     full = SCENE.simulate(p, "3d", out=str(tmp_path), vtk=True, snapshots=False)
-    diff = SCENE.compare(axi, full)["max_rel_diff_3d_vs_axisymmetric"]
+    diff = max_rel_diff_3d(axi, full)
     # the VTK output (deformed by u) gave the curved geometry back to the mesh
     assert full.mesh.deformation is not None
     R, H2 = SCENE.dry_size(p)
-    assert full.problem.integrate(1.0) == pytest.approx(np.pi * R**2 * H2 / 4, rel=2e-3)
+    assert full.dry_volume == pytest.approx(np.pi * R**2 * H2 / 4, rel=2e-3)
     assert len(list((tmp_path / "vtk").glob("*.vtu"))) >= 3
     assert diff < 1e-3
     V = full.series("volume_ratio")
@@ -127,6 +142,7 @@ def test_axisymmetric_and_3d_agree_on_the_same_coarse_section(tmp_path):
     assert axi.series("volume_ratio")[0] == pytest.approx(V[0], rel=1e-8)
 
 
+@pytest.mark.slow
 def test_tetrahedral_3d_mesh_agrees_early():
     """netgen's tetrahedra with prism layers (``mesh_3d=tetrahedral``) against the section
     with the same surface resolution, 72 s at 0.2 M and 72 s back at 0.05 M: measured
@@ -136,11 +152,12 @@ def test_tetrahedral_3d_mesh_agrees_early():
                                     layers=2, layers_3d=2, mesh_3d="tetrahedral"))
     axi = SCENE.simulate(p, "axisymmetric", snapshots=False)
     full = SCENE.simulate(p, "3d", snapshots=False)
-    diff = SCENE.compare(axi, full)["max_rel_diff_3d_vs_axisymmetric"]
+    diff = max_rel_diff_3d(axi, full)
     assert diff < 2e-3
     assert full.series("volume_ratio")[-1] < full.series("volume_ratio")[0] - 0.1
 
 
+@pytest.mark.slow
 def test_chord_iterations_give_the_newton_solution_with_fewer_factorisations():
     """``jacobian=reuse`` (the scene's default) against Newton (``fresh``) on the coarse
     section, 2 h + 1 h: the same accepted steps, V/V_dry equal to the Newton tolerance,
@@ -151,18 +168,18 @@ def test_chord_iterations_give_the_newton_solution_with_fewer_factorisations():
                                         jacobian=jac))
         sims[jac] = SCENE.simulate(p, "axisymmetric", snapshots=False)
     fresh, reuse = sims["fresh"], sims["reuse"]
-    assert reuse.stepper.stats.accepted == fresh.stepper.stats.accepted
+    assert reuse.stats.accepted == fresh.stats.accepted
     np.testing.assert_allclose(reuse.series("volume_ratio"), fresh.series("volume_ratio"),
                                rtol=1e-7)
-    assert reuse.problem.factorizations < 0.6 * fresh.problem.factorizations
+    assert reuse.factorizations < 0.6 * fresh.factorizations
     for k in ("solvent", "Na", "Cl"):
         a, q = reuse.series(f"amount_{k}"), reuse.series(f"inflow_{k}")
         assert np.max(np.abs(a - a[0] - q)) < 1e-8 * np.max(np.abs(a)), k
     with pytest.raises(ValueError, match="jacobian"):
         SCENE.resolve("paper", {"jacobian": "sometimes"})
-    from ngsgel.fem import GelProblem
+    from ngsgel.solvers import NewtonSolver
     with pytest.raises(ValueError, match="jacobian must be 'fresh'"):
-        GelProblem(None, None, "3d", {}, jacobian="sometimes")
+        NewtonSolver(jacobian="sometimes")
 
 
 def test_bad_settings_are_rejected():

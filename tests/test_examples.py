@@ -2,12 +2,15 @@
 gives the physics it promises; the notebooks' webgui pages draw in a real headless Chromium.
 
 Numbers measured with the fast settings (shared 2-core machine, wall times in brackets):
-constrained (2 s) max swell 0.264 L0, u_top → u∞ = −0.36746 L0 within 1e-5 relative;
-no_cross_diffusion (3 s) without drag max swell 0, minimum −2.09 L0; axon (7 s) stretch
-2.00025 → 2.69732, centre Na+ 50.1 → peak 84.1 → 82.41 mM; cylinder (7 s) V/V_dry 48.86 →
-43.38 (2 h at 0.2 M, equilibrium 31.6) → 44.75 (2 h at 0.05 M); beam (22 s) left bend
-−0.045 W at t ≈ 14, right bend 5.0 W at t ≈ 700; own_geometry (15 s) conservation defects
-≤ 7e-12 relative, final state within 3e-8 of solve_equilibrium; notebooks 10 s and 35 s.
+constrained (4 s) max swell 0.264 L0, u_top → u∞ = −0.36746 L0 within 1e-5 relative;
+no_cross_diffusion (6 s) without drag max swell 0, minimum −2.09 L0; axon (12 s) stretch
+2.00025 → 2.69732, centre Na+ 50.1 → peak 84.1 → 82.41 mM; cylinder (15 s) V/V_dry 48.86 →
+43.59 (2 h at 0.2 M, equilibrium 31.6) → 45.46 (2 h at 0.05 M); beam (21 s) left bend
+−0.96 W at t ≈ 46, right bend 6.99 W at t ≈ 3500; own_geometry (15 s) conservation defects
+≤ 2.3e-10 relative, final state within 3.5e-8 of solve_equilibrium; notebooks 21 s
+(axon) and 50 s (beam).
+The webgui snapshots (``ngsgel.webgui.Snapshots``, an observer) are also checked directly,
+with a checkpoint and resume, on a 1D column (2 s).
 """
 import json
 import os
@@ -17,6 +20,10 @@ import sys
 
 import numpy as np
 import pytest
+
+from ngsgel.protocol import Protocol
+from ngsgel.simulation import Simulation, SimulationInterrupted
+from ngsgel.webgui import Snapshots
 
 EXAMPLES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "examples")
 
@@ -31,6 +38,7 @@ def run_example(name, out):
     return json.loads(r.stdout)
 
 
+@pytest.mark.slow
 def test_constrained(tmp_path):
     res = run_example("constrained", tmp_path / "out")
     assert res["u_inf"] == pytest.approx(-0.36746, abs=1e-5)       # homogeneous equilibrium
@@ -39,6 +47,7 @@ def test_constrained(tmp_path):
     assert (tmp_path / "out" / "series.csv").exists() and (tmp_path / "out" / "u_top.png").exists()
 
 
+@pytest.mark.slow
 def test_no_cross_diffusion(tmp_path):
     res = run_example("no_cross_diffusion", tmp_path / "out")
     x, nx = res["cross"], res["no_cross"]
@@ -48,6 +57,7 @@ def test_no_cross_diffusion(tmp_path):
         assert abs(r["u_top_final"] - r["u_inf"]) < 1e-4 * abs(r["u_inf"])
 
 
+@pytest.mark.slow
 def test_axon(tmp_path):
     res = run_example("axon", tmp_path / "out")
     assert abs(res["stretch_initial"] - 2.0003) < 1e-4 and abs(res["lambda0"] - 2.0003) < 1e-4
@@ -59,6 +69,7 @@ def test_axon(tmp_path):
     assert (tmp_path / "out" / "vtk" / "axon.pvd").exists()
 
 
+@pytest.mark.slow
 def test_cylinder(tmp_path):
     res = run_example("cylinder", tmp_path / "out")
     J_low, J_high = res["J_equilibrium_low"], res["J_equilibrium_high"]
@@ -69,6 +80,7 @@ def test_cylinder(tmp_path):
     assert (tmp_path / "out" / "vtk" / "cylinder_axisymmetric.pvd").exists()
 
 
+@pytest.mark.slow
 def test_beam(tmp_path):
     res = run_example("beam", tmp_path / "out")
     assert res["u2_left"] < -1e-2                       # bends left first (slow ions) ...
@@ -77,6 +89,7 @@ def test_beam(tmp_path):
     assert (tmp_path / "out" / "vtk" / "beam.pvd").exists()
 
 
+@pytest.mark.slow
 def test_own_geometry(tmp_path):
     """User geometry with its own boundary names and a neutral third species: the amount
     change of every species equals the inflow through the permeable face, and the final
@@ -97,6 +110,44 @@ def test_own_geometry(tmp_path):
         cols = next(csv.reader(f))
     assert {"amount_Glc", "inflow_Glc", "pole_z"} <= set(cols)
     assert (out / "vtk" / "hollow_sphere.pvd").exists()
+
+
+# ---- webgui snapshots ---------------------------------------------------------------------
+def test_snapshots_observer(tmp_path):
+    """Snapshots land on their times (t = 0 included), copy the state exactly, and a run
+    interrupted and resumed from its checkpoint gives the same snapshots as one run."""
+    from ngsgel import salt_bath, scenes
+    from ngsgel.inputs import table1_model
+    scene = scenes.get("constrained")
+    mesh, kin, bcs, _, _ = scene.mesh(scene.resolve("fast", {"model": "1d", "n_cells": 10}))
+    times = [0.0, 1e-3, 1e-2, 0.1]
+
+    def make(out):
+        sim = Simulation(mesh, table1_model(1e-2, True), kin, bcs,
+                         Protocol.step(salt_bath(200.0), salt_bath(600.0)), out=out,
+                         dt0=1e-6, rtol=1e-3)
+        return sim, sim.add_observer(Snapshots(times, lambda s: s.fields["J"]))
+
+    sim, snaps = make(None)
+    sim.run(0.1)
+    assert snaps.frame_times == times                   # the steps landed on every time
+    u, J = snaps.frame(len(snaps) - 1)
+    assert np.array_equal(u.vec.FV().NumPy(), sim.u.vec.FV().NumPy())
+    lo, hi = snaps.range()
+    assert lo < hi and J.vec.FV().NumPy().max() <= hi
+    u_t, J_t = snaps.multidim()
+    assert len(u_t.vecs) == len(J_t.vecs) == len(times)
+
+    cut, cut_snaps = make(str(tmp_path))
+    with pytest.raises(SimulationInterrupted):
+        cut.run(0.1, max_steps=20)
+    assert 1 < len(cut_snaps) < len(times)
+    again, resumed = make(str(tmp_path))
+    again.run(0.1, resume=True)
+    assert resumed.frame_times == times
+    for k in range(len(times)):
+        for a, b in zip(resumed.frame(k), snaps.frame(k)):
+            assert np.array_equal(a.vec.FV().NumPy(), b.vec.FV().NumPy())
 
 
 # ---- notebooks ----------------------------------------------------------------------------
@@ -143,6 +194,7 @@ def drawn_fraction(png):
     return float(np.mean(saturation > 80))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name, pages, frames", [
     ("axon_notebook", ("axon_t1.html", "axon_movie.html"), 11),
     ("beam_notebook", ("beam_last.html", "beam_movie.html"), 12)])

@@ -10,12 +10,13 @@ import time
 import numpy as np
 import pytest
 
-from ngsgel import fit, table1_gel
+from ngsgel import calibration, table1_gel
+from ngsgel.inputs import TABLE1_D1
 
-TRUE = table1_gel()                                   # THEORY.md §8: the Table 1 gel
+TRUE = table1_gel()                                   # docs/theory.md §8: the Table 1 gel
 NAMES = ("N_Omega", "chi", "C_f_mM")
 SALTS = np.logspace(0.0, 3.0, 12)                     # 1 mM … 1 M, as paper Fig. 5
-START = fit.make_gel({"N_Omega": 5e-3, "chi": 0.4, "C_f_mM": 500.0})   # far from the truth
+START = calibration.make_gel({"N_Omega": 5e-3, "chi": 0.4, "C_f_mM": 500.0})  # far from truth
 
 
 def ngsgel(*args, cwd):
@@ -34,19 +35,19 @@ def write_csv(path, header, *cols):
 
 @pytest.fixture(scope="module")
 def J_true():
-    return fit.equilibrium_J(SALTS, TRUE)
+    return calibration.equilibrium_J(SALTS, TRUE)
 
 
 # ------------------------------------------------------------------------------- equilibrium
 def test_equilibrium_model_is_the_stated_curve():
     """The forward model is the §8 equilibrium: J(10, 50, 200, 1000 mM) of the Table 1 gel."""
-    J = fit.equilibrium_J([10.0, 50.0, 200.0, 1000.0], TRUE)
+    J = calibration.equilibrium_J([10.0, 50.0, 200.0, 1000.0], TRUE)
     np.testing.assert_allclose(J, [101.9, 48.86, 31.63, 25.68], rtol=1e-3)
 
 
 def test_noise_free_data_recovered_to_1e_6(J_true):
     t0 = time.perf_counter()
-    r = fit.fit_equilibrium(SALTS, J_true, NAMES, START)
+    r = calibration.fit_equilibrium(SALTS, J_true, NAMES, START)
     wall = time.perf_counter() - t0
     for n in NAMES:
         assert r[n]["value"] == pytest.approx(getattr(TRUE, n), rel=1e-6), n
@@ -59,7 +60,7 @@ def test_two_percent_noise_recovered_within_two_stderr(J_true):
     rng = np.random.default_rng(0)
     J = J_true * (1.0 + 0.02 * rng.standard_normal(len(SALTS)))
     t0 = time.perf_counter()
-    r = fit.fit_equilibrium(SALTS, J, NAMES, START)
+    r = calibration.fit_equilibrium(SALTS, J, NAMES, START)
     wall = time.perf_counter() - t0
     for n in NAMES:
         v, s = r[n]["value"], r[n]["stderr"]
@@ -72,6 +73,7 @@ def test_two_percent_noise_recovered_within_two_stderr(J_true):
     assert wall < 5.0
 
 
+@pytest.mark.slow
 def test_standard_errors_match_the_scatter_over_noise_draws(J_true):
     """The reported stderr is the spread of the estimates: over 20 noise draws the empirical
     standard deviation of ln NΩ, χ, ln C_f agrees with the mean reported one to 40 %, and
@@ -80,7 +82,7 @@ def test_standard_errors_match_the_scatter_over_noise_draws(J_true):
     est, se, inside = [], [], 0
     for _ in range(20):
         J = J_true * (1.0 + 0.02 * rng.standard_normal(len(SALTS)))
-        r = fit.fit_equilibrium(SALTS, J, NAMES, TRUE)
+        r = calibration.fit_equilibrium(SALTS, J, NAMES, TRUE)
         est.append([math.log(r["N_Omega"]["value"]), r["chi"]["value"],
                     math.log(r["C_f_mM"]["value"])])
         se.append([r["N_Omega"]["stderr"] / r["N_Omega"]["value"], r["chi"]["stderr"],
@@ -92,7 +94,8 @@ def test_standard_errors_match_the_scatter_over_noise_draws(J_true):
 
 
 def test_subset_fit_keeps_the_others_fixed(J_true):
-    r = fit.fit_equilibrium(SALTS, J_true, ("chi",), fit.make_gel({"chi": 0.5}))
+    r = calibration.fit_equilibrium(SALTS, J_true, ("chi",),
+                                    calibration.make_gel({"chi": 0.5}))
     assert r["chi"]["value"] == pytest.approx(TRUE.chi, rel=1e-8)
     assert "N_Omega" not in r and r["fixed"]["N_Omega"] == TRUE.N_Omega
 
@@ -129,8 +132,8 @@ FLAT_NOISE = 1.0 + 0.01 * np.random.default_rng(3).standard_normal(8)
     (list(zip(np.logspace(0, 3, 8), 40 * FLAT_NOISE)),
      ["--fit", "N_Omega,chi", "--set", "C_f_mM=0"], "cannot fit N_Omega, chi separately"),
     # only high salt, where J hardly changes: NΩ, χ, C_f trade off against each other
-    (list(zip(np.linspace(400, 1000, 6), [28.2, 25.9, 26.5, 26.3, 25.3, 25.9])), [],
-     "correlation"),
+    pytest.param(list(zip(np.linspace(400, 1000, 6), [28.2, 25.9, 26.5, 26.3, 25.3, 25.9])),
+                 [], "correlation", marks=pytest.mark.slow),
     ([(50, 48), (200, 31)], ["--fit", "N_Omega,colour"], "--fit must list distinct parameters"),
     ([(50, 48), (200, 31)], ["--set", "colour=3"], "unknown gel parameter 'colour'"),
     ([(50, 0.5), (200, 31)], [], "J (w.r.t. the dry gel) must be > 1 in every row"),
@@ -162,13 +165,14 @@ def test_bad_files_one_line_exit_2(tmp_path, content, args, message):
 
 
 # ---------------------------------------------------------------------------------- kinetics
+@pytest.mark.slow
 def test_kinetics_recovers_D1_and_D_ion_on_the_sphere(tmp_path):
     """One 24 h + 24 h cycle (0.05 M -> 0.2 M -> 0.05 M) of the 1D sphere forward model with
     the paper's D1 = 4.69e-8, D_ion = 5e-10 m²/s, 0.2 % noise; the fit starts at 1.5 D1 and
     0.6 D_ion and recovers both within 5 %. D1 and D_ion are separately identifiable here
     (|correlation| < 0.9, measured −0.71 noise free): D_ion sets the ion (Donnan) relaxation,
     D1 the solvent one."""
-    truth = fit.VolumeHistory("sphere")
+    truth = calibration.VolumeHistory("sphere")
     th, V = truth({})
     t = np.linspace(0.0, 48.0, 49)
     Vd = np.interp(t, th, V) * (1.0 + 0.002 * np.random.default_rng(0).standard_normal(len(t)))
@@ -179,7 +183,7 @@ def test_kinetics_recovers_D1_and_D_ion_on_the_sphere(tmp_path):
     wall = time.perf_counter() - t0
     assert r.returncode == 0, r.stderr
     res = json.load(open(tmp_path / "k" / "fit.json"))
-    for n, true in (("D1", 4.69e-8), ("D_ion", 5e-10)):
+    for n, true in (("D1", TABLE1_D1), ("D_ion", 5e-10)):
         v, s = res[n]["value"], res[n]["stderr"]
         assert v == pytest.approx(true, rel=0.05), n
         assert 0 < s < 0.05 * v and abs(v - true) < 3 * s, (n, v, s)
@@ -191,11 +195,12 @@ def test_kinetics_recovers_D1_and_D_ion_on_the_sphere(tmp_path):
 
 
 def test_kinetics_data_must_lie_in_the_protocol_and_determine_the_fit():
-    forward = fit.VolumeHistory("sphere")
-    with pytest.raises(fit.NotIdentifiable, match="under-determined: 2 distinct time"):
-        fit.fit_kinetics([0.0, 1.0, 1.0], [48.9, 47.0, 47.1], forward)
+    forward = calibration.VolumeHistory("sphere")
+    with pytest.raises(calibration.NotIdentifiable, match="under-determined: 2 distinct time"):
+        calibration.fit_kinetics([0.0, 1.0, 1.0], [48.9, 47.0, 47.1], forward)
     assert forward.runs == 0
     with pytest.raises(ValueError, match=r"data reach t = 100 h .* ends at 48 h"):
-        fit.fit_kinetics([0.0, 10.0, 100.0], [48.9, 40.0, 45.0], forward)
+        calibration.fit_kinetics([0.0, 10.0, 100.0], [48.9, 40.0, 45.0], forward)
     with pytest.raises(ValueError, match="--fit must list distinct parameters of"):
-        fit.fit_kinetics([0.0, 10.0, 20.0], [48.9, 40.0, 45.0], forward, ("D1", "cross_diffusion"))
+        calibration.fit_kinetics([0.0, 10.0, 20.0], [48.9, 40.0, 45.0], forward,
+                                 ("D1", "cross_diffusion"))

@@ -145,9 +145,11 @@ def test_cross_diffusion_switch_must_be_bool():
 # ------------------------------------------------------------------------------- baths
 @pytest.mark.parametrize("na, cl, shown", [(10.0, 5.0, r"\+5"), (5.0, 10.0, r"-5"),
                                            (100.0, 99.9, r"\+0\.1")])
-def test_bath_must_be_electroneutral(model, na, cl, shown):
+def test_bath_must_be_electroneutral_when_made(na, cl, shown):
     with pytest.raises(ValueError, match=rf"bath is not electroneutral: sum z\*c = {shown} mM"):
-        model.bath_state(Bath({"Na": na, "Cl": cl}))
+        Bath({"Na": na, "Cl": cl})
+    with pytest.raises(ValueError, match=r"not electroneutral: sum z\*c = \+10 mM"):
+        Bath({"Na": 10.0, "K": 10.0, "Cl": 10.0})
 
 
 def test_bath_electroneutral_to_rounding(model):
@@ -155,20 +157,24 @@ def test_bath_electroneutral_to_rounding(model):
     st = model.bath_state(Bath({"Na": 100.0, "Cl": 100.0 * (1 + 1e-12)}))
     assert st.c[0] == pytest.approx(6.02214076e-3, rel=1e-15)
     with pytest.raises(ValueError, match=r"not electroneutral"):
-        model.bath_state(Bath({"Na": 100.0, "Cl": 100.0 * (1 + 1e-8)}))
+        Bath({"Na": 100.0, "Cl": 100.0 * (1 + 1e-8)})
 
 
-def test_axon_bath_with_impermeable_solute():
-    sp = (Species("Na", 1, 1e-10), Species("K", 1, 1e-10), Species("Cl", -1, 1e-10))
-    m = Model(Gel(N_Omega=0.01, chi=0.1, C_f_mM=200.0, z_f=-1), sp)
-    st = m.bath_state(Bath({"Na": 10.0, "K": 100.0, "Cl": 110.0}, {"IS": 402.7}))
-    k = 6.02214076e-5
-    assert st.c == pytest.approx((10 * k, 100 * k, 110 * k), rel=1e-15)
-    assert st.c_impermeable == pytest.approx(402.7 * k, rel=1e-15)
-    # van 't Hoff: μ̄1 = −Σ c̄ including the impermeable solute; μ̄_m = ln c̄_m
-    assert st.mu[0] == pytest.approx(-(220 + 402.7) * k, rel=1e-14)
-    assert st.mu[1:] == pytest.approx((math.log(10 * k), math.log(100 * k), math.log(110 * k)),
-                                      rel=1e-15)
+def test_bath_valences_of_unknown_solutes():
+    with pytest.raises(ValueError, match=r"valence of bath solute 'Xy' is unknown: pass "
+                                         r"Bath\(\.\.\., valences=\{'Xy': z\}\)"):
+        Bath({"Na": 1.0, "Xy": 1.0})
+    with pytest.raises(ValueError, match=r"not electroneutral: sum z\*c = \+2 mM"):
+        Bath({"Na": 1.0, "Xy": 1.0}, valences={"Xy": +1})
+    b = Bath({"Na": 1.0, "Xy": 1.0}, valences={"Xy": -1})
+    assert b.valence("Xy") == -1 and b.scaled(2.0).valence("Xy") == -1
+
+
+def test_bath_and_model_valences_agree():
+    m = Model(table1_gel(), nacl() + (Species("Xy", 0, 1e-10),))
+    with pytest.raises(ValueError, match=r"species 'Xy' has valence \+0 in the model but -1 "
+                                         r"in the bath"):
+        m.bath_state(Bath({"Na": 2.0, "Cl": 1.0, "Xy": 1.0}, valences={"Xy": -1}))
 
 
 @pytest.mark.parametrize("bad", (-1.0, -1e-12))
@@ -185,18 +191,27 @@ def test_non_finite_concentration(bad):
         Bath({"Na": 1.0, "Cl": bad})
 
 
-def test_zero_or_missing_concentration_of_model_species(model):
-    with pytest.raises(ValueError, match=r"bath concentration of 'Na' must be > 0 mM, got 0"
-                                         r".*ln c is needed"):
-        model.bath_state(Bath({"Na": 0.0, "Cl": 0.0}))
-    with pytest.raises(ValueError, match=r"bath concentration of 'Cl' must be > 0 mM.*1e-6 mM"):
-        model.bath_state(Bath({"Na": 10.0}))
+def test_zero_concentration_is_refused_alike_by_bath_and_salt_bath():
+    """A mobile solute's potential is ln c: zero is refused when the bath is made, by both
+    spellings; an impermeable solute may be 0."""
+    msg = r"bath concentration of 'Na' \[mM\] must be > 0, got 0: .*ln c"
+    with pytest.raises(ValueError, match=msg):
+        Bath({"Na": 0.0, "Cl": 0.0})
+    with pytest.raises(ValueError, match=msg):
+        salt_bath(0.0)
+    assert Bath({"Na": 1.0, "Cl": 1.0}, {"IS": 0.0}).impermeable == {"IS": 0.0}
+
+
+def test_missing_concentration_of_model_species(model):
+    with pytest.raises(ValueError, match=r"bath concentration of 'Na' must be > 0 mM, got "
+                                         r"none.*1e-6 mM"):
+        model.bath_state(Bath({}))
 
 
 def test_unknown_species_in_bath(model):
     with pytest.raises(ValueError, match=r"bath has unknown species \['K'\]; the model's mobile "
                                          r"species are \['Na', 'Cl'\]"):
-        model.bath_state(Bath({"Na": 1.0, "Cl": 1.0, "K": 1.0}))
+        model.bath_state(Bath({"Na": 1.0, "Cl": 2.0, "K": 1.0}))
 
 
 def test_bath_structure_errors():

@@ -88,12 +88,13 @@ def jump200():
 def test_confined_equilibrium_is_discrete_steady_state():
     m = _table1(1e-2)
     r = solve_confined1d(m, salt_bath(100), salt_bath(100), n_cells=50, t_end=1e4)
-    assert abs(r.lambda_z0 - 4.679) < 1e-3                  # THEORY.md §8
+    assert abs(r.lambda_z0 - 4.679) < 1e-3                  # docs/theory.md §8
     assert np.max(np.abs(r.u_top)) < 1e-12
     assert np.max(np.abs(r.state[:, :3])) < 1e-12          # μ − μ̄
     assert r.stats.rejected_newton == 0
 
 
+@pytest.mark.slow
 def test_confined_long_time_limit_and_conservation(jump200):
     for cross, r in jump200.items():
         rel = abs(r.u_top[-1] - r.u_inf) / abs(r.u_inf)
@@ -105,6 +106,7 @@ def test_confined_long_time_limit_and_conservation(jump200):
         assert not np.any(np.isnan(r.u_top))
 
 
+@pytest.mark.slow
 def test_confined_anomalous_swelling_200mM(jump200):
     """Paper Fig. 9a/10: at 200 mM and d = 1e-2 the gel swells first, then shrinks;
     without cross-diffusion it only shrinks (and overshoots its final shrinkage)."""
@@ -134,6 +136,7 @@ def _orders(values):
     return d, np.log2(d[:-1] / d[1:])
 
 
+@pytest.mark.slow
 def test_confined_temporal_convergence():
     m = _table1(1e-2)
     runs = [solve_confined1d(m, salt_bath(200), salt_bath(600), n_cells=100, rtol=tol,
@@ -147,6 +150,7 @@ def test_confined_temporal_convergence():
     assert np.all(d[1:] < d[:-1]) and np.all(np.diff(sup) < 0)
 
 
+@pytest.mark.slow
 def test_confined_spatial_convergence():
     m = _table1(1e-2)
     runs = [solve_confined1d(m, salt_bath(200), salt_bath(600), n_cells=n, rtol=2e-6,
@@ -186,6 +190,7 @@ def test_confined_neutral_gel_terzaghi():
     assert max(conservation_error(r).values()) < 1e-8
 
 
+@pytest.mark.slow
 def test_confined_neutral_solute():
     """A single neutral permeable solute (z = 0): the equilibrium does not depend on it
     (u∞ = 0), yet the transient moves: with cross-diffusion the entering solute drags solvent
@@ -220,6 +225,7 @@ def test_radial_equilibrium_is_discrete_steady_state():
     assert np.max(np.abs(r.state[:, 1:])) < 1e-12
 
 
+@pytest.mark.slow
 def test_radial_axon_stretch_and_conservation(axon):
     for cross, r in axon.items():
         cons = conservation_error(r)
@@ -237,6 +243,7 @@ def test_radial_axon_stretch_and_conservation(axon):
             assert abs(r.C_center_mM[sp][-1] - mM) < 0.05
 
 
+@pytest.mark.slow
 def test_radial_axon_centre_overshoot(axon):
     """Paper Fig. 4: with cross-diffusion the centre Na+ and Cl− overshoot their final values."""
     rc, rn = axon[True], axon[False]

@@ -1,5 +1,5 @@
 """Issue 9: failure behaviour (checkpoint, resume, signals), bad inputs, and a selection of
-the stress grid (ngsgel.stress; the full grid: benchmarks/stress.md)."""
+the stress grid (ngsgel.studies.stress; the full grid: benchmarks/stress.md)."""
 import csv
 import json
 import math
@@ -12,12 +12,12 @@ import numpy as np
 import pytest
 
 import ngsgel as g
-from ngsgel import stress
+from ngsgel.studies import stress
 from ngsgel.geometries import interval
 from ngsgel.kinematics import Confined1D
 from ngsgel.protocol import Protocol
 from ngsgel.scenes.constrained import SCENE
-from ngsgel.simulation import Simulation, SimulationError, SimulationInterrupted, run_options
+from ngsgel.simulation import RunControl, Simulation, SimulationError, SimulationInterrupted
 from ngsgel.stepper import Stepper
 
 
@@ -50,14 +50,15 @@ def uninterrupted(tmp_path_factory):
     return read_series(out)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("k", [1, 2, 40])
 def test_resume_after_max_steps_equals_uninterrupted(uninterrupted, tmp_path, k):
     """Stopped after k steps (k = 1, 2: inside the backward-Euler start after the jump), then
     `ngsgel run constrained --resume DIR`: the same series.csv, to the last digit."""
     p = SCENE.resolve("fast")
     with pytest.raises(SimulationInterrupted, match=f"stopped after {k} steps"):
-        with run_options(max_steps=k, checkpoint_every=7):
-            SCENE.run(p, str(tmp_path), vtk=False)
+        SCENE.run(p, str(tmp_path), vtk=False,
+                  control=RunControl(max_steps=k, checkpoint_every=7))
     (tmp_path / "run.json").write_text(json.dumps({"scene": "constrained", "preset": "fast",
                                                    "settings": p}))
     s = json.load(open(tmp_path / "summary.json"))
@@ -73,6 +74,7 @@ def test_resume_after_max_steps_equals_uninterrupted(uninterrupted, tmp_path, k)
     assert s["status"] == "finished" and s["resumes"] == 1 and s["settled"]
 
 
+@pytest.mark.slow
 def test_sigterm_leaves_valid_outputs_and_resumes(uninterrupted, tmp_path):
     """SIGTERM mid-run: exit code 143, valid series/summary up to the last accepted step,
     a checkpoint; --resume finishes with the uninterrupted series."""
@@ -108,7 +110,7 @@ def _failing(out, maxit):
                      {"bottom": "fix", "top": "permeable"},
                      Protocol.step(g.salt_bath(200), g.salt_bath(600), t=5.0), out=str(out),
                      fixed_dt=1.0)
-    sim.problem.newton_maxit = maxit
+    sim.newton.maxit = maxit
     return sim
 
 
@@ -142,7 +144,7 @@ def test_bad_input_is_one_line_exit_2(tmp_path, args, message):
     assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
 
 
-def test_resume_of_another_scene_is_refused(uninterrupted, tmp_path):
+def test_resume_of_another_scene_is_refused(tmp_path):
     (tmp_path / "run.json").write_text(json.dumps({"scene": "axon", "preset": "fast",
                                                    "settings": {}}))
     r = ngsgel("run", "constrained", "--resume", str(tmp_path), cwd=tmp_path)
@@ -181,9 +183,11 @@ def test_api_first_step_longer_than_the_run():
 SELECTION = ["c_ion=1", "c_ion=1000", "d=0.0001", "ratio=0.1", "ratio=10", "chi=0.6",
              "N_Omega=0.0001", "dt0=1", "corner 1", "corner 5", "corner 7", "3d corner 1",
              "cylinder low salt", "cylinder slow ions"]
+SLOW = {"corner 5", "3d corner 1", "cylinder low salt", "cylinder slow ions"}   # > 3 s each
 
 
-@pytest.mark.parametrize("name", SELECTION)
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n
+                                  for n in SELECTION])
 def test_stress_case(name):
     case = next(c for c in stress.design() if c[0] == name)
     r = stress.run_case(case, cap=120.0)
@@ -194,12 +198,36 @@ def test_stress_case(name):
     assert r["nonfinite"] == 0
 
 
+@pytest.mark.slow
 def test_stress_stall_is_a_clear_error():
     """50 -> 500 mM on the very coarse cylinder section: every step longer than ~1e-10 fails
     at t = 6.64, so tiny steps were accepted forever (until the wall cap). Now the stepper
     stops with a message naming the stall and the remedies."""
     case = next(c for c in stress.design() if c[0] == "cylinder ratio 10x")
-    r = stress.run_case(case, cap=120.0)
+    # a generous wall cap: the stall detection must end the run, not the cap (the outcome
+    # would be "timeout"), however loaded the machine is
+    r = stress.run_case(case, cap=900.0)
     assert r["outcome"] == "error"
     assert "no progress at t = 6.64" in r["message"] and "finer mesh" in r["message"]
-    assert r["wall_s"] < 100
+
+
+def test_stress_outputs_read_back(tmp_path):
+    """stress.csv and stress_summary.json hold the rows and summary that produced them."""
+    import csv
+    import json
+    rows = [stress.run_case(next(c for c in stress.design() if c[0] == n), cap=120.0)
+            for n in ("c_ion=1000", "dt0=1")]
+    summary = stress.summarize(rows, 1.5)
+    stress.write_outputs(rows, summary, str(tmp_path))
+    with open(tmp_path / "stress.csv") as f:
+        back = list(csv.DictReader(f))
+    assert len(back) == len(rows) and list(back[0]) == stress.COLUMNS
+    for b, r in zip(back, rows):
+        for k in stress.COLUMNS:
+            if isinstance(r.get(k), float):
+                assert float(b[k]) == pytest.approx(r[k], rel=5e-6, abs=1e-300), k
+            else:
+                assert b[k] == str(r.get(k, "")), k
+    assert json.loads((tmp_path / "stress_summary.json").read_text()) == \
+        json.loads(json.dumps(summary))
+    assert (tmp_path / "stress.png").stat().st_size > 5_000

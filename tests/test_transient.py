@@ -20,14 +20,14 @@ import ngsolve as ng
 import pytest
 
 import ngsgel as g
+from ngsgel.boundary import regex
 from ngsgel.equilibrium import solve_equilibrium
-from ngsgel.fem import NewtonFailure
 from ngsgel.geometries import interval, quarter_disk
 from ngsgel.kinematics import Confined1D
+from ngsgel.observers import Observer
 from ngsgel.protocol import Protocol
 from ngsgel.reference import analytic
-from ngsgel.simulation import Simulation, SimulationError, _StepperAdapter
-from ngsgel.stepper import Stepper
+from ngsgel.simulation import Simulation, SimulationError
 
 D1 = 4.69e-8
 LF = 2.0                     # lateral stretch of the confined column
@@ -63,7 +63,27 @@ def disk(maxh=0.3, boundary_maxh=0.15):
 
 
 def u_top(sim):
-    return sim.problem.gf.components[0](sim.mesh(1.0))
+    return sim.u(sim.mesh(1.0))
+
+
+class Watch(Observer):
+    """Calls ``fn(sim)`` on the state at the start of a run and after every accepted step."""
+
+    def __init__(self, fn, key):
+        self.fn, self.key = fn, key
+
+    def start(self, sim, resumed=False):
+        self.fn(sim)
+
+    def accepted(self, sim):
+        self.fn(sim)
+
+
+def set_state(forms, vec):
+    """Every state of ``forms`` (unknown, n, n−1, lagged mobilities) = ``vec``: the way to
+    start a Simulation from a given (non-equilibrium) state."""
+    for gf in (forms.gf, forms.gf_old, forms.gf_older, forms.gf_mob):
+        gf.vec.data = vec
 
 
 def assert_finite(sim):
@@ -76,7 +96,8 @@ def assert_finite(sim):
 # ---------------------------------------------------------------------------------------
 # discrete balances evaluated with the FEM's own forms (so with its own quadrature)
 def _rows(p, vec, c_old, c_older, beta_dt):
-    """Residual of ``p.a`` at ``vec`` with the step coefficients replaced (then restored)."""
+    """Residual of ``p.a`` (GelForms: the step form without the history load) at ``vec``
+    with the step coefficients replaced (then restored)."""
     saved = (p.c_old.Get(), p.c_older.Get(), p.beta_dt.Get())
     p.c_old.Set(c_old)
     p.c_older.Set(c_older)
@@ -97,47 +118,55 @@ def form_amounts(p, vec):
                      for k in range(p.n_mu)])
 
 
+def boundary_dofs(p):
+    """Global indices of the permeable (Dirichlet) μ dofs of every species."""
+    bits = p.M.GetDofs(p.mesh.Boundaries(regex(p.permeable)))
+    local = np.array([i for i in range(p.M.ndof) if bits[i]], dtype=int)
+    return [local + p.X.Range(1 + k).start for k in range(p.n_mu)]
+
+
 def form_boundary_layer(p, vec):
     """∫ C_k φ w dV, φ = Σ of the hat functions of the permeable (Dirichlet) μ dofs."""
     r0 = _rows(p, vec, 0.0, 0.0, 0.0)
-    return np.array([-r0[p._bnd_dofs[k]].sum() for k in range(p.n_mu)])
+    return np.array([-r0[idx].sum() for idx in boundary_dofs(p)])
 
 
 def form_flux_rate(p, vec):
     """Σ over the permeable dofs of the flux rows, −J_k·Grad s_i, in the form's quadrature."""
     r0 = _rows(p, vec, 0.0, 0.0, 0.0)
     r1 = _rows(p, vec, 0.0, 0.0, 1.0)
-    return np.array([-(r1 - r0)[p._bnd_dofs[k]].sum() for k in range(p.n_mu)])
+    return np.array([-(r1 - r0)[idx].sum() for idx in boundary_dofs(p)])
 
 
-class DiscreteBalance:
+class DiscreteBalance(Observer):
     """Records, after every accepted step, the amounts and the cumulative inflow computed
     consistently with the discrete scheme: the inflow increment of a step is the reaction of
     the mass equations at the permeable dofs, −Σ_bnd R_i = Σ_bnd ∫(C − Ĉ) s_i + βΔt Σ_bnd F_i,
     i.e. the flux rows *plus* the change of the amount carried by the boundary hat functions.
-    The flux part obeys the scheme's recursion Q ← c_old Q + c_older Q_prev + βΔt·rate."""
+    The flux part obeys the scheme's recursion Q ← c_old Q + c_older Q_prev + βΔt·rate, with
+    the coefficients (c_old, c_older, βΔt) of the accepted step (the forms' parameters, as
+    the step's last solve left them)."""
+    key = "discrete_balance"
 
     def __init__(self, sim):
-        self.sim = p = sim.problem
+        self.p = p = sim.forms
         self.t = [0.0]
         self.A = [form_amounts(p, p.gf.vec)]
         self.B0 = form_boundary_layer(p, p.gf.vec)
         self.Qf = np.zeros(p.n_mu)
         self.Qf_prev = np.zeros(p.n_mu)
         self.Q = [np.zeros(p.n_mu)]
-        orig = sim._on_accept
+        sim.add_observer(self)
 
-        def on_accept(t, info):
-            c_old, c_older, beta_dt = info["coefficients"]
-            rate = form_flux_rate(p, p.gf.vec)
-            self.Qf, self.Qf_prev = c_old * self.Qf + c_older * self.Qf_prev + beta_dt * rate, \
-                self.Qf
-            self.t.append(t)
-            self.A.append(form_amounts(p, p.gf.vec))
-            self.Q.append(self.Qf + form_boundary_layer(p, p.gf.vec) - self.B0)
-            return orig(t, info)
-
-        sim._on_accept = on_accept
+    def accepted(self, sim):
+        p = self.p
+        c_old, c_older, beta_dt = p.c_old.Get(), p.c_older.Get(), p.beta_dt.Get()
+        rate = form_flux_rate(p, p.gf.vec)
+        self.Qf, self.Qf_prev = c_old * self.Qf + c_older * self.Qf_prev + beta_dt * rate, \
+            self.Qf
+        self.t.append(sim.t)
+        self.A.append(form_amounts(p, p.gf.vec))
+        self.Q.append(self.Qf + form_boundary_layer(p, p.gf.vec) - self.B0)
 
     def errors(self):
         """Per species max_t |A − A0 − Q| relative to max_t |A − A0| and to A0."""
@@ -167,27 +196,27 @@ def _stay_put(case, t_end):
     else:
         mesh, kin, bcs = disk(), "plane_strain", BCS_DISK
     sim = Simulation(mesh, model, kin, bcs, Protocol.step(bath, g.salt_bath(200)), dt0=1e-8)
-    p = sim.problem
+    p = sim.forms
     x0 = p.gf.vec.CreateVector()
     x0.data = p.gf.vec
-    mu_bar = sim.bath_mu_after(0.0)
+    mu_bar = sim.bath_mu_at(0.0)       # the bath after the change at t = 0
     dev = {"u": [], "mu_solvent": [], "mu_ions_gauge_free": [], "mu_ions_raw": []}
 
-    def probe(s):
+    def deviation(s):
         d = x0.CreateVector()
         d.data = p.gf.vec - x0
         v = p.gf.vec.FV().NumPy()
-        dev["u"].append(p.block_norm(d, 0))
-        dev["mu_solvent"].append(p.block_norm(d, 1))
-        dev["mu_ions_gauge_free"].append(max(p.block_norm(d, k) for k in range(2, 1 + p.n_mu)))
+        norms = p.block_norms(d)
+        dev["u"].append(norms[0])
+        dev["mu_solvent"].append(norms[1])
+        dev["mu_ions_gauge_free"].append(max(norms[2:1 + p.n_mu]))
         raw = 0.0
         for k in range(1, p.n_mu):
             r = p.X.Range(1 + k)
             raw = max(raw, float(np.abs(v[r.start:r.stop] - mu_bar[k]).max()))
         dev["mu_ions_raw"].append(raw)
-        return 0.0
 
-    sim.probes["_dev"] = probe
+    sim.add_observer(Watch(deviation, "deviation"))
     sim.run(t_end)
     assert_finite(sim)
     out = {k: max(v) for k, v in dev.items()}
@@ -264,7 +293,8 @@ def test_conservation_reported_columns(case, t_end):
 def _closed_box(case, model, baths, t_perm=1e-2, t_end=100.0):
     """Drive a closed box: run with a permeable face for t_perm, then hand the (non-uniform)
     state to a Simulation without permeable face. The API has no way to start from a given
-    state, so the state vector is copied into the second problem (same mesh, same spaces)."""
+    state, so the state vector is copied into the second one's forms (same mesh, same
+    spaces; :func:`set_state`)."""
     if case == "1d":
         mesh, kin, bcs, closed = column(), Confined1D(LF), BCS_1D, CLOSED_1D
     else:
@@ -273,16 +303,15 @@ def _closed_box(case, model, baths, t_perm=1e-2, t_end=100.0):
     s1 = Simulation(mesh, model, kin, bcs, prot, dt0=1e-6)
     s1.run(t_perm)
     s2 = Simulation(mesh, model, kin, closed, prot, dt0=1e-6)
-    p = s2.problem
-    for gf in (p.gf, p.gf_old, p.gf_older, p.gf_mob):
-        gf.vec.data = s1.problem.gf.vec
+    p = s2.forms
+    set_state(p, s1.forms.gf.vec)
     A = [form_amounts(p, p.gf.vec)]
-    s2.probes["_form_amounts"] = lambda s: A.append(form_amounts(p, p.gf.vec)) or 0.0
+    s2.add_observer(Watch(lambda s: A.append(form_amounts(p, p.gf.vec)), "form_amounts"))
     s2.run(t_end)
     assert_finite(s2)
     A = np.array(A)
     nu = p.X.Range(0).stop
-    moved = float(np.abs(p.gf.vec.FV().NumPy()[:nu] - s1.problem.gf.vec.FV().NumPy()[:nu]).max())
+    moved = float(np.abs(p.gf.vec.FV().NumPy()[:nu] - s1.forms.gf.vec.FV().NumPy()[:nu]).max())
     return s2, A, moved
 
 
@@ -318,8 +347,9 @@ def test_closed_box_with_ions_conserves(case):
 
 # ---------------------------------------------------------------------------------------
 # 3. dissipation
-@pytest.mark.parametrize("case,order,rtol", [("1d", 1, 1e-3), ("1d", 2, 1e-3), ("1d", 2, 1e-4),
-                                             ("plane_strain", 2, 1e-4), ("1d", 2, 1e-2)])
+@pytest.mark.parametrize("case,order,rtol", [
+    ("1d", 1, 1e-3), ("1d", 2, 1e-3), ("1d", 2, 1e-4),
+    ("plane_strain", 2, 1e-4), ("1d", 2, 1e-2)])
 def test_grand_potential_never_increases(case, order, rtol):
     """G = free energy − bath work decreases at every accepted step (to 1e-12 |G|).
 
@@ -333,12 +363,11 @@ def test_grand_potential_never_increases(case, order, rtol):
         if case == "1d":
             sim = Simulation(column(), model, Confined1D(LF), BCS_1D,
                              Protocol.step(g.salt_bath(200), g.salt_bath(600)), dt0=1e-8,
-                             rtol=rtol, **kw)
+                             rtol=rtol, max_order=order, **kw)
         else:
             sim = Simulation(disk(), model, case, BCS_DISK,
                              Protocol.step(g.salt_bath(200), g.salt_bath(250)), dt0=1e-6,
-                             rtol=rtol, **kw)
-        sim.stepper.max_order = order
+                             rtol=rtol, max_order=order, **kw)
         sim.run(1e5)
         assert_finite(sim)
         G = sim.series("grand_potential")
@@ -347,13 +376,13 @@ def test_grand_potential_never_increases(case, order, rtol):
     sim, G, rise = simulate()
     print(f"\ngrand potential {case} order {order} rtol {rtol:g}: {len(G) - 1} steps, "
           f"decrease {G[0] - G[-1]:.4g}, max rise / |G| = {rise:.2e}, BE fallbacks "
-          f"{sim.stepper.stats.energy_fallbacks}")
+          f"{sim.stats.energy_fallbacks}")
     assert G[-1] < G[0]
     assert rise < 1e-12
     if rtol == 1e-2:
         _, _, rise_plain = simulate(energy_rtol=None)
         print(f"without the energy check: max rise / |G| = {rise_plain:.2e}")
-        assert sim.stepper.stats.energy_fallbacks > 0 and rise_plain > 1e-12
+        assert sim.stats.energy_fallbacks > 0 and rise_plain > 1e-12
 
 
 # ---------------------------------------------------------------------------------------
@@ -371,7 +400,7 @@ def test_long_time_limit_1d():
     change = e1.free_stretch - e0.free_stretch
     err_u = abs(u[-1] - (e1.free_stretch - 1.0)) / abs(change)
     err_V = abs(sim.series("volume")[-1] / (e1.J * 1.0) - 1.0)
-    p = sim.problem
+    p = sim.forms
     err_mu = max(float(np.abs(p.gf.components[1 + k].vec.FV().NumPy() - e1.mu[k]).max())
                  for k in range(p.n_mu))
     print(f"\nlong time 1d: u_top error / change = {err_u:.2e}, volume rel. error {err_V:.2e}, "
@@ -389,7 +418,7 @@ def test_long_time_limit_plane_strain():
     sim = Simulation(mesh, model, "plane_strain", BCS_DISK, Protocol.step(b0, b1), dt0=1e-6)
     sim.run(1e6)
     assert_finite(sim)
-    dry = ng.Integrate(sim.problem.w, mesh)
+    dry = sim.dry_volume
     e0 = solve_equilibrium(model, b0, "plane_strain")
     e1 = solve_equilibrium(model, b1, "plane_strain")
     V = sim.series("volume")
@@ -407,45 +436,51 @@ def slopes(h_or_n, err):
     return -np.polyfit(np.log(h_or_n), np.log(err), 1)[0]
 
 
-def time_convergence(sim, t1, T, Ns, n_ref):
-    """Run ``sim`` adaptively (tight tolerance) to t1, then from that state with fixed Δt
-    = (T − t1)/N to T, with BE and BDF2 (two BE start steps); errors (max norm per block)
-    against BDF2 with n_ref steps. Starting after the initial layer keeps it smooth in time."""
+def time_convergence(make, baths, t1, T, Ns, n_ref):
+    """Run ``make(protocol, **kw)`` (a Simulation) adaptively (tight tolerance) to t1, then
+    from that state with fixed Δt = (T − t1)/N to T, with BE and BDF2 (two BE start steps);
+    errors (max norm per block) against BDF2 with n_ref steps. Starting after the initial
+    layer keeps it smooth in time.
+
+    The fixed-step runs are Simulations under the constant bath ``baths[1]`` (no change at
+    t = 0, so the first step is not a post-jump one) started from the state at t1 (copied in,
+    :func:`set_state`) and run for T − t1: the problem is autonomous there."""
+    sim = make(Protocol.step(*baths))
     sim.run(t1)
-    p = sim.problem
-    x1 = p.gf.vec.CreateVector()
-    x1.data = p.gf.vec
+    x1 = sim.forms.gf.vec.CreateVector()
+    x1.data = sim.forms.gf.vec
 
     def run(N, order):
-        for gf in (p.gf, p.gf_old, p.gf_older, p.gf_mob):
-            gf.vec.data = x1
-        st = Stepper(_StepperAdapter(sim), fixed_dt=(T - t1) / N, max_order=order,
-                     failures=(NewtonFailure,))
-        st.run(T, t0=t1, jumps=sim.protocol.jump_times)
-        assert st.stats.accepted == N
-        v = p.gf.vec.CreateVector()
-        v.data = p.gf.vec
-        return v
+        s = make(Protocol(baths[1]), fixed_dt=(T - t1) / N, max_order=order)
+        set_state(s.forms, x1)
+        s.run(T - t1)
+        assert s.stats.accepted == N
+        v = s.forms.gf.vec.CreateVector()
+        v.data = s.forms.gf.vec
+        return s.forms, v
 
-    ref = run(n_ref, 2)
+    p, ref = run(n_ref, 2)
     errs = {}
     for order in (1, 2):
         e = []
         for N in Ns:
-            d = run(N, order)
+            _, d = run(N, order)
             d.data -= ref
-            e.append([p.block_norm(d, k) for k in range(1 + p.n_mu)])
+            e.append(p.block_norms(d))
         errs[order] = np.array(e)
     return errs
 
 
 def test_time_convergence_orders():
     model = neutral_model()
-    sim = Simulation(column(20, 10.0), model, Confined1D(LF), BCS_1D,
-                     Protocol.step(*neutral_baths(20.0)), rtol=1e-6, atol_u=1e-10,
-                     atol_mu=1e-10, dt0=1e-8, newton_tol=1e-12)
+    mesh = column(20, 10.0)
+
+    def make(protocol, **kw):
+        return Simulation(mesh, model, Confined1D(LF), BCS_1D, protocol, rtol=1e-6,
+                          atol_u=1e-10, atol_mu=1e-10, dt0=1e-8, newton_tol=1e-12, **kw)
+
     Ns = [4, 8, 16, 32]
-    errs = time_convergence(sim, 5.0, 80.0, Ns, 512)
+    errs = time_convergence(make, neutral_baths(20.0), 5.0, 80.0, Ns, 512)
     for order, e in errs.items():
         s = [slopes(Ns, e[:, k]) for k in range(e.shape[1])]
         print(f"\nΔt study, {'BE' if order == 1 else 'BDF2'}: errors u {e[:, 0]}, mu1 {e[:, 1]}; "
@@ -469,7 +504,7 @@ def space_convergence(model, baths, T, N, ns, n_ref, intorder=2):
         sim.run(T)
         assert_finite(sim)
         mp = sim.mesh(X)
-        return [np.asarray(c(mp)).ravel() for c in sim.problem.gf.components], u_top(sim)
+        return [np.asarray(c(mp)).ravel() for c in sim.forms.gf.components], u_top(sim)
 
     ref, ref_top = run(n_ref)
     rows = []
@@ -532,7 +567,7 @@ def test_neutral_sphere_time_constant():
     sim.run(7 * tau)
     assert_finite(sim)
     t, V = sim.series("t"), sim.series("volume")
-    dev = V - e1.J * ng.Integrate(sim.problem.w, mesh)
+    dev = V - e1.J * sim.dry_volume
     sel = (t > 3 * tau) & (t <= 7 * tau)
     rate = -np.polyfit(t[sel], np.log(np.abs(dev[sel])), 1)[0]
     print(f"\nsphere: eta = {sp.eta:.4f}, nu = {sp.nu:.4f}, beta1 = {sp.beta1:.6f}; rate FEM "
@@ -564,12 +599,10 @@ def _read_outputs(out):
 def test_impossible_step_fails_clearly(mode, tmp_path):
     model = ionic_model()
     out = str(tmp_path / mode)
-    kw = dict(fixed_dt=1.0) if mode.startswith("fixed") else dict(dt0=1e-2, dt_min=1e-2,
-                                                                   rtol=1e-6)
+    kw = dict(fixed_dt=1.0, newton_maxit=1) if mode.startswith("fixed") else \
+        dict(dt0=1e-2, dt_min=1e-2, rtol=1e-6)
     sim = Simulation(column(), model, Confined1D(LF), BCS_1D,
                      Protocol.step(g.salt_bath(200), g.salt_bath(600), t=5.0), out=out, **kw)
-    if mode.startswith("fixed"):
-        sim.problem.newton_maxit = 1
     with pytest.raises(SimulationError) as info:
         sim.run(20.0)
     msg = str(info.value)
@@ -607,11 +640,9 @@ def _disk_large_jump(intorder):
                      intorder=intorder)
     bal = DiscreteBalance(sim)
     sim.run(1.0)
-    p = sim.problem
-    J = p.state_cf(p.gf)["J"]
-    J_min = min_at_points(J, sim.mesh, 8)
+    J_min = min_at_points(sim.fields["J"], sim.mesh, 8)
     print(f"\n3x salt on the disk, intorder {intorder}: {len(sim.rows) - 1} steps, continuation "
-          f"sub-solves {sim._adapter.continuation_steps}, min J (order-8 points) at t = 1: "
+          f"sub-solves {sim.summary['continuation_steps']}, min J (order-8 points) at t = 1: "
           f"{J_min:.3f}, conservation {bal.errors()[0]}")
     return sim, bal, J_min
 

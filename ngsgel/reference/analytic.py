@@ -1,9 +1,9 @@
 r"""Analytic solutions of the *linearised* kinetics of a neutral gel (no ions, solvent only).
 
-numpy/scipy only.  Everything is dimensionless (THEORY.md §1): stresses and chemical
+numpy/scipy only.  Everything is dimensionless (docs/theory.md §1): stresses and chemical
 potentials in kT/Ω resp. kT, lengths in L0, time in L0²/D1, diffusivities in D1.
 
-Material (THEORY.md §2–5) with ``species=()`` and C_f = 0:
+Material (docs/theory.md §2–5) with ``species=()`` and C_f = 0:
 
     Π(J, μ1) = μ1 − f(J),   f(J) = ln(1 − 1/J) + 1/J + χ/J²                      (Eq. 31b)
     f'(J)    = 1/(J²(J − 1)) − 2χ/J³

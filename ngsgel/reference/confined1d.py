@@ -3,7 +3,7 @@
 numpy/scipy only.  The constitutive law is *not* written here: every concentration,
 osmotic pressure and mobility comes from :mod:`ngsgel.material`.
 
-Problem (dimensionless, THEORY.md §1): dry coordinate Z in [0, 1], F = diag(λf, λf, λz).
+Problem (dimensionless, docs/theory.md §1): dry coordinate Z in [0, 1], F = diag(λf, λf, λz).
 Z = 0 is fixed and impermeable, Z = 1 traction free and permeable (μ_k = μ̄_k of the new
 bath for t > 0).  With no body force and a free top, σ_zz = 0 everywhere, so the
 mechanics is local: in every cell J solves

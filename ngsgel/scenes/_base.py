@@ -121,7 +121,14 @@ class Job:
             return False
         status = "interrupted" if isinstance(err, SimulationInterrupted) else "failed"
         resume = f"ngsgel run {self.scene.name} --resume {self.out}"
+        message = str(err).split("; resume with")[0]
+        # the numbers of the run that stopped (a companion's, if one stopped), then the job's
         write_json(os.path.join(self.out, "summary.json"),
-                   dict(self.summary, status=status, message=str(err),
-                        resume=f"{resume} (outputs not yet written are completed)"))
+                   {**(err.summary or {}), **self.summary, "status": status,
+                    "message": message,
+                    "resume": f"{resume} (outputs not yet written are completed)"})
+        if status == "interrupted":     # the job resumes, not the companion run alone
+            new = SimulationInterrupted(f"{message}; resume with {resume}", err.signum)
+            new.summary = err.summary
+            raise new from err
         return False

@@ -123,10 +123,10 @@ class Axon(Scene):
         eq1 = solve_equilibrium(model, after, "plane_strain")
         mesh, kin, bcs, centre, edge = self.mesh(p)
         mM = model.scales.conc_to_mM
-        axis = () if p["model"] == "radial" else (0,)
+        radial = p["model"] == "radial"
 
         def stretch(sim):
-            return 1.0 + sim.u(edge)[axis] if axis else 1.0 + sim.u(edge)
+            return 1.0 + (sim.u(edge) if radial else sim.u(edge)[0])
 
         def centre_conc(k):
             return lambda sim: mM(sim.fields["C"][k](centre))

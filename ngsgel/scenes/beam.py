@@ -59,6 +59,11 @@ class Extremes(Observer):
         self.u_min, self.u_max = 0.0, 0.0
         self.snap = {}            # "left"/"right" -> {"t", "u2", "xy", "J"}
 
+    def start(self, sim, resumed=False):
+        # the section's triangles depend on the mesh only: a resumed run rebuilds them
+        self.section = Section(sim.mesh) if self.face is None else \
+            Section(sim.mesh, self.face, (1, 2))
+
     def accepted(self, sim):
         u = sim.rows[-1]["u2_over_W"]
         if u < self.u_min:
@@ -69,9 +74,6 @@ class Extremes(Observer):
             self.snap["right"] = self._take(sim, u)
 
     def _take(self, sim, u):
-        if self.section is None:
-            self.section = Section(sim.mesh) if self.face is None else \
-                Section(sim.mesh, self.face, (1, 2))
         xy, J = self.section.sample(sim.u, sim.fields["J"])
         return {"t": sim.t, "u2": u, "xy": xy, "J": J}
 
@@ -173,7 +175,7 @@ class Beam(Scene):
 
     def simulate(self, p, out=None, vtk=False, quiet=True, control=None, summary=True,
                  name="beam"):
-        """One run until the beam is straight again (or t_end); ``sim.extremes.snap`` holds
+        """One run until the beam is straight again (or t_end); ``sim.observer("extremes").snap`` holds
         the deformed section at the leftmost / rightmost moments."""
         model = table1_model(p["d"], p["cross_diffusion"], p["W_mm"] * 1e-3)
         before, after = salt_bath(p["c_ion"]), salt_bath(p["ratio"] * p["c_ion"])
@@ -192,7 +194,6 @@ class Beam(Scene):
                          quiet=quiet, rtol=p["rtol"], atol_u=p["atol_u"], atol_mu=p["atol_mu"],
                          dt0=p["dt0"], name=name, observers=[extremes], summary=summary)
         eq1 = solve_equilibrium(model, after, sim.forms.kin)
-        sim.extremes = extremes
         sim.run(p["t_end"], stop_when=Straight(p["settle"], eq1.J * sim.dry_volume),
                 control=control)
         return sim
@@ -233,7 +234,7 @@ class Beam(Scene):
                               newton_iterations=sim2.stats.newton_iterations)
             self.write_series(sim, out)
             self.figure_curves(curves, p, os.path.join(out, "u2.png"))
-            self.figure_deformed(sim.extremes, p, out)
+            self.figure_deformed(sim.observer("extremes"), p, out)
             return job.finish(s)
 
     @staticmethod

@@ -31,6 +31,7 @@ from ._base import Scene, Setting, Job
 from ..observers import write_json
 
 #: Fig. 9 of the paper: (panel, salt before the jump in mM, d = D_ion/D1) of each case
+SWELL_THRESHOLD = 1e-3      # L0: "swells first" when max u_top exceeds this
 FIG9_CASES = (("a", 10.0, 1e-2), ("a", 200.0, 1e-2), ("b", 100.0, 1e-3), ("b", 100.0, 0.5))
 
 
@@ -161,7 +162,7 @@ class Constrained(Scene):
                                u_top_final=float(u[-1]),
                                settled=bool(abs(u[-1] - u_inf) < 1e-4 * abs(u_inf)),
                                max_swell=float(u[i]), t_max_swell=float(t[i]),
-                               nonmonotonic=bool(u[i] > 1e-3), settings=p)
+                               nonmonotonic=bool(u[i] > SWELL_THRESHOLD), settings=p)
             self.figure_single(t, u, u_inf, p, os.path.join(out, "u_top.png"))
             if p["figures"]:
                 job.summary["fig9"] = self.figure9(p, job)
@@ -276,7 +277,13 @@ class Decided:
 
 
 def _phase_point(args):
-    params, c_ion, d, cross, early, keep = args
+    return phase_point(*args)
+
+
+def phase_point(params, c_ion, d, cross, early=True, keep=False):
+    """One point of the phase diagram (Fig. 10): the run (with ``early``: stopped by
+    :class:`Decided` once its numbers are decided; without cross-diffusion only after the
+    minimum) and its max_swell, minimum, overshoot and cost (``keep``: also the curve)."""
     import time
     t0, c0 = time.perf_counter(), time.process_time()
     q = dict(params, c_ion=c_ion, d=d, cross_diffusion=cross)
@@ -291,7 +298,7 @@ def _phase_point(args):
     min_known = (not early) or (not cross) or reason == "equilibrium"
     row = {"c_ion_mM": c_ion, "d": d, "cross_diffusion": cross,
            "max_swell": float(u.max()), "t_max_swell": float(t[int(u.argmax())]),
-           "nonmonotonic": bool(u.max() > 1e-3), "u_inf": float(u_inf),
+           "nonmonotonic": bool(u.max() > SWELL_THRESHOLD), "u_inf": float(u_inf),
            "min_u": float(u.min()) if min_known else float("nan"),
            "t_min": float(t[int(u.argmin())]) if min_known else float("nan"),
            "overshoot": (float(max(0.0, (u_inf - u.min()) / abs(u_inf))) if u_inf < 0 else 0.0)
@@ -366,18 +373,42 @@ def phase_diagram(out, preset=None, overrides=None, n_salt=8, n_d=6, workers=2, 
         for r in rows:
             w.writerow({k: (f"{r[k]:.8g}" if isinstance(r[k], float) else r[k])
                         for k in PHASE_COLUMNS})
-    plot_phase(rows, os.path.join(out, "phase.png"))
+    boundaries = plot_phase(rows, os.path.join(out, "phase.png"))
+    for cross, segs in boundaries.items():
+        summary["boundary_" + ("with_cross" if cross else "without_cross")] = segs
     write_json(os.path.join(out, "phase_summary.json"), summary)
     if not quiet:
         print(f"phase diagram: {len(rows)} runs in {wall:.1f} s -> {out}/phase.csv, phase.png")
     return rows, summary
 
 
+def phase_boundary(rows, cross):
+    """Polylines [(c_ion_mM, d), ...] where max_swell crosses the 1e-3 L0 threshold:
+    max_swell − 1e-3 interpolated linearly on the triangulated (log c, log d) grid."""
+    import matplotlib.tri as mtri
+    from ..plotting import plt
+    pts = [r for r in rows if r["cross_diffusion"] == cross]
+    if len({r["c_ion_mM"] for r in pts}) < 2 or len({r["d"] for r in pts}) < 2:
+        return []
+    x = np.log10([r["c_ion_mM"] for r in pts])
+    y = np.log10([r["d"] for r in pts])
+    f = np.array([r["max_swell"] for r in pts]) - SWELL_THRESHOLD
+    if f.min() >= 0 or f.max() <= 0:
+        return []
+    fig, ax = plt.subplots()
+    cs = ax.tricontour(mtri.Triangulation(x, y), f, levels=[0.0])
+    plt.close(fig)
+    return [[(float(10 ** a), float(10 ** b)) for a, b in seg] for seg in cs.allsegs[0]
+            if len(seg) > 1]
+
+
 def plot_phase(rows, path):
+    """Fig. 10: the flags of every run and the boundary between the two regions."""
     from ..plotting import plt
     crosses = [x for x in (True, False) if any(r["cross_diffusion"] == x for r in rows)]
     fig, axes = plt.subplots(1, len(crosses), figsize=(5 * len(crosses), 4), sharey=True,
                              squeeze=False)
+    boundaries = {}
     for ax, cross in zip(axes[0], crosses):
         for r in rows:
             if r["cross_diffusion"] != cross:
@@ -386,6 +417,13 @@ def plot_phase(rows, path):
                 ax.loglog(r["c_ion_mM"], r["d"], "^", color="C3", ms=8)
             else:
                 ax.loglog(r["c_ion_mM"], r["d"], "o", color="C0", mfc="none", ms=8)
+        boundaries[cross] = phase_boundary(rows, cross)
+        for k, seg in enumerate(boundaries[cross]):
+            c, d = np.array(seg).T
+            ax.loglog(c, d, "k-", lw=1.2, label="boundary (max u_top = 1e-3 L0)" if k == 0
+                      else None)
+        if boundaries[cross]:
+            ax.legend(fontsize=7, loc="lower right")
         ax.set_xlabel("initial salt c_ion [mM]")
         ax.set_title("with cross-diffusion (Fig. 10)" if cross else "without cross-diffusion")
     axes[0][0].set_ylabel("D_ion / D1")
@@ -394,3 +432,4 @@ def plot_phase(rows, path):
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)
+    return boundaries

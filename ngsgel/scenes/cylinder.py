@@ -17,7 +17,7 @@ import os
 
 import numpy as np
 
-from ..inputs import Model, table1_gel, nacl, salt_bath, TABLE1_PREPARED_J as J_PREPARED
+from ..inputs import Model, table1_gel, nacl, salt_bath, TABLE1_D1, TABLE1_PREPARED_J as J_PREPARED
 from ..protocol import Protocol
 from ..simulation import Simulation
 from ..equilibrium import solve_equilibrium, write_fig5
@@ -42,10 +42,13 @@ class Snapshots(Timed):
         self.section = None
         self.frames = {}         # hours -> {"xy": array, "J": array, "centre": J, "corner": J}
 
+    def start(self, sim, resumed=False):
+        # the section's triangles depend on the mesh only: a resumed run rebuilds them
+        mesh = sim.mesh
+        self.section = Section(mesh) if mesh.dim == 2 else Section(mesh, "y0", (0, 2))
+        super().start(sim, resumed)
+
     def act(self, sim):
-        if self.section is None:
-            mesh = sim.mesh
-            self.section = Section(mesh) if mesh.dim == 2 else Section(mesh, "y0", (0, 2))
         J = sim.fields["J"]
         xy, vals = self.section.sample(sim.u, J)
         frame = {"xy": xy, "J": vals}
@@ -85,7 +88,7 @@ class Cylinder(Scene):
         "hours_low": Setting(24.0, "h", "time in the low-salt bath", low=1e-6, high=1e6),
         "diameter_mm": Setting(5.0, "mm", "as-prepared diameter", low=1e-3, high=1e4),
         "length_mm": Setting(10.0, "mm", "as-prepared length", low=1e-3, high=1e4),
-        "D1": Setting(4.69e-8, "m^2/s", "solvent diffusivity", low=1e-15, high=1.0),
+        "D1": Setting(TABLE1_D1, "m^2/s", "solvent diffusivity", low=1e-15, high=1.0),
         "D_ion": Setting(5e-10, "m^2/s", "Na+ and Cl- diffusivity", low=1e-15, high=1.0),
         "cross_diffusion": Setting(True, "", "Maxwell-Stefan solvent-ion drag"),
         # gel constants: Table 1 by default (settable, e.g. from `ngsgel fit equilibrium`)
@@ -183,7 +186,7 @@ class Cylinder(Scene):
     def simulate(self, p, kind=None, out=None, vtk=False, quiet=True, snapshots=True,
                  control=None, summary=True):
         """One model's run; ``sim.series('t_h')``, ``sim.series('volume_ratio')``;
-        ``sim.snapshots``: the :class:`Snapshots` of Fig. 6 (None without ``snapshots``)."""
+        ``sim.observer("fig6")``: the :class:`Snapshots` of Fig. 6 (None without ``snapshots``)."""
         kind = kind or (p["model"] if p["model"] != "both" else "axisymmetric")
         model = self.model(p)
         sc = model.scales
@@ -205,7 +208,6 @@ class Cylinder(Scene):
         sim.probes["volume_ratio"] = lambda s: s.values["volume"] / dry_volume
         sim.probes["volume_ratio_prepared"] = lambda s: s.values["volume"] / dry_volume \
             / J_PREPARED
-        sim.snapshots = snaps
         sim.run(t_end, land_at=prot.jump_times[1:], control=control)
         return sim
 
@@ -250,7 +252,8 @@ class Cylinder(Scene):
         # than the centre's since the transfer (0 h → 3.97 h shrinking, 23.85 h → 24.25 h
         # swelling); the centre starts elsewhere (it swells while the surface shrinks)
         lead = {}
-        snapJ = sim.snapshots.frames if sim.snapshots else {}
+        snaps = sim.observer("fig6")
+        snapJ = snaps.frames if snaps else {}
         for h0, h, phase, sign in ((0.0, 3.97, "shrinking", -1), (23.85, 24.25, "swelling", 1)):
             if h0 in snapJ and h in snapJ:
                 dc = snapJ[h]["centre"] - snapJ[h0]["centre"]
@@ -270,7 +273,7 @@ class Cylinder(Scene):
         th, V = full.series("t_h"), full.series("volume_ratio")
         Va = np.interp(th, axi.series("t_h"), axi.series("volume_ratio"))
         return {"max_rel_diff_3d_vs_axisymmetric": float(np.max(np.abs(V - Va) / Va)),
-                "ndof": {"axisymmetric": axi.problem.ndof, "3d": full.problem.ndof},
+                "ndof": {"axisymmetric": axi.forms.ndof, "3d": full.forms.ndof},
                 "elements": {"axisymmetric": axi.mesh.ne, "3d": full.mesh.ne},
                 "wall_s": {"axisymmetric": axi.summary["wall_s"], "3d": full.summary["wall_s"]},
                 "cost_ratio_3d_over_axisymmetric": full.summary["wall_s"]
@@ -298,7 +301,8 @@ class Cylinder(Scene):
     def fig6(sim, out):
         """J on the deformed section at the snapshot times (fig6.png; fig6.csv: every sample
         point of every element, as drawn)."""
-        snaps = sim.snapshots.frames if sim.snapshots else {}
+        snapshots = sim.observer("fig6")
+        snaps = snapshots.frames if snapshots else {}
         if not snaps:
             return
         from ..plotting import plt, draw_section
@@ -309,7 +313,7 @@ class Cylinder(Scene):
         width = np.ptp(allxy[:, 0]) / max(np.ptp(allxy[:, 1]), 1e-12)
         fig, axes = plt.subplots(1, len(frames), figsize=(1.2 + len(frames) * 3.2 * min(
             1.0, 1.6 * width), 4.2), squeeze=False, sharey=True, constrained_layout=True)
-        tris = sim.snapshots.section.triangles
+        tris = snapshots.section.triangles
         for ax, (h, f) in zip(axes[0], frames):
             im = draw_section(ax, tris, f["xy"], f["J"], vmin, vmax)
             ax.set_xlim(0, allxy[:, 0].max() * 1.02)

@@ -37,8 +37,7 @@ CYL_COARSE = {"maxh": 1.2, "boundary_maxh": 0.6, "layers": 3, "layer0": 0.004,
               "layer_growth": 4.0, "cycles": 1, "hours_high": 20000.0, "hours_low": 20000.0}
 CYL_CASES = [dict(), dict(c_low=50.0, c_high=500.0), dict(c_low=1.0, c_high=10.0),
              dict(D_ion=5e-12), dict(dt0_s=1e3),
-             # the 10x jump stalls on the coarse section (a clear error) and on the fast
-             # preset's; the scene's default mesh runs through
+             # the 10x jump on the scene's default mesh (why: benchmarks/stress.md)
              dict(c_low=50.0, c_high=500.0, maxh=0.8, boundary_maxh=0.25, layers=8,
                   layer_growth=2.0)]
 # 3D points: the confined column as hexahedra (the 1D nodes extruded, roller side walls),
@@ -71,50 +70,56 @@ def design(quick=False):
 
 
 # ----------------------------------------------------------------------------------------
-def _confined(case, cap, dim=1):
-    """Table 1 gel between walls (λf = 2), the fast preset's mesh and time tolerances (Newton to 1e-9, the default:
-    conservation to 1e-8 needs it), run to
-    t = 1e8 L0²/D1 (many ion diffusion times even at d = 1e-4). ``dim`` 3: the same
-    column as hexahedra (0.25 × 0.25 × 1, one cell across, the 1D nodes along Z)."""
-    from .inputs import Model, table1_gel, nacl, salt_bath
-    from .kinematics import Confined1D
-    from .protocol import Protocol
-    from .simulation import Simulation, run_options
-    from .equilibrium import solve_equilibrium
-    from .scenes.constrained import D1
-    from . import geometries as geo
-    q = dict(BASE, **case)
-    gel = table1_gel(D1=D1)
+def _control(cap):
+    """The wall-time cap of a case; no signals, no checkpoints (nothing to resume)."""
+    from ..simulation import RunControl
+    return RunControl(max_wall=cap, handle_signals=False, checkpoint_every=0)
+
+
+def _confined_model(q):
+    """The Table 1 gel (χ, NΩ overridden where the case sets them) with NaCl of d·D1."""
+    from ..inputs import Model, table1_gel, nacl, TABLE1_D1
+    gel = table1_gel()
     gel = dataclasses.replace(gel, **{k: q[k] for k in ("chi", "N_Omega") if q[k] is not None})
-    model = Model(gel, nacl(q["d"] * D1, q["d"] * D1), L0=1e-3)
+    return Model(gel, nacl(q["d"] * TABLE1_D1, q["d"] * TABLE1_D1), L0=1e-3)
+
+
+def _confined(case, cap, dim=1):
+    """Table 1 gel between walls (λf = 2) on the constrained scene's fast mesh (30 cells
+    graded 100) and time tolerances, Newton to 1e-9 (conservation to 1e-8 needs it), run to
+    t = 1e8 L0²/D1 (many ion diffusion times even at d = 1e-4) or until :func:`stationary`.
+    ``dim`` 3: the scene's structured column (0.25 × 0.25 × 1, one cell across, the 1D nodes
+    along Z, roller side walls)."""
+    from ..inputs import salt_bath
+    from ..kinematics import Confined1D
+    from ..protocol import Protocol
+    from ..simulation import Simulation
+    from ..equilibrium import solve_equilibrium
+    from ..scenes.constrained import SCENE
+    q = dict(BASE, **case)
+    model = _confined_model(q)
     before, after = salt_bath(q["c_ion"]), salt_bath(q["ratio"] * q["c_ion"])
-    kin = Confined1D(2.0)
+    p = SCENE.resolve("fast", {"lambda_f": 2.0, "model": "1d" if dim == 1 else "3d",
+                               "mesh3d": "structured", "width": 0.25, "n_lateral": 1})
+    kin = Confined1D(p["lambda_f"])
     eq0, eq1 = solve_equilibrium(model, before, kin), solve_equilibrium(model, after, kin)
     u_inf = eq1.stretches[2] - eq0.stretches[2]
     atol_u = 3e-4 * abs(u_inf) if abs(u_inf) > 1e-12 else 1e-5
-    if dim == 1:
-        mesh, fem_kin, bcs = geo.interval(1.0, 30, 100.0), kin, {"bottom": "fix",
-                                                                  "top": "permeable"}
-    else:
-        from .scenes.constrained import structured_column
-        mesh, fem_kin = structured_column(0.25, geo.interval_nodes(1.0, 30, 100.0)), "3d"
-        bcs = {"bottom": "fix_z", "top": "permeable", "back": "fix_x", "front": "fix_x",
-               "left": "fix_y", "right": "fix_y"}
+    mesh, fem_kin, bcs, _, _ = SCENE.mesh(p)
     sim = Simulation(mesh, model, fem_kin, bcs, Protocol.step(before, after), rtol=1e-6,
                      atol_u=atol_u, atol_mu=1e-2, dt0=q["dt0"], newton_tol=1e-9,
                      equilibrium=kin, name="stress")
-    with run_options(max_wall=cap, handle_signals=False, checkpoint_every=0):
-        sim.run(1e8, stop_when=lambda s: s.t > max(1.0, 1.0 / q["d"]) and stationary(s))
+    sim.run(1e8, stop_when=lambda s: s.t > max(1.0, 1.0 / q["d"]) and stationary(s),
+            control=_control(cap))
     return sim, [(sim.t, eq1)]
 
 
 def stationary(sim):
     """Stop once the state no longer changes: the volume moved less than 1e-8 of itself
     over a step at least t/4 long, twice in a row, after one ion diffusion time over the dry
-    length (t > max(1, 1/d): earlier, small steps change little; decided without the equilibrium solver,
-    which then judges the final state). Integrating on to t = 1e8 instead accumulates a
-    conservation drift that grows with Δt (measured: 1e-12 at t = 1e5, 5e-8 at 1e8 at
-    growth 4, newton_tol 1e-9 or 1e-11 alike; see benchmarks/stress.md)."""
+    length (t > max(1, 1/d): earlier, small steps change little; decided without the
+    equilibrium solver, which then judges the final state). Integrating on to t = 1e8
+    instead accumulates a conservation drift that grows with Δt (benchmarks/stress.md)."""
     rows = sim.rows
     if len(rows) < 4:
         return False
@@ -123,17 +128,48 @@ def stationary(sim):
 
 
 def _cylinder(case, cap):
-    from .scenes.cylinder import SCENE
-    from .simulation import run_options
-    from .inputs import salt_bath
-    from .equilibrium import solve_equilibrium
+    from ..scenes.cylinder import SCENE
+    from ..inputs import salt_bath
+    from ..equilibrium import solve_equilibrium
     p = SCENE.resolve("paper", dict(CYL_COARSE, **case))
     model = SCENE.model(p)
-    with run_options(max_wall=cap, handle_signals=False, checkpoint_every=0):
-        sim = SCENE.simulate(p, "axisymmetric", snapshots=False)
+    # with the Fig. 6 snapshots: the steps land on their times, as in the scene's own runs
+    sim = SCENE.simulate(p, "axisymmetric", control=_control(cap))
     t_jump = sim.protocol.jump_times[1]
     return sim, [(t_jump, solve_equilibrium(model, salt_bath(p["c_high"]))),
                  (sim.t, solve_equilibrium(model, salt_bath(p["c_low"])))]
+
+
+def _conservation(cols, names):
+    """max_k max_t |amount_k − amount_k(0) − inflow_k| / max |amount_k|."""
+    cons = 0.0
+    for k in names:
+        a, q = cols[f"amount_{k}"], cols[f"inflow_{k}"]
+        cons = max(cons, float(np.max(np.abs(a - a[0] - q)) / np.max(np.abs(a))))
+    return cons
+
+
+def _dissipation(t, G, jumps):
+    """Largest rise of G within one bath, relative to max |G|: the step from row i−1 to row i
+    is within one bath unless a jump lies in [t_{i−1}, t_i)."""
+    same = np.array([not any(t[i - 1] <= tj < t[i] for tj in jumps) for i in range(1, len(t))],
+                    bool)
+    rise = np.diff(G)[same] if len(t) > 1 else np.zeros(0)
+    return float(max(rise.max(initial=0.0), 0.0) / max(np.abs(G).max(), 1e-300))
+
+
+def _mu_distance(sim):
+    """Max-norm distance (kT) of every μ dof from the acting bath's value, the electric gauge
+    direction removed."""
+    f = sim.forms
+    mu_bar = sim.bath_mu_at(sim.t)
+    diff = f.gf.vec.CreateVector()
+    d, x = diff.FV().NumPy(), f.gf.vec.FV().NumPy()
+    d[:] = 0.0
+    for k in range(f.n_mu):
+        r = f.X.Range(1 + k)
+        d[r.start:r.stop] = x[r.start:r.stop] - mu_bar[k]
+    return float(max(f.block_norms(diff)[1:]))
 
 
 def checks(sim, targets):
@@ -141,42 +177,45 @@ def checks(sim, targets):
     rows = sim.rows
     cols = {k: np.array([r[k] for r in rows], float) for k in rows[0]}
     nonfinite = int(sum(np.count_nonzero(~np.isfinite(v)) for v in cols.values()))
-    cons = 0.0
-    for k in ["solvent"] + list(sim.model.names):
-        a, q = cols[f"amount_{k}"], cols[f"inflow_{k}"]
-        cons = max(cons, float(np.max(np.abs(a - a[0] - q)) / np.max(np.abs(a))))
-    t, G = cols["t"], cols["grand_potential"]
-    jumps = sim.protocol.jump_times
-    # the step from row i−1 to row i is within one bath unless a jump lies in [t_{i−1}, t_i)
-    same = np.array([not any(t[i - 1] <= tj < t[i] for tj in jumps) for i in range(1, len(t))],
-                    bool)
-    rise = np.diff(G)[same] if len(t) > 1 else np.zeros(0)
-    diss = float(max(rise.max(initial=0.0), 0.0) / max(np.abs(G).max(), 1e-300))
-    dry = sim.problem.integrate(1.0)
-    eq_vol, eq_mu, J_eq = 0.0, 0.0, targets[-1][1].J
+    cons = _conservation(cols, ["solvent"] + list(sim.model.names))
+    t = cols["t"]
+    diss = _dissipation(t, cols["grand_potential"], sim.protocol.jump_times)
+    dry = sim.dry_volume
+    eq_vol, J_eq = 0.0, targets[-1][1].J
     for t_target, eq in targets:
         i = int(np.argmin(np.abs(t - t_target)))
         if abs(t[i] - t_target) > 1e-9 * max(1.0, t_target):
             return cons, diss, math.inf, math.inf, J_eq, nonfinite     # never got there
         eq_vol = max(eq_vol, abs(cols["volume"][i] / dry - eq.J) / eq.J)
-    # μ at the end: every dof at the last bath's value (the gauge direction removed)
-    p = sim.problem
-    mu_bar = sim.bath_mu_after(sim._t_last_jump_before(sim.t))
-    diff = p.gf.vec.CreateVector()
-    diff.FV().NumPy()[:] = 0.0
-    for k in range(p.n_mu):
-        r = p.X.Range(1 + k)
-        diff.FV().NumPy()[r.start:r.stop] = p.gf.vec.FV().NumPy()[r.start:r.stop] - mu_bar[k]
-    eq_mu = max(p.block_norm(diff, 1 + k) for k in range(p.n_mu))
-    return cons, diss, eq_vol, float(eq_mu), J_eq, nonfinite
+    return cons, diss, eq_vol, _mu_distance(sim), J_eq, nonfinite
+
+
+def _verdict(row, sim, targets):
+    """Fill in the checks of a finished run; its outcome."""
+    cons, diss, eq_vol, eq_mu, J_eq, nonfinite = checks(sim, targets)
+    row.update(conservation=cons, dissipation=diss, eq_volume=eq_vol, eq_mu=eq_mu,
+               J_eq=J_eq, nonfinite=nonfinite)
+    bad = [n for n, v, tol in (("equilibrium (volume)", eq_vol, EQ_TOL),
+                               ("equilibrium (mu)", eq_mu, EQ_TOL),
+                               ("conservation", cons, CONS_TOL),
+                               ("dissipation", diss, DISS_TOL)) if not v <= tol]
+    st = sim.stats
+    row.update(t_reached=sim.t, steps=st.accepted, rejected_error=st.rejected_error,
+               rejected_newton=st.rejected_newton, newton_iterations=st.newton_iterations)
+    if nonfinite:
+        return "nan"
+    if bad:
+        row["message"] = "fails: " + ", ".join(bad)
+        return "inaccurate"
+    return "ok"
 
 
 def run_case(case, cap=60.0):
     """One case -> a row of stress.csv."""
+    from ..simulation import SimulationError, SimulationInterrupted
     name, scene, factor, value, overrides = case
     row = {"case": name, "scene": scene, "factor": factor, "value": value, "message": ""}
     w0 = time.perf_counter()
-    from .simulation import SimulationError, SimulationInterrupted
     sim = None
     try:
         if scene == "constrained3d":
@@ -191,22 +230,7 @@ def run_case(case, cap=60.0):
         outcome, row["message"] = "error", str(err)
     row["wall_s"] = time.perf_counter() - w0
     if outcome == "finished":
-        cons, diss, eq_vol, eq_mu, J_eq, nonfinite = checks(sim, targets)
-        row.update(conservation=cons, dissipation=diss, eq_volume=eq_vol, eq_mu=eq_mu,
-                   J_eq=J_eq, nonfinite=nonfinite)
-        bad = [n for n, v, tol in (("equilibrium (volume)", eq_vol, EQ_TOL),
-                                   ("equilibrium (mu)", eq_mu, EQ_TOL),
-                                   ("conservation", cons, CONS_TOL),
-                                   ("dissipation", diss, DISS_TOL)) if not v <= tol]
-        if nonfinite:
-            outcome = "nan"
-        elif bad:
-            outcome, row["message"] = "inaccurate", "fails: " + ", ".join(bad)
-        else:
-            outcome = "ok"
-        st = sim.stepper.stats
-        row.update(t_reached=sim.t, steps=st.accepted, rejected_error=st.rejected_error,
-                   rejected_newton=st.rejected_newton, newton_iterations=st.newton_iterations)
+        outcome = _verdict(row, sim, targets)
     elif "NaN" in row["message"] or "nan" in row["message"].split():
         outcome = "nan"
     row["outcome"] = outcome
@@ -236,17 +260,22 @@ def stress(out=None, quick=False, workers=1, cap=60.0, cap_cylinder=240.0, quiet
                       f"{r['wall_s']:.1f} s {r['message'][:100]}", flush=True)
     summary = summarize(rows, time.perf_counter() - t0)
     if out:
-        os.makedirs(out, exist_ok=True)
-        with open(os.path.join(out, "stress.csv"), "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=COLUMNS)
-            w.writeheader()
-            for r in rows:
-                w.writerow({k: (f"{r[k]:.6g}" if isinstance(r.get(k), float) else r.get(k, ""))
-                            for k in COLUMNS})
-        plot(rows, os.path.join(out, "stress.png"))
-        from .scenes._base import write_json
-        write_json(os.path.join(out, "stress_summary.json"), summary)
+        write_outputs(rows, summary, out)
     return rows, summary
+
+
+def write_outputs(rows, summary, out):
+    """stress.csv (a row per case, floats to 6 digits), stress.png, stress_summary.json."""
+    from ..observers import write_json
+    os.makedirs(out, exist_ok=True)
+    with open(os.path.join(out, "stress.csv"), "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=COLUMNS)
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (f"{r[k]:.6g}" if isinstance(r.get(k), float) else r.get(k, ""))
+                        for k in COLUMNS})
+    plot(rows, os.path.join(out, "stress.png"))
+    write_json(os.path.join(out, "stress_summary.json"), summary)
 
 
 def summarize(rows, wall):
@@ -272,7 +301,7 @@ COLOURS = {"ok": "#4daf4a", "error": "#ff7f00", "inaccurate": "#e41a1c", "nan": 
 
 def plot(rows, path):
     """Outcome map: one row per factor, one cell per level (text: value and steps)."""
-    from .plotting import plt
+    from ..plotting import plt
     from matplotlib.patches import Patch
     factors = list(dict.fromkeys(r["factor"] for r in rows))
     width = max(sum(r["factor"] == f for r in rows) for f in factors)

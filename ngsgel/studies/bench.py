@@ -10,7 +10,7 @@ a reference:
 * ``axon``: stretch(t), error = max_t |λ − λ_ref| / λ_ref (the scene's fd_fem_max_rel_diff);
   ladders: 1D radial FEM, 2D quarter disk, and the scipy radial solver (:func:`solve_radial`);
 * ``cylinder``: V/V_dry(t) over 24 h at 0.2 M + 1 h back at 0.05 M, error = max_t
-  |V − V_ref| / V_ref; axisymmetric only (3D: ~1.5 s per step even on a tiny mesh);
+  |V − V_ref| / V_ref; axisymmetric only (3D: benchmarks/cylinder_3d.md);
 * ``beam``: the extrema of u2/W (parabola-refined), error = max(|Δu2_min|, |Δu2_max|) /
   max(|u2_min|, |u2_max|) of the reference; plane strain only.
 
@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._blas import single_blas_thread
+from .._blas import single_blas_thread
 
 COLUMNS = ["scene", "solver", "setting", "default", "dofs", "steps", "rejected", "newton",
            "wall_s", "cpu_s", "error", "error_ref"]
@@ -81,8 +81,8 @@ def timed(run, repeat_below=REPEAT_BELOW_S, repeats=3):
 
 
 def _from_sim(sim, t, y):
-    st = sim.stepper.stats
-    return Outcome(t=np.asarray(t, float), y=np.asarray(y, float), dofs=sim.problem.ndof,
+    st = sim.stats
+    return Outcome(t=np.asarray(t, float), y=np.asarray(y, float), dofs=sim.forms.ndof,
                    steps=st.accepted, rejected=st.rejected_error + st.rejected_newton,
                    newton=st.newton_iterations)
 
@@ -125,28 +125,31 @@ def curve_error(out, ref, times, scale, log=True):
 
 
 # ----------------------------------------------------------------------------------------
-# ladders
+# ladders: one bench per scene, its runs through the scene's own ``simulate``
 # ----------------------------------------------------------------------------------------
-class Constrained:
+class SceneBench:
+    """The ladder of one scene: ``cases`` (:class:`Case`) and ``error(out, ref)``."""
+    name, probe, log, note = "", "", True, ""
+
+    def __init__(self, quick):
+        from ..scenes import get
+        self.scene = get(self.name)
+        self.cases = []
+
+    def error(self, out, ref):  # pragma: no cover
+        raise NotImplementedError
+
+
+class ConstrainedBench(SceneBench):
     """200 mM → 600 mM, d = 1e-2 (the paper preset's case)."""
     name, probe, log = "constrained", "u_top", True
     note = ("u_top(t), error = max_t |u_top − u_ref| / |u∞| on 40 log-spaced times per decade "
             "from 1e-8 (the first step) to 3e4 L0²/D1")
 
     def __init__(self, quick):
-        from .scenes import get
-        self.scene = get("constrained")
+        super().__init__(quick)
         self.times = log_times(1e-8, 3e4)
-        p = self.scene.resolve()
-        from .scenes.constrained import model_for
-        from .inputs import salt_bath
-        from .equilibrium import solve_equilibrium
-        from .kinematics import Confined1D
-        m = model_for(p["d"], p["cross_diffusion"])
-        conf = Confined1D(p["lambda_f"])
-        self.u_inf = (solve_equilibrium(m, salt_bath(p["ratio"] * p["c_ion"]), conf).stretches[2]
-                      - solve_equilibrium(m, salt_bath(p["c_ion"]), conf).stretches[2])
-        self.scale = abs(self.u_inf)
+        self.u_inf = None       # from the scene's runs (the same case in all of them)
         fem = [(10, 50.0, 3e-3), (20, 100.0, 1e-3), (30, 100.0, 3e-4), (60, 200.0, 1e-4),
                (120, 300.0, 3e-5), (240, 300.0, 1e-5)]
         mol = [(50, 1e-4), (100, 1e-5), (200, 1e-6), (400, 1e-7)]
@@ -163,18 +166,17 @@ class Constrained:
         default = all(p[k] == self.scene.resolve("paper")[k] for k in over if k != "figures")
 
         def run():
-            sim, _, _ = self.scene.simulate(p)
+            sim, self.u_inf, _ = self.scene.simulate(p)
             return _from_sim(sim, sim.series("t"), sim.series("u_top"))
         return Case(f"ngsgel {mobility}", f"{n} cells g {g:g}, atol_u {a:g}|u∞|", run, default)
 
     def _mol(self, n, rtol):
-        from .reference import solve_confined1d
-        from .scenes.constrained import model_for
-        from .inputs import salt_bath
+        from ..reference import solve_confined1d
+        from ..inputs import table1_model, salt_bath
         p = self.scene.resolve()
 
         def run():
-            r = solve_confined1d(model_for(p["d"], p["cross_diffusion"]), salt_bath(p["c_ion"]),
+            r = solve_confined1d(table1_model(p["d"], p["cross_diffusion"]), salt_bath(p["c_ion"]),
                                  salt_bath(p["ratio"] * p["c_ion"]), p["lambda_f"], n_cells=n,
                                  rtol=rtol, t_out=self.times, t_end=float(self.times[-1]),
                                  first_step=p["dt0"])
@@ -182,19 +184,18 @@ class Constrained:
         return Case("scipy MOL", f"{n} cells g 1e4, rtol {rtol:g}", run)
 
     def error(self, out, ref):
-        return curve_error(out, ref, self.times, self.scale)
+        return curve_error(out, ref, self.times, abs(self.u_inf))
 
 
-class Axon:
+class AxonBench(SceneBench):
     name, probe, log = "axon", "stretch", True
     note = ("stretch(t) = r(R0)/R0, error = max_t |λ − λ_ref| / λ_ref on 40 log-spaced times "
             "per decade from 1e-6 (the first step) to 900 R0²/D1")
 
     def __init__(self, quick):
-        from .scenes import get
-        self.scene = get("axon")
+        super().__init__(quick)
         self.times = log_times(1e-6, 900.0)
-        # the error is time error above ~30 cells: atol tied to rtol (paper: 1e-3, 1e-5, 1e-4)
+        # atol tied to rtol (why: benchmarks/axon.md)
         radial = [(6, 5e-2), (15, 1e-2), (30, 1e-3), (60, 1e-4), (120, 1e-5)]
         disk = [("fast", {}), ("paper", dict(rtol=3e-3)), ("paper", {})]
         mol = [(50, 1e-4), (100, 1e-5), (200, 1e-6), (400, 1e-7)]
@@ -223,15 +224,10 @@ class Axon:
         return Case(f"ngsgel {model}", label, run, default)
 
     def _mol(self, n, rtol):
-        from .reference.radial import solve_radial
-        from .scenes.axon import axon_model, axon_baths
-        p = self.scene.resolve()
+        p = self.scene.resolve(None, dict(fd_cells=n, fd_rtol=rtol))
 
         def run():
-            before, after = axon_baths(p["IS"])
-            r = solve_radial(axon_model(p["d"], cross_diffusion=p["cross_diffusion"]), before,
-                             after, n_cells=n, grading=p["fd_grading"], rtol=rtol,
-                             t_end=float(self.times[-1]), first_step=p["dt0"], t_out=self.times)
+            r = self.scene.reference(p, self.times)      # the scene's radial FD solver
             return _from_scipy(r, r.stretch)
         return Case("scipy MOL", f"{n} cells g {p['fd_grading']:g}, rtol {rtol:g}", run)
 
@@ -240,7 +236,7 @@ class Axon:
         return curve_error(out, ref, self.times, b)
 
 
-class Cylinder:
+class CylinderBench(SceneBench):
     name, probe, log = "cylinder", "volume_ratio", False
     note = ("V/V_dry(t), 24 h at 0.2 M then 1 h at 0.05 M (cycles=1, hours_high=24, "
             "hours_low=1), axisymmetric; error = max_t |V − V_ref| / V_ref on 40 log-spaced "
@@ -248,8 +244,7 @@ class Cylinder:
     STUDY = {"cycles": 1, "hours_high": 24.0, "hours_low": 1.0, "model": "axisymmetric"}
 
     def __init__(self, quick):
-        from .scenes import get
-        self.scene = get("cylinder")
+        super().__init__(quick)
         self.times = np.concatenate([log_times(1e-3, 24.0), 24.0 + log_times(1e-3, 1.0)])
         coarse = {"maxh": 1.2, "boundary_maxh": 0.5, "layers": 4, "layer_growth": 2.5}
         mid = {"maxh": 0.6, "boundary_maxh": 0.18, "layers": 9, "layer0": 0.003,
@@ -269,8 +264,8 @@ class Cylinder:
         p = self.scene.resolve("paper", over)
         default = name == "default" and rtol == self.scene.settings["rtol"].default
 
-        def run():
-            sim = self.scene.simulate(p, snapshots=False)
+        def run():      # with the Fig. 6 snapshots: steps land on their times, as by default
+            sim = self.scene.simulate(p)
             return _from_sim(sim, sim.series("t_h"), sim.series("volume_ratio"))
         return Case("ngsgel axisymmetric", f"{name} mesh, rtol {rtol:g}", run, default)
 
@@ -279,16 +274,14 @@ class Cylinder:
         return curve_error(out, ref, self.times, b, log=False)
 
 
-class Beam:
+class BeamBench(SceneBench):
     name, probe, log = "beam", "u2_over_W", True
     note = ("extrema of u2/W (parabola-refined, curves.extremum), error = max(|Δu2_min|, "
             "|Δu2_max|) / max(|u2_min|, |u2_max|) of the reference; plane strain, d = 1e-3")
 
     def __init__(self, quick):
-        from .scenes import get
-        self.scene = get("beam")
-        # the reference must be finer than the default in ny, the width cells that decide
-        # the extrema (benchmarks/beam_d1e-2.md)
+        super().__init__(quick)
+        # the reference finer than the default in ny (why: benchmarks/beam_d1e-2.md)
         ladder = [({"ny": 12, "grading": 1e4, "nz": 2}, 3e-3),
                   ({"ny": 16, "grading": 5000.0, "nz": 3}, 3e-3),
                   ({"ny": 20, "grading": 3000.0, "nz": 5}, 3e-3),
@@ -307,7 +300,7 @@ class Beam:
                                                   "atol_mu"))
 
         def run():
-            from .curves import extremum
+            from ..curves import extremum
             sim = self.scene.simulate(p)
             t, u = sim.series("t"), sim.series("u2_over_W")
             o = _from_sim(sim, t, u)
@@ -321,15 +314,16 @@ class Beam:
         return float(d / max(abs(v) for v in ref.extrema))
 
 
-SCENES = {"constrained": Constrained, "axon": Axon, "cylinder": Cylinder, "beam": Beam}
+BENCHES = {"constrained": ConstrainedBench, "axon": AxonBench, "cylinder": CylinderBench,
+           "beam": BeamBench}
 
 
 # ----------------------------------------------------------------------------------------
 def run_scene(name, quick=False, quiet=True, repeats=3):
     """Run one scene's ladder; returns (rows, bench) with the errors filled in."""
-    if name not in SCENES:
-        raise ValueError(f"bench: unknown scene '{name}'; scenes are {sorted(SCENES)}")
-    bench = SCENES[name](quick)
+    if name not in BENCHES:
+        raise ValueError(f"bench: unknown scene '{name}'; scenes are {sorted(BENCHES)}")
+    bench = BENCHES[name](quick)
     outs = []
     with single_blas_thread():
         for case in bench.cases:
@@ -381,7 +375,7 @@ def monotone(rows):
 
 
 def plot(rows, bench, path):
-    from .plotting import plt
+    from ..plotting import plt
     fig, ax = plt.subplots(figsize=(6.2, 4.4))
     for j, s in enumerate(dict.fromkeys(r["solver"] for r in rows)):
         pts = sorted((r["cpu_s"], error_of(r), r["default"]) for r in rows
@@ -449,7 +443,7 @@ def profile_default(name):
     other calls), plus Newton iterations per step and the rejected-step fraction."""
     import cProfile
     import pstats
-    from .scenes import get
+    from ..scenes import get
     scene_name, over, what = PROFILE_CASES[name]
     scene = get(scene_name)
     p = scene.resolve(None, over)
@@ -469,14 +463,9 @@ def profile_default(name):
     sim = r[0] if isinstance(r, tuple) else r
     st = pstats.Stats(prof)
     total = sum(v[2] for v in st.stats.values())     # tottime: every second counted once
-    groups = dict.fromkeys(PROFILE_GROUPS, 0.0)
-    for (_, _, fn), v in st.stats.items():
-        for g in PROFILE_GROUPS:
-            if fn.endswith(f".{g}>") or f"'{g}'" in fn or fn == g:   # builtin / method
-                groups[g] += v[2]
-                break
+    groups = _groups(st)
     other = total - sum(groups.values())
-    s = sim.stepper.stats
+    s = sim.stats
     tried = s.accepted + s.rejected_error + s.rejected_newton
     return {"scene": name, "run": what, "wall_s": wall, "cpu_s": cpu, **plain,
             "profiled_s": total, **{f"frac_{g}": v / total for g, v in groups.items()},
@@ -486,8 +475,19 @@ def profile_default(name):
             "steps": s.accepted, "newton": s.newton_iterations,
             "newton_per_step": s.newton_iterations / max(1, s.accepted),
             "rejected": s.rejected_error + s.rejected_newton,
-            "rejected_fraction": (tried - s.accepted) / max(1, tried), "dofs": sim.problem.ndof,
+            "rejected_fraction": (tried - s.accepted) / max(1, tried), "dofs": sim.forms.ndof,
             "top": _top(st, total)}
+
+
+def _groups(st):
+    """tottime of the calls of each of PROFILE_GROUPS (builtins and methods by name)."""
+    groups = dict.fromkeys(PROFILE_GROUPS, 0.0)
+    for (_, _, fn), v in st.stats.items():
+        for g in PROFILE_GROUPS:
+            if fn.endswith(f".{g}>") or f"'{g}'" in fn or fn == g:   # builtin / method
+                groups[g] += v[2]
+                break
+    return groups
 
 
 def _top(st, total, n=8):
@@ -520,10 +520,10 @@ def bench(names=None, out="results/bench", quick=False, profile=False, quiet=Tru
     """Run the ladders of ``names`` (default: all scenes), write bench.csv, one PNG per scene
     and bench.json (machine, load, monotonicity, profiles) into ``out``; returns the rows."""
     import json
-    names = list(names or SCENES)
+    names = list(names or BENCHES)
     for n in names:
-        if n not in SCENES:
-            raise ValueError(f"bench: unknown scene '{n}'; scenes are {sorted(SCENES)}")
+        if n not in BENCHES:
+            raise ValueError(f"bench: unknown scene '{n}'; scenes are {sorted(BENCHES)}")
     os.makedirs(out, exist_ok=True)
     meta = {"machine_start": machine(), "quick": quick, "scenes": {}, "profiles": {}}
     rows = []
@@ -559,7 +559,7 @@ def bench(names=None, out="results/bench", quick=False, profile=False, quiet=Tru
 def phase_timing():
     """Wall and CPU of the default phase diagram (``ngsgel phase-diagram``: fast preset, 2
     workers, early stop), nothing written."""
-    from .scenes.constrained import phase_diagram
+    from ..scenes.constrained import phase_diagram
     w = time.perf_counter()
     rows, summary = phase_diagram(None)
     return {"wall_s": time.perf_counter() - w, "cpu_s_runs": summary["cpu_s_runs"],
@@ -595,7 +595,21 @@ def results_md(out, path):
     rows = read_csv(os.path.join(out, "bench.csv"))
     with open(os.path.join(out, "bench.json")) as f:
         meta = json.load(f)
-    # the plots go next to the report (benchmarks/plots/), so that they are committed with it
+    _copy_plots(rows, out, path)
+    L = _md_header(meta, out, path)
+    for name in dict.fromkeys(r["scene"] for r in rows):
+        L += _md_scene(name, [r for r in rows if r["scene"] == name],
+                       meta["scenes"].get(name, {}), out)
+    L += _md_targets(rows, meta)
+    if meta.get("profiles"):
+        L += _md_profiles(meta["profiles"])
+    with open(path, "w") as f:
+        f.write("\n".join(L) + "\n")
+    return path
+
+
+def _copy_plots(rows, out, path):
+    """The plots and bench.csv next to the report (``plots/``), committed with it."""
     import shutil
     plots = os.path.join(os.path.dirname(os.path.abspath(path)), "plots")
     os.makedirs(plots, exist_ok=True)
@@ -603,53 +617,63 @@ def results_md(out, path):
         if os.path.exists(os.path.join(out, f"{name}.png")):
             shutil.copy(os.path.join(out, f"{name}.png"), os.path.join(plots, f"bench_{name}.png"))
     shutil.copy(os.path.join(out, "bench.csv"), os.path.join(plots, "bench.csv"))
+
+
+def _md_header(meta, out, path):
     m0, m1 = meta["machine_start"], meta.get("machine_end", meta["machine_start"])
-    L = ["# Work-precision benchmarks (issue 8)", "",
-         f"Generated by `ngsgel bench --out {out} --profile --results-md {path}` "
-         f"({'quick ladder' if meta['quick'] else 'full ladder'}; "
-         f"{meta['wall_s']:.0f} s wall, {meta['cpu_s']:.0f} s CPU in all).", "",
-         f"Machine: {m0['cores']} cores ({m0['cpu']}), NGSolve {m0['ngsolve']}, Python "
-         f"{m0['python']}; load average {' '.join(f'{x:.2f}' for x in m0['load_average'])} at "
-         f"the start, {' '.join(f'{x:.2f}' for x in m1['load_average'])} at the end: the "
-         "machine was shared with other jobs, so **work = CPU time of the process** "
-         "(`time.process_time`), median of 3 repeats for runs under 2 s; wall time is listed "
-         "too. One OpenBLAS thread, no TaskManager.", "",
-         "Error: the scene's probe curve against a reference, both on fixed common times "
-         "(FEM curves PCHIP-interpolated from their accepted steps, held at their final "
-         "value once stopped at equilibrium). `error` is against the finest run of the main "
-         "FEM ladder (its own row: blank); `error_ref` against the finest run of the "
-         "independent scipy method-of-lines solver (constrained and axon), which is the "
-         "error on those two plots. ★ = the default preset's point.", ""]
-    for name in dict.fromkeys(r["scene"] for r in rows):
-        sr = [r for r in rows if r["scene"] == name]
-        sm = meta["scenes"].get(name, {})
-        L += [f"## {name}", "", f"Probe and norm: {sm.get('note', '')}.", "",
-              f"![{name}](plots/bench_{name}.png)", "",
-              "| solver | setting | dofs | steps | rejected | Newton | Newton/step | wall s | "
-              "CPU s | error | error_ref |", "|---|---|---|---|---|---|---|---|---|---|---|"]
-        for r in sr:
-            star = " ★" if r["default"] else ""
-            L.append(f"| {r['solver']} | {_cell(r['setting'])}{star} | {r['dofs']} | "
-                     f"{r['steps']} | "
-                     f"{r['rejected']} | {r['newton']} | {r['newton'] / max(1, r['steps']):.2f}"
-                     f" | {r['wall_s']:.2f} | {r['cpu_s']:.2f} | {_e(r['error'])} | "
-                     f"{_e(r['error_ref'])} |")
-        L.append("")
-        for s, (mono, dec) in sm.get("monotone", {}).items():
-            if mono is not None:
-                L.append(f"- {s}: error {'falls monotonically' if mono else 'is NOT monotone'}"
-                         f" with CPU time over {dec:.1f} decades.")
-        plot(sr, SCENES[name], os.path.join(out, f"{name}.png"))    # from the CSV
-        if name in ("constrained", "axon"):
-            ratios = equal_error_ratio(sr, "ngsgel implicit" if name == "constrained"
-                                       else "ngsgel radial")
-            for s, e, c, cr, q in ratios:
-                L.append(f"- equal error {100 * e:.3g} % ({s}): ngsgel {c:.2f} s CPU, scipy "
-                         f"MOL {cr:.2f} s (log-log interpolated): ratio {q:.2f}.")
-        L.append("")
-    L += ["## Default presets against the targets", "",
-          "| scene | target | default point (ladder) | CPU s | wall s | error | holds |",
-          "|---|---|---|---|---|---|---|"]
+    return [
+        "# Work-precision benchmarks (issue 8)", "",
+        f"Generated by `ngsgel bench --out {out} --profile --results-md {path}` "
+        f"({'quick ladder' if meta['quick'] else 'full ladder'}; "
+        f"{meta['wall_s']:.0f} s wall, {meta['cpu_s']:.0f} s CPU in all).", "",
+        f"Machine: {m0['cores']} cores ({m0['cpu']}), NGSolve {m0['ngsolve']}, Python "
+        f"{m0['python']}; load average {' '.join(f'{x:.2f}' for x in m0['load_average'])} at "
+        f"the start, {' '.join(f'{x:.2f}' for x in m1['load_average'])} at the end: the "
+        "machine was shared with other jobs, so **work = CPU time of the process** "
+        "(`time.process_time`), median of 3 repeats for runs under 2 s; wall time is listed "
+        "too. One OpenBLAS thread, no TaskManager.", "",
+        "Error: the scene's probe curve against a reference, both on fixed common times "
+        "(FEM curves PCHIP-interpolated from their accepted steps, held at their final "
+        "value once stopped at equilibrium). `error` is against the finest run of the main "
+        "FEM ladder (its own row: blank); `error_ref` against the finest run of the "
+        "independent scipy method-of-lines solver (constrained and axon), which is the "
+        "error on those two plots. ★ = the default preset's point.", ""]
+
+
+def _md_scene(name, sr, sm, out):
+    """A scene's section: its plot (redrawn from the CSV), table and findings."""
+    L = [f"## {name}", "", f"Probe and norm: {sm.get('note', '')}.", "",
+         f"![{name}](plots/bench_{name}.png)", "",
+         "| solver | setting | dofs | steps | rejected | Newton | Newton/step | wall s | "
+         "CPU s | error | error_ref |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in sr:
+        star = " ★" if r["default"] else ""
+        L.append(f"| {r['solver']} | {_cell(r['setting'])}{star} | {r['dofs']} | "
+                 f"{r['steps']} | "
+                 f"{r['rejected']} | {r['newton']} | {r['newton'] / max(1, r['steps']):.2f}"
+                 f" | {r['wall_s']:.2f} | {r['cpu_s']:.2f} | {_e(r['error'])} | "
+                 f"{_e(r['error_ref'])} |")
+    L.append("")
+    for s, (mono, dec) in sm.get("monotone", {}).items():
+        if mono is not None:
+            L.append(f"- {s}: error {'falls monotonically' if mono else 'is NOT monotone'}"
+                     f" with CPU time over {dec:.1f} decades.")
+    plot(sr, BENCHES[name], os.path.join(out, f"{name}.png"))    # from the CSV
+    if name in ("constrained", "axon"):
+        ratios = equal_error_ratio(sr, "ngsgel implicit" if name == "constrained"
+                                   else "ngsgel radial")
+        for s, e, c, cr, q in ratios:
+            L.append(f"- equal error {100 * e:.3g} % ({s}): ngsgel {c:.2f} s CPU, scipy "
+                     f"MOL {cr:.2f} s (log-log interpolated): ratio {q:.2f}.")
+    L.append("")
+    return L
+
+
+def _md_targets(rows, meta):
+    """The default presets against the targets (TARGETS), and the phase diagram's time."""
+    L = ["## Default presets against the targets", "",
+         "| scene | target | default point (ladder) | CPU s | wall s | error | holds |",
+         "|---|---|---|---|---|---|---|"]
     for name, (what, lim, elim) in TARGETS.items():
         d = [r for r in rows if r["scene"] == name and r["default"]]
         if not d:
@@ -674,31 +698,32 @@ def results_md(out, path):
           "2 cycles, 96 h) is the second cylinder row (timed before its profile). 3D models "
           "(cylinder ≤ 10 min, beam ≤ 10 min) are not in this bench: they are measured in "
           "benchmarks/cylinder_3d.md and benchmarks/beam_d1e-2.md.", ""]
-    if meta.get("profiles"):
-        L += ["## Profile of the default runs (cProfile, `simulate` only)", "",
-              "Fractions of the profiled time (tottime: each second counted once). "
-              "AssembleLinearization = Newton matrix; Inverse = UMFPACK factorisation; Apply = "
-              "residual; Assemble = linear forms; Integrate = probes/diagnostics; other = "
-              "Python and remaining calls.", "",
-              "| run | wall s (profiled) | dofs | steps | Newton/step | rejected | "
-              "AssembleLin. | Inverse | Apply | Assemble | Integrate | other | "
-              "assembly + factorisation |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
-        for n, p in meta["profiles"].items():
-            L.append(f"| {n}: {p['run']} | {p['wall_s']:.1f} | {p['dofs']} | {p['steps']} | "
-                     f"{p['newton_per_step']:.2f} | {p['rejected']} "
-                     f"({100 * p['rejected_fraction']:.1f} %) | "
-                     + " | ".join(f"{100 * p['frac_' + g]:.1f} %" for g in
-                                  ("AssembleLinearization", "Inverse", "Apply", "Assemble",
-                                   "Integrate", "other"))
-                     + f" | **{100 * p['frac_assembly_factorisation']:.1f} %** |")
-        L.append("")
-        for n, p in meta["profiles"].items():
-            L.append(f"- {n}, largest tottime: " + ", ".join(f"{k} {100 * v:.1f} %"
-                                                             for k, v in p["top"]))
-        L.append("")
-    with open(path, "w") as f:
-        f.write("\n".join(L) + "\n")
-    return path
+    return L
+
+
+def _md_profiles(profiles):
+    L = ["## Profile of the default runs (cProfile, `simulate` only)", "",
+         "Fractions of the profiled time (tottime: each second counted once). "
+         "AssembleLinearization = Newton matrix; Inverse = UMFPACK factorisation; Apply = "
+         "residual; Assemble = linear forms; Integrate = probes/diagnostics; other = "
+         "Python and remaining calls.", "",
+         "| run | wall s (profiled) | dofs | steps | Newton/step | rejected | "
+         "AssembleLin. | Inverse | Apply | Assemble | Integrate | other | "
+         "assembly + factorisation |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for n, p in profiles.items():
+        L.append(f"| {n}: {p['run']} | {p['wall_s']:.1f} | {p['dofs']} | {p['steps']} | "
+                 f"{p['newton_per_step']:.2f} | {p['rejected']} "
+                 f"({100 * p['rejected_fraction']:.1f} %) | "
+                 + " | ".join(f"{100 * p['frac_' + g]:.1f} %" for g in
+                              ("AssembleLinearization", "Inverse", "Apply", "Assemble",
+                               "Integrate", "other"))
+                 + f" | **{100 * p['frac_assembly_factorisation']:.1f} %** |")
+    L.append("")
+    for n, p in profiles.items():
+        L.append(f"- {n}, largest tottime: " + ", ".join(f"{k} {100 * v:.1f} %"
+                                                         for k, v in p["top"]))
+    L.append("")
+    return L
 
 
 def _e(x):

@@ -2,12 +2,13 @@
 volume history, by nonlinear least squares with standard errors and correlations.
 
 - ``fit_equilibrium``: NΩ, χ, C_f (any subset) from J(I) of free swelling in a 1:1 salt, on the
-  homogeneous equilibrium solver (THEORY.md §8). Residuals ln J_model − ln J_data (relative
+  homogeneous equilibrium solver (docs/theory.md §8). Residuals ln J_model − ln J_data (relative
   errors); NΩ and C_f are fitted in log space, χ linearly.
 - ``fit_kinetics``: D1 and the ion diffusivity (or any positive number setting of a forward
   model) from V/V_dry against time, fitted in log space with a forward-difference Jacobian.
-  The forward model is a scene (``scenes.get``) or the 1D ``sphere`` below; it must accept the
-  fitted names as settings and give ``series("t_h")`` and ``series("volume_ratio")``.
+  The forward model is a scene (``scenes.get``) or the 1D sphere (``scenes.sphere``, not a
+  runnable scene); it must accept the fitted names as settings and give ``series("t_h")`` and
+  ``series("volume_ratio")``.
 
 Standard errors: cov = s² (JᵀJ)⁻¹ in the fitted variables with s² = |r|²/(n − p), mapped to
 the parameters by the delta method (log variables: stderr(θ) = θ stderr(ln θ)). A problem
@@ -24,10 +25,8 @@ import time
 import numpy as np
 from scipy.optimize import least_squares
 
-from .inputs import Model, nacl, salt_bath, table1_gel
-from .equilibrium import solve_equilibrium
-from .scenes._base import Scene, Setting
-from .scenes.cylinder import SCENE as CYLINDER, J_PREPARED
+from .inputs import Model, nacl, table1_gel
+from .equilibrium import swelling_curve
 
 # fitted variable z of each equilibrium parameter: (kind, lower, upper) in parameter units
 EQ_PARAMS = {"N_Omega": ("log", 1e-7, 1.0), "chi": ("lin", -5.0, 5.0),
@@ -200,8 +199,7 @@ def _from_z(kind, z):
 # ----------------------------------------------------------------------------- equilibrium
 def equilibrium_J(I_mM, gel):
     """Free-swelling J (w.r.t. dry) of ``gel`` in NaCl of ionic strengths ``I_mM``."""
-    model = Model(gel, nacl())
-    return np.array([solve_equilibrium(model, salt_bath(float(c)), "3d").J for c in I_mM])
+    return swelling_curve(Model(gel, nacl()), I_mM, "3d")
 
 
 def make_gel(values, base=None):
@@ -317,65 +315,17 @@ def equilibrium_figure(result, path, gel=None):
 
 
 # -------------------------------------------------------------------------------- kinetics
-class Sphere(Scene):
-    """A cheap forward model: a gel sphere (1D, kinematics "spherical") under the cylinder's
-    bath protocol (those settings are the cylinder's own), as-prepared diameter
-    ``diameter_mm``. The gel constants are settings so that an equilibrium fit can be carried
-    over (``ngsgel fit kinetics --scene sphere --gel fit.json``)."""
-    name = "sphere"
-    title = "gel sphere under cyclic ionic strength (1D spherical; forward model of 'fit kinetics')"
-    _gel = table1_gel()
-    settings = {
-        "N_Omega": Setting(_gel.N_Omega, "", "chain density times Omega", low=1e-9, high=10.0),
-        "chi": Setting(_gel.chi, "", "Flory-Huggins parameter", low=-10.0, high=10.0),
-        "C_f_mM": Setting(_gel.C_f_mM, "mM", "nominal fixed charge (z_f = +1)", low=0.0, high=1e6),
-        **{k: CYLINDER.settings[k] for k in (
-            "cycles", "c_low", "c_high", "hours_high", "hours_low", "diameter_mm", "D1",
-            "D_ion", "cross_diffusion")},
-        "prepared_J": Setting(J_PREPARED, "", "as-prepared J w.r.t. dry", low=1.0, high=1e6),
-        "cells": Setting(20, "", "cells of the radial mesh", low=2, high=2000),
-        "grading": Setting(20.0, "", "largest / smallest cell (smallest at the surface)",
-                           low=1.0, high=1e4),
-        "rtol": Setting(3e-3, "", "relative time-error tolerance", low=1e-10, high=0.5),
-        "atol_u": Setting(1e-4, "mm", "absolute displacement tolerance", low=1e-14, high=1.0),
-        "atol_mu": Setting(1e-4, "kT", "absolute chemical-potential tolerance", low=1e-14,
-                           high=1.0),
-        "dt0_s": Setting(0.02, "s", "first step after each bath change", low=1e-12, high=1e4),
-    }
-    presets = {"fast": {"cycles": 1}, "paper": {"cells": 60, "grading": 50.0, "rtol": 1e-3}}
-    default_preset = "fast"
-
-    def simulate(self, p, out=None, vtk=False, quiet=True):
-        from .geometries import interval
-        from .protocol import Protocol
-        from .simulation import Simulation
-        gel = make_gel({"N_Omega": p["N_Omega"], "chi": p["chi"], "C_f_mM": p["C_f_mM"]},
-                       table1_gel(D1=p["D1"]))
-        model = Model(gel, nacl(p["D_ion"], p["D_ion"]), L0=1e-3,
-                      cross_diffusion=p["cross_diffusion"])
-        sc = model.scales
-        low, high = salt_bath(p["c_low"]), salt_bath(p["c_high"])
-        prot = Protocol.cycle(low, high, low, sc.time_from_h(p["hours_high"]),
-                              sc.time_from_h(p["hours_low"]), p["cycles"])
-        R = 0.5 * p["diameter_mm"] / p["prepared_J"] ** (1.0 / 3.0)       # dry radius, mm
-        sim = Simulation(interval(R, p["cells"], p["grading"]), model, "spherical",
-                         {"bottom": "fix", "top": "permeable"}, prot, out=out, quiet=quiet,
-                         rtol=p["rtol"], atol_u=p["atol_u"], atol_mu=p["atol_mu"],
-                         dt0=sc.time_from_s(p["dt0_s"]), name="sphere")
-        dry_volume = sim.problem.integrate(1.0)
-        sim.probes["t_h"] = lambda s: sc.time_to_h(s.t)
-        sim.probes["volume_ratio"] = lambda s: s.standard_values_cache["volume"] / dry_volume
-        sim.run(prot.jump_times[-1] + sc.time_from_h(p["hours_low"]))
-        return sim
-
-
-SPHERE = Sphere()
-FORWARD_MODELS = {"sphere": SPHERE}
+#: forward models that are not runnable scenes (``ngsgel run`` does not list them)
+FORWARD_MODELS = {"sphere": "sphere"}
 
 
 def forward_scene(name):
+    """The scene ``name``: a forward model of :data:`FORWARD_MODELS` or a runnable scene."""
+    from importlib import import_module
     from . import scenes
-    return FORWARD_MODELS[name] if name in FORWARD_MODELS else scenes.get(name)
+    if name in FORWARD_MODELS:
+        return import_module(f".scenes.{FORWARD_MODELS[name]}", __package__).SCENE
+    return scenes.get(name)
 
 
 class VolumeHistory:

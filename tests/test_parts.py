@@ -1,0 +1,373 @@
+"""The parts on their own: the stepper on scalar ODEs, Newton on small algebraic systems,
+the forms against their energy, the observers (docs/architecture.md)."""
+import math
+
+import ngsolve as ng
+import numpy as np
+import pytest
+
+from ngsgel import geometries as geo
+from ngsgel.solvers import DirectSolver, NewtonFailure, NewtonSolver
+from ngsgel.stepper import Step, Stepper, bdf_coefficients
+
+
+# ---------------------------------------------------------------------------- stepper
+class Decay:
+    """y' = −k (y − g(t)) with g = 0 before and sin(t) after t = 0, solved exactly per
+    step: the stepper's only knowledge of it is the problem protocol."""
+
+    n_blocks = 1
+
+    def __init__(self, k=2.0, y0=1.0, fail_above=math.inf):
+        self.k, self.fail_above = k, fail_above
+        self.x, self.x_old, self.x_older = (ng.BaseVector(1) for _ in range(3))
+        for v in (self.x, self.x_old, self.x_older):
+            v[:] = y0
+        self.t_new, self.solves = 0.0, 0
+
+    def block_norms(self, vec):
+        return [abs(vec[0])]
+
+    def set_boundary(self, t):
+        self.t_new = t
+
+    def solve(self, step):
+        if step.dt > self.fail_above:
+            raise NewtonFailure("step too long for this test problem")
+        c_old, c_older, bdt = step.coefficients
+        rhs = c_old * self.x_old[0] + c_older * self.x_older[0]
+        self.x[0] = (rhs + bdt * self.k * math.sin(self.t_new)) / (1 + bdt * self.k)
+        self.solves += 1
+        return 1
+
+
+def exact_decay(t, k=2.0, y0=1.0):
+    # y' = −k(y − sin t): y = A e^{−kt} + (k² sin t − k cos t)/(1 + k²)
+    A = y0 + k / (1 + k * k)
+    return A * math.exp(-k * t) + (k * k * math.sin(t) - k * math.cos(t)) / (1 + k * k)
+
+
+def _fixed_step_error(order, dt):
+    p = Decay()
+    Stepper(p, fixed_dt=dt, max_order=order, rtol=1.0).run(1.0)
+    return abs(p.x_old[0] - exact_decay(1.0))
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_stepper_convergence_order(order):
+    """Fixed steps: the error at t = 1 falls as Δt^order (BDF2 after its two Euler starts:
+    their O(Δt²) local errors keep the global error O(Δt²))."""
+    dts = [0.02, 0.01, 0.005]
+    errs = [_fixed_step_error(order, dt) for dt in dts]
+    rates = [math.log2(e0 / e1) for e0, e1 in zip(errs, errs[1:])]
+    assert rates == pytest.approx([order, order], abs=0.08)
+
+
+def test_bdf_coefficients_are_consistent():
+    """Exact for linear functions (x = t: 1 − c_old − c_older = 0 and the slope), both orders
+    and any step ratio; β matches the variable-step BDF2 formula."""
+    for order, dt, dt_prev in [(1, 0.3, 0.3), (2, 0.3, 0.1), (2, 0.1, 0.4)]:
+        c_old, c_older, bdt = bdf_coefficients(order, dt, dt_prev)
+        assert c_old + c_older == pytest.approx(1.0, rel=1e-15)
+        # x(t) = t: x_{n+1} − c_old x_n − c_older x_{n−1} = βΔt · 1
+        assert dt - c_older * (-dt_prev) == pytest.approx(bdt, rel=1e-14)
+        # x(t) = t² (order 2 only): exact derivative 2 t_{n+1} at t_{n+1} = 0
+        if order == 2:
+            assert 0 - c_old * dt * dt - c_older * (dt + dt_prev) ** 2 == \
+                pytest.approx(bdt * 0.0, abs=1e-15)
+    assert Step.make(2, 0.2, 0.1).extrapolation == pytest.approx((3.0, -2.0))
+
+
+def test_stepper_error_control_meets_tolerance():
+    """Adaptive steps control the local error per step, so for BDF2 the step count grows as
+    rtol^(−1/3) and the global error falls as rtol^(2/3) (10^(2/3) = 4.6 per decade)."""
+    errs, steps = [], []
+    for rtol in (1e-4, 1e-5, 1e-6):
+        p = Decay()
+        st = Stepper(p, rtol=rtol, atol=(rtol,), dt0=1e-4).run(3.0)
+        errs.append(abs(p.x_old[0] - exact_decay(3.0)))
+        steps.append(st.accepted)
+    for e0, e1 in zip(errs, errs[1:]):
+        assert math.log10(e0 / e1) == pytest.approx(2 / 3, abs=0.1)
+    for n0, n1 in zip(steps, steps[1:]):
+        assert math.log10(n1 / n0) == pytest.approx(1 / 3, abs=0.1)
+    assert errs[-1] < 3e-5
+
+
+def test_stepper_rejects_and_recovers():
+    """Solves that fail above Δt = 0.05 are rejected (Δt/4) and the run still reaches t_end
+    with the same accuracy; landings are hit exactly."""
+    p = Decay(fail_above=0.05)
+    seen = []
+    st = Stepper(p, rtol=1e-4, atol=(1e-4,), dt0=1e-3, failures=(NewtonFailure,)).run(
+        2.0, landings=[0.5, 1.25], on_accept=lambda t, info: seen.append(t))
+    assert st.rejected_newton > 0 and st.dt_max_used <= 0.05
+    assert abs(p.x_old[0] - exact_decay(2.0)) < 1e-3
+    assert 0.5 in seen and 1.25 in seen and seen[-1] == 2.0
+
+
+def test_stepper_error_rejection():
+    """A first step far too long for rtol is rejected by the error estimate, not accepted."""
+    p = Decay(k=50.0)
+    st = Stepper(p, rtol=1e-6, atol=(1e-8,), dt0=1e-5, growth=50.0).run(0.2)
+    assert st.rejected_error > 0
+    assert abs(p.x_old[0] - exact_decay(0.2, k=50.0)) < 1e-4
+
+
+# ----------------------------------------------------------------------------- Newton
+class Algebraic:
+    """R(x) = 0 for a small dense system, as a nonlinear system for NewtonSolver."""
+
+    def __init__(self, residual, jacobian, x0, admissible=lambda x: True):
+        self.R, self.dR, self.ok = residual, jacobian, admissible
+        self.x = ng.BaseVector(len(x0))
+        self.x.FV().NumPy()[:] = x0
+        self.freedofs = ng.BitArray(len(x0))
+        self.freedofs.Set()
+
+    def begin_solve(self):
+        return 1.0
+
+    def residual(self, vec, out, assemble_history=False):
+        x = vec.FV().NumPy()
+        out.FV().NumPy()[:] = self.R(x) if self.ok(x) else np.nan
+
+    def linearization(self, vec):
+        A = self.dR(vec.FV().NumPy())
+        n = len(A)
+        m = ng.Matrix(n, n)
+        for i in range(n):
+            for j in range(n):
+                m[i, j] = A[i, j]
+        return m
+
+    def free_norm(self, vec, idx=None):
+        return float(np.max(np.abs(vec.FV().NumPy())))
+
+    balance_norm = free_norm
+    update_norm = free_norm
+
+    def where(self, du=None):
+        return "test system"
+
+
+class DenseSolver:
+    """The linear-solver interface on a numpy matrix (any object with factor/solve works)."""
+    factorizations = 0
+
+    def factor(self, mat, freedofs):
+        self.A = np.array([[mat[i, j] for j in range(mat.w)] for i in range(mat.h)])
+        self.factorizations += 1
+
+    def solve(self, rhs, out):
+        out.FV().NumPy()[:] = np.linalg.solve(self.A, rhs.FV().NumPy())
+
+
+def _rosen_like():
+    # R = (x² + y² − 4, x − y): root (√2, √2)
+    return (lambda v: np.array([v[0] ** 2 + v[1] ** 2 - 4.0, v[0] - v[1]]),
+            lambda v: np.array([[2 * v[0], 2 * v[1]], [1.0, -1.0]]))
+
+
+def test_newton_converges_quadratically():
+    R, dR = _rosen_like()
+    sys_ = Algebraic(R, dR, [3.0, 1.0])
+    newton = NewtonSolver(DenseSolver(), tol=1e-12, maxit=20)
+    its = newton.solve(sys_)
+    assert sys_.x.FV().NumPy() == pytest.approx([math.sqrt(2)] * 2, rel=1e-14)
+    assert its <= 7 and newton.factorizations == its
+
+
+def test_newton_chord_iterations_reuse_the_factorisation():
+    R, dR = _rosen_like()
+    sys_ = Algebraic(R, dR, [1.5, 1.4])
+    newton = NewtonSolver(DenseSolver(), tol=1e-12, maxit=40, jacobian="reuse")
+    its = newton.solve(sys_)
+    assert sys_.x.FV().NumPy() == pytest.approx([math.sqrt(2)] * 2, rel=1e-12)
+    assert newton.factorizations < its
+
+
+def test_newton_damps_where_full_steps_diverge():
+    """atan(x) = 0 from x0 = 1.5: undamped Newton diverges (|x| grows every step); halving
+    the update until |R| decreases converges to 0."""
+    R = lambda v: np.array([math.atan(v[0])])
+    dR = lambda v: np.array([[1.0 / (1.0 + v[0] ** 2)]])
+    sys_ = Algebraic(R, dR, [1.5])
+    newton = NewtonSolver(DenseSolver(), tol=1e-13)
+    newton.solve(sys_)
+    assert abs(sys_.x.FV().NumPy()[0]) < 1e-13
+    assert newton.damped > 0
+
+
+def test_newton_keeps_the_state_admissible():
+    """ln x = ln 2 from x0 = 10, the residual finite only for x > 0 (as J > 1 in the gel):
+    the full first update would reach x = −6.1; it is halved into the admissible set."""
+    R = lambda v: np.array([math.log(v[0]) - math.log(2.0)])
+    dR = lambda v: np.array([[1.0 / v[0]]])
+    sys_ = Algebraic(R, dR, [10.0], admissible=lambda v: v[0] > 0)
+    newton = NewtonSolver(DenseSolver(), tol=1e-13)
+    newton.solve(sys_)
+    assert sys_.x.FV().NumPy()[0] == pytest.approx(2.0, rel=1e-14)
+    assert newton.damped > 0
+
+
+def test_newton_failure_is_reported():
+    R = lambda v: np.array([v[0] ** 2 + 1.0])            # no real root
+    dR = lambda v: np.array([[2 * v[0]]])
+    with pytest.raises(NewtonFailure, match="did not converge|no admissible|diverged"):
+        NewtonSolver(DenseSolver(), tol=1e-10, maxit=15).solve(Algebraic(R, dR, [0.5]))
+
+
+def test_direct_solver_counts_factorizations():
+    m = geo.interval(1.0, 4)
+    fes = ng.H1(m, order=1, dirichlet="bottom")
+    u, v = fes.TnT()
+    a = ng.BilinearForm(ng.grad(u) * ng.grad(v) * ng.dx).Assemble()
+    f = ng.LinearForm(v * ng.dx).Assemble()
+    ls = DirectSolver("umfpack")
+    ls.factor(a.mat, fes.FreeDofs())
+    x = f.vec.CreateVector()
+    ls.solve(f.vec, x)
+    assert ls.factorizations == 1
+    # −u'' = 1, u(0) = 0, u'(1) = 0: u(1) = 1/2, exact at the nodes for P1
+    assert x.FV().NumPy()[-1] == pytest.approx(0.5, rel=1e-12)
+
+
+# ------------------------------------------------------------------------------ forms
+def _forms(kinematics, mobility):
+    from ngsgel.equilibrium import solve_equilibrium
+    from ngsgel.forms import GelForms
+    from ngsgel.inputs import salt_bath, table1_model
+    model = table1_model(1e-2)
+    if kinematics == "confined1d":
+        mesh, bcs = geo.interval(1.0, 6), {"bottom": "fix", "top": "permeable"}
+    else:
+        mesh = geo.quarter_disk(1.0, maxh=0.5)
+        bcs = {"outer": "permeable", "xsym": "fix_y", "ysym": "fix_x"}
+    forms = GelForms(mesh, model, kinematics, bcs, mobility=mobility)
+    forms.set_homogeneous(solve_equilibrium(model, salt_bath(50.0), forms.kin))
+    return forms, model
+
+
+def _directional_check(forms, energy, beta_dt):
+    """R(x)·d against (Π(x + h d) − Π(x − h d))/2h at a perturbed state, d on the free dofs;
+    Π = energy(x) + history·x (the history term is linear in μ)."""
+    forms.set_step((1.0, 0.0, beta_dt))
+    rng = np.random.default_rng(3)
+    x = forms.x
+    x.FV().NumPy()[:] += 1e-3 * rng.standard_normal(len(x)) * \
+        np.array([forms.freedofs[i] for i in range(len(x))])
+    res = x.CreateVector()
+    forms.begin_solve()
+    forms.residual(x, res)
+    d = x.CreateVector()
+    d.FV().NumPy()[:] = rng.standard_normal(len(x)) * \
+        np.array([forms.freedofs[i] for i in range(len(x))])
+    h, values = 1e-5, []
+    for s in (h, -h):
+        x.data += s * d
+        values.append(energy(x) + ng.InnerProduct(forms.history.vec, x))
+        x.data -= s * d
+    fd = (values[0] - values[1]) / (2 * h)
+    assert fd == pytest.approx(ng.InnerProduct(res, d), rel=1e-6)
+
+
+@pytest.mark.parametrize("kinematics", ["confined1d", "plane_strain"])
+def test_forms_residual_is_the_derivative_of_the_energy(kinematics):
+    """Undrained limit (βΔt = 0, implicit mobility): the residual is the gradient of
+    ∫ Ŵ(F, μ) dV + Σ μ_k Ĉ_k (docs/theory.md §6), Ŵ built here from material.grand_energy."""
+    from ngsgel import material
+    forms, model = _forms(kinematics, "implicit")
+    trial = forms.X.TrialFunction()
+    I1, J = forms.kin.invariants(trial[0])
+    W = ng.BilinearForm(forms.X)
+    W += ng.Variation(material.grand_energy(I1, J, list(trial[1:]), model) * forms.w * forms.dx)
+    _directional_check(forms, W.Energy, 0.0)
+
+
+@pytest.mark.parametrize("kinematics", ["confined1d", "plane_strain"])
+def test_lagged_step_is_the_derivative_of_its_potential(kinematics):
+    """Lagged mobility: the step form is the full incremental potential Ŵ − βΔt Φ (a pure
+    Variation), so its residual is the derivative of its own energy, flux term included."""
+    forms, _ = _forms(kinematics, "lagged")
+    _directional_check(forms, forms.a.Energy, 0.3)
+
+
+# -------------------------------------------------------------------------- observers
+class Recorder:
+    """Every hook call, in order (an Observer by duck typing: the hooks are the interface)."""
+    key = "recorder"
+
+    def __init__(self):
+        self.calls, self.accepted_t = [], []
+
+    def landings(self, sim):
+        return [0.05]
+
+    def start(self, sim, resumed=False):
+        self.calls.append(("start", resumed))
+
+    def accepted(self, sim):
+        self.accepted_t.append(sim.t)
+
+    def step_done(self, sim):
+        self.calls.append(("step_done",))
+
+    def finish(self, sim, status):
+        self.calls.append(("finish", status))
+
+    def state_dict(self):
+        return {"accepted_t": np.array(self.accepted_t)}
+
+    def load_state(self, state):
+        self.accepted_t = list(state["accepted_t"])
+
+
+def _column(tmp_path, observers, **kw):
+    import ngsgel as g
+    from ngsgel.inputs import table1_model
+    sim = g.Simulation(geo.interval(1.0, 8), table1_model(1e-2), "confined1d",
+                       {"bottom": "fix", "top": "permeable"},
+                       g.Protocol.step(g.salt_bath(50.0), g.salt_bath(60.0)),
+                       out=str(tmp_path), observers=observers, dt0=1e-4, rtol=1e-2, **kw)
+    return sim
+
+
+def test_observers_hooks_landings_and_files(tmp_path):
+    """Hooks in order, the observer's landing hit exactly, and the files written equal the
+    state: series.csv = sim.rows, summary.json = sim.summary."""
+    import csv
+    import json
+    rec = Recorder()
+    sim = _column(tmp_path, [rec])
+    sim.run(0.2)
+    assert rec.calls[0] == ("start", False) and rec.calls[-1] == ("finish", "finished")
+    assert 0.05 in rec.accepted_t and rec.accepted_t == [r["t"] for r in sim.rows[1:]]
+    with open(tmp_path / "series.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert list(rows[0]) == sim.columns
+    for row, mem in zip(rows, sim.rows, strict=True):
+        for c in sim.columns:
+            assert float(row[c]) == pytest.approx(mem[c], rel=1e-11, abs=1e-300)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["steps_accepted"] == sim.stats.accepted == len(sim.rows) - 1
+    assert summary["newton_iterations"] == sim.stats.newton_iterations
+    assert summary["status"] == "finished"
+
+
+def test_observer_state_is_part_of_the_checkpoint(tmp_path):
+    """A run stopped by max_steps and resumed gives the observer back its state and the same
+    rows as an uninterrupted run."""
+    from ngsgel.simulation import SimulationInterrupted
+    full = _column(tmp_path / "full", [Recorder()])
+    full.run(0.2)
+    first = _column(tmp_path / "cut", [Recorder()])
+    with pytest.raises(SimulationInterrupted, match="max_steps"):
+        first.run(0.2, max_steps=4)
+    rec = Recorder()
+    again = _column(tmp_path / "cut", [rec])
+    again.run(0.2, resume=True)
+    assert rec.calls[0] == ("start", True)
+    assert rec.accepted_t == [r["t"] for r in full.rows[1:]]
+    assert [r["t"] for r in again.rows] == [r["t"] for r in full.rows]
+    assert again.rows[-1]["grand_potential"] == full.rows[-1]["grand_potential"]
