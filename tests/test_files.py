@@ -112,3 +112,40 @@ def test_phase_files_are_the_rows(tmp_path):
     assert json.loads((tmp_path / "phase_summary.json").read_text()) == \
         json.loads(json.dumps(summary))
     assert (tmp_path / "phase.png").stat().st_size > 10_000
+
+
+def test_fig6_file_is_the_snapshots(tmp_path):
+    """fig6.csv = the Fig. 6 snapshot frames the run took; its first frame is the swollen
+    homogeneous state: J = 48.8636 everywhere (docs/theory.md §8), r up to the dry radius
+    times J^(1/3)."""
+    from ngsgel.scenes.cylinder import SCENE
+    p = SCENE.resolve("fast")
+    sim = SCENE.simulate(p, out=str(tmp_path))
+    SCENE.fig6(sim, str(tmp_path))
+    frames = sim.observer("fig6").frames
+    rows = _csv(tmp_path / "fig6.csv")
+    assert sorted({float(r["t_h"]) for r in rows}) == pytest.approx(sorted(frames))
+    for h, f in frames.items():
+        mine = [r for r in rows if float(r["t_h"]) == pytest.approx(h)]
+        xy = np.array([[float(r["r_mm"]), float(r["z_mm"])] for r in mine])
+        J = np.array([float(r["J"]) for r in mine])
+        np.testing.assert_allclose(xy, f["xy"], rtol=1e-8, atol=1e-9)
+        np.testing.assert_allclose(J, f["J"], rtol=1e-8)
+    first = [float(r["J"]) for r in rows if float(r["t_h"]) == 0.0]
+    assert first == pytest.approx([48.8636] * len(first), abs=5e-5)
+    R_dry, _ = SCENE.dry_size(p)
+    r0 = max(float(r["r_mm"]) for r in rows if float(r["t_h"]) == 0.0)
+    assert r0 == pytest.approx(R_dry * 48.8636 ** (1 / 3), rel=1e-5)
+
+
+def test_equilibrium_file_is_the_swelling_curve(tmp_path):
+    from ngsgel.equilibrium import swelling_curve, write_fig5
+    from ngsgel.inputs import TABLE1_PREPARED_J, Model, nacl, table1_gel
+    salts, Js = write_fig5(str(tmp_path), n=7)
+    rows = _csv(tmp_path / "equilibrium.csv")
+    I = np.array([float(r["I_mM"]) for r in rows])
+    J = np.array([float(r["J"]) for r in rows])
+    np.testing.assert_allclose(I, salts, rtol=1e-9)
+    np.testing.assert_allclose(J, swelling_curve(Model(table1_gel(), nacl()), I), rtol=1e-9)
+    np.testing.assert_allclose([float(r["J_prepared"]) for r in rows], J / TABLE1_PREPARED_J,
+                               rtol=1e-9)
