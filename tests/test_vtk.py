@@ -146,3 +146,24 @@ def test_axon_first_frame_J(tmp_path):
     assert t0 == 0.0
     assert J == pytest.approx(4.0010, abs=5e-5)
     assert math.isclose(float(np.mean(J)), 2.0003 ** 2, rel_tol=2e-4)
+
+
+def test_api_default_vtk_times_are_log_spaced_per_bath_segment(tmp_path):
+    """A Simulation with vtk=True and no times: frames at t = 0, then log-spaced (asked 2 per
+    decade from 10·dt0 after every bath change to its end; written at the first accepted step
+    at or after each, so the steps are not changed by asking for output), and at the end."""
+    mesh, kin, bcs = _cases()["plane_strain"]
+    prot = g.Protocol(BEFORE, [(0.0, AFTER), (1.0, BEFORE)])
+    sim = g.Simulation(mesh, table1_model(1e-2), kin, bcs, prot, out=str(tmp_path), vtk=True,
+                       name="auto", dt0=1e-4, rtol=1e-2)
+    sim.run(10.0)
+    stamps = np.array([t for t, _ in read_pvd(str(tmp_path / "vtk" / "auto.pvd"))])
+    assert stamps[0] == 0.0 and stamps[-1] == pytest.approx(10.0)
+    assert np.all(np.diff(stamps) > 0)
+    steps = sim.series("t")
+    assert all(np.min(np.abs(steps - t)) <= 1e-12 * max(t, 1.0) for t in stamps)
+    for seg, length in ((stamps[(stamps > 0) & (stamps <= 1.0)], 1.0),
+                        (stamps[stamps > 1.0] - 1.0, 9.0)):
+        assert 1e-3 <= seg.min() < 1e-2                  # from 10·dt0 after the bath change
+        # at least one frame per decade up to the segment's end
+        assert len(seg) >= np.log10(length / 1e-3) and seg.max() == pytest.approx(length)
