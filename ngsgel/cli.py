@@ -73,6 +73,8 @@ def cmd_run(args):
         with open(os.path.join(out, "run.json"), "w") as f:
             json.dump({"scene": scene.name, "preset": params["preset"], "settings": params}, f,
                       indent=2)
+    import time
+    start = time.perf_counter()
     try:
         summary = scene.run(params, out, vtk=not args.no_vtk, quiet=args.quiet,
                             control=RunControl(resume=bool(args.resume)))
@@ -80,9 +82,12 @@ def cmd_run(args):
         print(f"ngsgel run: interrupted: {err}", file=sys.stderr)
         return 128 + err.signum if err.signum else 1
     if not args.quiet:
-        keys = [k for k in ("wall_s", "steps_accepted", "newton_iterations") if k in summary]
-        print(f"{scene.name}: wrote {out}/ (" + ", ".join(f"{k} = {summary[k]:.4g}"
-                                                          for k in keys) + ")")
+        # the job (main run, companion runs, figures) in this session; the main run's own
+        # numbers over all its sessions are in summary.json
+        print(f"{scene.name}: wrote {out}/ in {time.perf_counter() - start:.1f} s (main run: "
+              f"{summary.get('steps_accepted', 0)} steps, "
+              f"{summary.get('newton_iterations', 0)} Newton iterations, "
+              f"{summary.get('wall_s', 0.0):.1f} s)")
     return 0
 
 
