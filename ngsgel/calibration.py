@@ -456,7 +456,7 @@ def kinetics_figure(result, path):
 # ------------------------------------------------------------------------ command line glue
 # default forward model of ``ngsgel fit kinetics``: the cylinder at a coarse setting with the
 # paper's protocol, one cycle (used when no --preset is given; --set overrides each of these;
-# benchmarks/fit.md measured it: ~12 s a run, ~12 runs a fit)
+# its cost: benchmarks/fit.md)
 COARSE = {"cylinder": {"cycles": 1, "hours_high": 24.0, "hours_low": 24.0, "maxh": 1.0,
                        "boundary_maxh": 0.5, "layers": 3, "layer0": 0.01, "layer_growth": 1.6,
                        "rtol": 1e-2, "atol_u": 1e-4, "atol_mu": 1e-4, "dt0_s": 0.02}}

@@ -47,8 +47,8 @@ class GelForms:
             raise ValueError(f"kinematics '{self.kin.name}' needs a {self.kin.mesh_dim}D mesh, "
                              f"got a {mesh.dim}D mesh")
         self.mobility, self._compile = mobility, compile
-        # NGSolve's TaskManager pays only where an assembly takes far longer than its ~40 ms
-        # entry cost (3D P2, large 2D meshes); None: decide by size
+        # NGSolve's TaskManager pays only where an assembly takes far longer than its entry
+        # cost (3D P2, large 2D meshes; benchmarks/RESULTS.md); None: decide by size
         self.threads = (mesh.dim == 3 or mesh.ne > 3000) if threads is None else bool(threads)
         self.permeable, fixed, fixed_bb = boundary.parse(bcs, mesh)
         self.n_mu = 1 + model.n_solutes

@@ -388,7 +388,7 @@ class Stepper:
     def _check_stall(self, dt_failed, t, t_ref, why):
         """Stop when solves keep failing at steps that are negligible against the time since
         the last jump (``stall_ratio`` of it): then tiny steps are accepted, the next longer one
-        fails, and t never moves (seen on the coarse cylinder section of the stress suite after
+        fails, and t never moves (the stress suite's coarse cylinder section after
         a 10× bath jump)."""
         if dt_failed < self.stall_ratio * (t - t_ref):
             self._stalls += 1

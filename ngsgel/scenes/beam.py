@@ -154,8 +154,7 @@ class Beam(Scene):
                          "first step past each time: no extra steps)", low=0, high=10000),
         "figures": Setting(True, "", "also run without cross-diffusion (reference curve)"),
     }
-    # benchmarks/beam.md, beam_d1e-2.md: mesh / tolerance convergence behind these choices
-    # (the defaults: u2_min at d = 1e-2 within 0.6 %, u2_max within 0.4 % of the limit)
+    # why these defaults: the mesh / tolerance convergence in benchmarks/beam.md, beam_d1e-2.md
     presets = {"fast": {"ny": 12, "grading": 1e4, "nz": 2, "rtol": 3e-3, "atol_u": 3e-4,
                         "atol_mu": 3e-3, "figures": False},
                "paper": {}}

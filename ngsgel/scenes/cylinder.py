@@ -170,9 +170,8 @@ class Cylinder(Scene):
 
     @staticmethod
     def jacobian(p, kind):
-        """Chord iterations where the factorisation dominates (3D: 0.4 s against 0.1 s for a
-        residual and a solve); on the section Newton is kept, the solver that
-        benchmarks/RESULTS.md measures (``jacobian=reuse`` takes 28 s instead of 49 s there,
+        """Chord iterations where the factorisation dominates the cost of an iteration (3D);
+        Newton on the section, the solver benchmarks/RESULTS.md measures (the comparison:
         benchmarks/cylinder_3d.md E)."""
         if p["jacobian"] != "auto":
             return p["jacobian"]
