@@ -48,6 +48,12 @@ class Setting:
         return value
 
 
+#: the Newton-matrix setting of the scenes that factorise at every iteration by default
+JACOBIAN = Setting("fresh", "", "Newton's matrix: fresh (factorise every iteration) or reuse "
+                   "(chord iterations on one factorisation per step while they contract "
+                   "by 4x or more)", choices=("fresh", "reuse"))
+
+
 class Scene:
     """A paper benchmark: geometry + parameters + probes + figures, in one short file."""
     name = ""

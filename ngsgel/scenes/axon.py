@@ -25,7 +25,7 @@ from ..simulation import Simulation
 from ..equilibrium import solve_equilibrium
 from ..curves import extremum
 from ..stopping import Near
-from ._base import Scene, Setting, Job
+from ._base import JACOBIAN, Scene, Setting, Job
 from .._blas import single_blas_thread   # also for the scipy reference solver
 
 IONS_mM = {"Na": 10.0, "K": 100.0, "Cl": 110.0}
@@ -86,6 +86,7 @@ class Axon(Scene):
         "settle": Setting(1e-5, "", "stop when |stretch - lambda_inf| < settle and the centre "
                           "concentrations are within settle (relative) of equilibrium",
                           low=1e-12, high=1e-4),
+        "jacobian": JACOBIAN,
         "figures": Setting(True, "", "also run the other cross-diffusion setting (Fig. 4)"),
         "reference": Setting(True, "", "also solve with the radial FD reference (Fig. 3, "
                              "fd_fem_max_rel_diff)"),
@@ -143,7 +144,7 @@ class Axon(Scene):
         sim = Simulation(mesh, model, kin, bcs, Protocol.step(before, after), probes=probes,
                          out=out, vtk=vtk, vtk_times=land_at, vtk_land=True, quiet=quiet,
                          rtol=p["rtol"], atol_u=p["atol_u"], atol_mu=p["atol_mu"],
-                         dt0=p["dt0"], name=name, summary=summary)
+                         dt0=p["dt0"], jacobian=p["jacobian"], name=name, summary=summary)
         sim.run(p["t_end"], stop_when=settled, land_at=land_at, control=control)
         return sim
 

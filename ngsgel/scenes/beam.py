@@ -29,7 +29,7 @@ from ..curves import extremum
 from ..observers import Observer
 from ..plotting import Section
 from ..stopping import log_progress
-from ._base import Scene, Setting, Job
+from ._base import JACOBIAN, Scene, Setting, Job
 
 SERIES = ("t", "u2_over_W")
 MODEL_WORDS = {"plane_strain": "plane strain", "3d": "3D"}
@@ -152,6 +152,7 @@ class Beam(Scene):
                               low=0.0, high=1.0),
         "n_vtk": Setting(25, "", "VTK frames, log-spaced in 1e-3 ... 1e5 (written at the "
                          "first step past each time: no extra steps)", low=0, high=10000),
+        "jacobian": JACOBIAN,
         "figures": Setting(True, "", "also run without cross-diffusion (reference curve)"),
     }
     # why these defaults: the mesh / tolerance convergence in benchmarks/beam.md, beam_d1e-2.md
@@ -191,7 +192,8 @@ class Beam(Scene):
                          probes={"u2_over_W": u2}, out=out, vtk=vtk and p["n_vtk"] > 0,
                          vtk_times=np.logspace(-3, 5, p["n_vtk"]) if p["n_vtk"] else (),
                          quiet=quiet, rtol=p["rtol"], atol_u=p["atol_u"], atol_mu=p["atol_mu"],
-                         dt0=p["dt0"], name=name, observers=[extremes], summary=summary)
+                         dt0=p["dt0"], jacobian=p["jacobian"], name=name, observers=[extremes],
+                         summary=summary)
         eq1 = solve_equilibrium(model, after, sim.forms.kin)
         sim.run(p["t_end"], stop_when=Straight(p["settle"], eq1.J * sim.dry_volume),
                 control=control)

@@ -27,7 +27,7 @@ from ..equilibrium import solve_equilibrium
 from ..kinematics import Confined1D
 from ..stopping import Near
 from .. import geometries as geo
-from ._base import Scene, Setting, Job
+from ._base import JACOBIAN, Scene, Setting, Job
 from ..observers import write_json
 
 #: Fig. 9 of the paper: (panel, salt before the jump in mM, d = D_ion/D1) of each case
@@ -79,6 +79,7 @@ class Constrained(Scene):
                          "stepper lands on each)", low=0, high=1000),
         "t_end": Setting(1e7, "L0^2/D1", "latest end time (runs stop at equilibrium)",
                          low=1e-12, high=1e12),
+        "jacobian": JACOBIAN,
         "figures": Setting(True, "", "also compute Fig. 9 (fig9.png: always the paper's four "
                            "cases, with and without cross-diffusion, at this run's mesh and "
                            "tolerances; u_top.png shows this run's case)"),
@@ -138,7 +139,8 @@ class Constrained(Scene):
                          vtk_times=np.logspace(-6, 5, n_vtk) if n_vtk else "auto",
                          vtk_land=True, rtol=p["rtol"], atol_u=atol_u, atol_mu=p["atol_mu"],
                          dt0=p["dt0"], growth=p["growth"], newton_tol=p["newton_tol"],
-                         mobility=p["mobility"], equilibrium=confined, name=name,
+                         mobility=p["mobility"], jacobian=p["jacobian"],
+                         equilibrium=confined, name=name,
                          summary=summary)
         if stop_when == "auto":
             stop_when = "equilibrium" if land_at is None else None
