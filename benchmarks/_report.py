@@ -1,4 +1,9 @@
-"""Markdown helpers shared by the benchmark scripts: lines are printed and collected."""
+"""Helpers shared by the benchmark scripts: markdown lines (printed and collected), tables,
+the output folder of a study and its CSV."""
+import csv
+import os
+import tempfile
+
 LINES = []
 
 
@@ -7,12 +12,32 @@ def out(s=""):
     LINES.append(s)
 
 
+def markdown_table(header, rows):
+    """A markdown table as lines."""
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    return lines + ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+
+
 def table(header, rows):
-    out("| " + " | ".join(header) + " |")
-    out("|" + "|".join("---" for _ in header) + "|")
-    for r in rows:
-        out("| " + " | ".join(str(c) for c in r) + " |")
+    for line in markdown_table(header, rows):
+        out(line)
     out()
+
+
+def study_folder(args, default):
+    """``--out``, else a temporary folder for ``--smoke`` (its numbers mean nothing), else
+    ``default`` (the committed results)."""
+    return args.out or (tempfile.mkdtemp() if args.smoke else default)
+
+
+def write_csv(path, rows, fmt=None):
+    """Rows (dicts with the same keys) as a CSV; ``fmt`` formats the float values."""
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (format(v, fmt) if fmt and isinstance(v, float) else v)
+                        for k, v in r.items()})
 
 
 def e(x, digits=2):

@@ -11,9 +11,7 @@ benchmarks/assembly.md. Run: python benchmarks/assembly.py [--out DIR] [--smoke]
 (``--smoke``: one coarse mesh, into a temporary folder unless ``--out`` is given).
 """
 import argparse
-import csv
 import os
-import tempfile
 import time
 
 import ngsolve as ng
@@ -23,6 +21,7 @@ from ngsgel import geometries as geo, material
 from ngsgel.equilibrium import solve_equilibrium
 from ngsgel.forms import GelForms
 from ngsgel.inputs import salt_bath, table1_model
+from _report import markdown_table, study_folder, write_csv
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 BCS = {"outer": "permeable", "xsym": "fix_y", "ysym": "fix_x"}
@@ -85,11 +84,7 @@ def measure(maxh):
 
 def write(rows, out):
     os.makedirs(os.path.join(out, "plots"), exist_ok=True)
-    with open(os.path.join(out, "assembly.csv"), "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: (f"{v:.4g}" if isinstance(v, float) else v) for k, v in r.items()})
+    write_csv(os.path.join(out, "assembly.csv"), rows, ".4g")
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -106,9 +101,9 @@ def write(rows, out):
     fig.tight_layout()
     fig.savefig(os.path.join(out, "plots", "assembly.png"), dpi=120)
     plt.close(fig)
-    lines = ["| dofs | form | Jacobian [ms] | residual [ms] |", "|---|---|---|---|"]
-    lines += [f"| {r['ndof']} | {r['form']} | {r['jacobian_ms']:.1f} | {r['residual_ms']:.1f} |"
-              for r in rows]
+    lines = markdown_table(["dofs", "form", "Jacobian [ms]", "residual [ms]"],
+                           [(r["ndof"], r["form"], f"{r['jacobian_ms']:.1f}",
+                             f"{r['residual_ms']:.1f}") for r in rows])
     share = {r["ndof"]: r["jacobian_ms"] for r in rows if r["form"] == "flux term"}
     whole = {r["ndof"]: r["jacobian_ms"] for r in rows if r["form"].startswith("step form")}
     reading = ", ".join(f"{100 * share[n] / whole[n]:.0f} % at {n} dofs" for n in sorted(whole))
@@ -127,7 +122,7 @@ def main():
     ap.add_argument("--out", help="folder for the csv, plot and table (default benchmarks/)")
     ap.add_argument("--smoke", action="store_true", help="one coarse mesh, a temporary folder")
     args = ap.parse_args()
-    out = args.out or (tempfile.mkdtemp() if args.smoke else HERE)
+    out = study_folder(args, HERE)
     rows = []
     for maxh in ((0.3,) if args.smoke else (0.1, 0.05, 0.03)):
         rows += measure(maxh)

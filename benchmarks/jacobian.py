@@ -8,13 +8,10 @@ in benchmarks/jacobian.md. Run: python benchmarks/jacobian.py [--out DIR] [--smo
 (``--smoke``: the fast presets, into a temporary folder unless ``--out`` is given).
 """
 import argparse
-import csv
 import os
-import tempfile
 import time
 
-import numpy as np
-
+from _report import markdown_table, study_folder, write_csv
 from ngsgel.scenes import get
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -54,7 +51,7 @@ def main():
     ap.add_argument("--out", help="folder for the csv and table (default benchmarks/)")
     ap.add_argument("--smoke", action="store_true", help="fast presets, a temporary folder")
     args = ap.parse_args()
-    out = args.out or (tempfile.mkdtemp() if args.smoke else HERE)
+    out = study_folder(args, HERE)
     preset = "fast" if args.smoke else "paper"
     rows = []
     for scene in ("constrained", "axon", "cylinder", "beam"):
@@ -65,18 +62,16 @@ def main():
                   f"newton {r['newton']:5d}  fact {r['factorizations']:5d}  "
                   f"{r['shown']} = {r['value']:.8g}", flush=True)
     os.makedirs(out, exist_ok=True)
-    with open(os.path.join(out, "jacobian.csv"), "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    lines = ["| scene | jacobian | CPU [s] | steps | Newton its | factorisations | shown | "
-             "rel. diff to fresh |", "|---|---|---|---|---|---|---|---|"]
+    write_csv(os.path.join(out, "jacobian.csv"), rows)
+    table = []
     for fresh, reuse in zip(rows[::2], rows[1::2]):
         for r in (fresh, reuse):
             diff = abs(r["value"] - fresh["value"]) / abs(fresh["value"])
-            lines.append(f"| {r['scene']} | {r['jacobian']} | {r['cpu_s']:.2f} | {r['steps']} | "
-                         f"{r['newton']} | {r['factorizations']} | {r['shown']} = "
-                         f"{r['value']:.8g} | {diff:.1e} |")
+            table.append((r["scene"], r["jacobian"], f"{r['cpu_s']:.2f}", r["steps"],
+                          r["newton"], r["factorizations"], f"{r['shown']} = {r['value']:.8g}",
+                          f"{diff:.1e}"))
+    lines = markdown_table(["scene", "jacobian", "CPU [s]", "steps", "Newton its",
+                            "factorisations", "shown", "rel. diff to fresh"], table)
     ratio = ", ".join(f"{f['scene']} {r['cpu_s'] / f['cpu_s']:.2f}"
                       for f, r in zip(rows[::2], rows[1::2]))
     with open(os.path.join(out, "jacobian.md"), "w") as f:

@@ -35,8 +35,10 @@ from . import observers as obs
 
 class SimulationError(RuntimeError):
     """A run that stopped; its outputs up to the last accepted step are on disk.
-    ``summary``: the run's summary at the stop (steps, Newton iterations, t reached, ...)."""
+    ``summary``: the run's summary at the stop (steps, Newton iterations, t reached, ...);
+    ``stop``: what stopped it and where, without the advice how to resume."""
     summary = None
+    stop = ""
 
 
 class SimulationInterrupted(SimulationError):
@@ -429,6 +431,7 @@ class Simulation:
             err = SimulationInterrupted(f"{where}: {message}{hint}", signum)
         else:
             return self
+        err.stop = f"{where}: {message}"
         err.summary = self.summary         # the run's numbers so far, for its caller's report
         raise err from failure
 

@@ -62,3 +62,15 @@ def read_run(out):
     series = {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
     with open(out / "summary.json") as f:
         return json.load(f), series, list(rows[0])
+
+
+def column_simulation(out, **kw):
+    """A cheap 1D run for tests of the machinery: the Table 1 gel laterally confined on 8
+    cells, 50 → 60 mM NaCl at t = 0+, loose tolerances; ``kw`` go to ``Simulation``."""
+    import ngsgel as g
+    from ngsgel import geometries as geo
+    from ngsgel.inputs import table1_model
+    return g.Simulation(geo.interval(1.0, 8), table1_model(1e-2), "confined1d",
+                        {"bottom": "fix", "top": "permeable"},
+                        g.Protocol.step(g.salt_bath(50.0), g.salt_bath(60.0)),
+                        out=str(out), **{"dt0": 1e-4, "rtol": 1e-2, **kw})

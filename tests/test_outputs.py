@@ -11,6 +11,8 @@ import pytest
 
 from ngsgel.observers import Progress
 
+from conftest import column_simulation
+
 
 class _Tty(io.StringIO):
     def isatty(self):
@@ -18,15 +20,8 @@ class _Tty(io.StringIO):
 
 
 def _progress_run(stream, tmp_path):
-    import ngsgel as g
-    from ngsgel import geometries as geo
-    from ngsgel.inputs import table1_model
-    sim = g.Simulation(geo.interval(1.0, 8), table1_model(1e-2), "confined1d",
-                       {"bottom": "fix", "top": "permeable"},
-                       g.Protocol.step(g.salt_bath(50.0), g.salt_bath(60.0)),
-                       probes={"u_top": lambda s: s.u(s.mesh(1.0))},
-                       out=str(tmp_path), observers=[Progress(stream, interval=0.0)],
-                       dt0=1e-4, rtol=1e-2, name="col")
+    sim = column_simulation(tmp_path, probes={"u_top": lambda s: s.u(s.mesh(1.0))},
+                            observers=[Progress(stream, interval=0.0)], name="col")
     sim.run(10.0)
     return sim
 

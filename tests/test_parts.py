@@ -10,6 +10,8 @@ from ngsgel import geometries as geo
 from ngsgel.solvers import DirectSolver, NewtonFailure, NewtonSolver
 from ngsgel.stepper import Step, Stepper, bdf_coefficients
 
+from conftest import column_simulation
+
 
 # ---------------------------------------------------------------------------- stepper
 class Decay:
@@ -323,14 +325,8 @@ class Recorder:
         self.accepted_t = list(state["accepted_t"])
 
 
-def _column(tmp_path, observers, **kw):
-    import ngsgel as g
-    from ngsgel.inputs import table1_model
-    sim = g.Simulation(geo.interval(1.0, 8), table1_model(1e-2), "confined1d",
-                       {"bottom": "fix", "top": "permeable"},
-                       g.Protocol.step(g.salt_bath(50.0), g.salt_bath(60.0)),
-                       out=str(tmp_path), observers=observers, dt0=1e-4, rtol=1e-2, **kw)
-    return sim
+def _column(tmp_path, observers):
+    return column_simulation(tmp_path, observers=observers)
 
 
 def test_observers_hooks_landings_and_files(tmp_path):

@@ -127,7 +127,7 @@ class Job:
             return False
         status = "interrupted" if isinstance(err, SimulationInterrupted) else "failed"
         resume = f"ngsgel run {self.scene.name} --resume {self.out}"
-        message = str(err).split("; resume with")[0]
+        message = err.stop or str(err)
         # the numbers of the run that stopped (a companion's, if one stopped), then the job's
         write_json(os.path.join(self.out, "summary.json"),
                    {**(err.summary or {}), **self.summary, "status": status,
@@ -135,6 +135,6 @@ class Job:
                     "resume": f"{resume} (outputs not yet written are completed)"})
         if status == "interrupted":     # the job resumes, not the companion run alone
             new = SimulationInterrupted(f"{message}; resume with {resume}", err.signum)
-            new.summary = err.summary
+            new.stop, new.summary = err.stop, err.summary
             raise new from err
         return False
