@@ -58,6 +58,16 @@ def _resume_params(scene, args):
     return scene.resolve(saved["preset"], settings), args.resume
 
 
+def _positive_int(text):
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"--workers must be an integer >= 1, got {text!r}")
+    return value
+
+
 def cmd_run(args):
     """Run one scene (a paper benchmark) and write its series, summary, figures and VTK.
     ``--resume DIR`` continues an interrupted run from DIR/checkpoint.npz."""
@@ -77,7 +87,8 @@ def cmd_run(args):
     start = time.perf_counter()
     try:
         summary = scene.run(params, out, vtk=not args.no_vtk, quiet=args.quiet,
-                            control=RunControl(resume=bool(args.resume)))
+                            control=RunControl(resume=bool(args.resume),
+                                               workers=args.workers))
     except SimulationInterrupted as err:
         print(f"ngsgel run: interrupted: {err}", file=sys.stderr)
         return 128 + err.signum if err.signum else 1
@@ -194,6 +205,9 @@ def build_parser():
     r.add_argument("--quiet", action="store_true", help="no progress output")
     r.add_argument("--resume", metavar="DIR", help="continue the interrupted or failed run "
                    "in DIR from its checkpoint.npz (same settings; --set overrides them)")
+    r.add_argument("--workers", type=_positive_int, metavar="N", help="processes for the "
+                   "figures' companion runs (default: one per core; 1: one after another "
+                   "in this process; the results are the same)")
     r.set_defaults(func=cmd_run)
     ph = sub.add_parser("phase-diagram", help="paper Fig. 10 (constrained scene): swells "
                         "first or shrinks only, over salt and D_ion/D1 (phase.csv, phase.png)",

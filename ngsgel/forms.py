@@ -231,6 +231,10 @@ class GelForms:
         """The unknown (state n+1), updated in place by the nonlinear solver."""
         return self.gf.vec
 
+    def matrix_scale(self):
+        """β Δt: the step's matrix changes with it (a kept factorisation is checked on it)."""
+        return self.beta_dt.Get()
+
     def begin_solve(self):
         """Assemble the step's history load; return the size of the residual's terms (the
         storage load ∫ C_k s_i): rows are differences of terms of that size, so ||R|| below

@@ -63,6 +63,9 @@ class RunControl:
     checkpoints (0: only at the end and on interruption); checkpoint_seconds: also after this
     much wall time. max_steps / max_wall: stop, as interrupted, after this many accepted
     steps / seconds in this session. handle_signals: SIGINT/SIGTERM stop after the current step.
+    workers: processes for a job's companion runs (None: one per core; 1: in this process).
+    stop_flag: a shared integer (``multiprocessing.Value``) that, once set to a signal number,
+    stops the run as that signal would (runs in worker processes, ``ngsgel.parallel``).
     """
     resume: bool = False
     checkpoint_every: int = 25
@@ -70,6 +73,8 @@ class RunControl:
     max_steps: int = None
     max_wall: float = None
     handle_signals: bool = True
+    workers: int = None
+    stop_flag: object = None
 
 
 class _Transient:
@@ -145,8 +150,9 @@ class Simulation:
     log-spaced in every bath segment; ``vtk_land``: the steps land on them). time_unit:
     (column name, converter) of the scene's time column, e.g. ("t_h", scales.time_to_h): a
     series column and the .pvd's time stamps; None: the dimensionless t.
-    jacobian: "fresh" (Newton) or "reuse" (chord iterations on the solve's first
-    factorisation while they contract by 4x or more). energy_rtol: a BDF2 step that raises the
+    jacobian: "fresh" (Newton), "reuse" (chord iterations on the solve's first
+    factorisation while they contract by 4x or more) or "keep" (reuse across steps,
+    :class:`ngsgel.solvers.NewtonSolver`). energy_rtol: a BDF2 step that raises the
     grand potential by more than this fraction of |G| is redone with backward Euler (None: off).
     observers: further :class:`ngsgel.observers.Observer` (e.g. snapshots for figures).
     summary: write summary.json when a run ends (a scene that adds to it writes its own).
@@ -158,7 +164,7 @@ class Simulation:
                  atol_u=1e-5, atol_mu=1e-4, dt0=1e-8, dt_min=1e-14, dt_max=math.inf,
                  growth=4.0, fixed_dt=None, quiet=True, newton_tol=1e-9, newton_maxit=25,
                  kinematics_kw=None, equilibrium=None, name="run", intorder=None, max_order=2,
-                 energy_rtol=1e-12, jacobian="fresh", observers=(), summary=True):
+                 energy_rtol=1e-12, jacobian="reuse", observers=(), summary=True):
         self.name, self.out, self.quiet = name, out, quiet
         self.model, self.protocol, self.mesh = model, protocol, mesh
         kin = make_kinematics(kinematics, **(kinematics_kw or {}))
@@ -403,6 +409,9 @@ class Simulation:
         """After a complete step: observers (checkpoints); stop on a signal or a cap."""
         seg = self._segment
         seg["steps"] += 1
+        if self._stop["signal"] is None and control.stop_flag is not None and \
+                control.stop_flag.value:
+            self._stop["signal"] = control.stop_flag.value
         if self._stop["signal"] is not None:
             self._stop["reason"] = f"interrupted by {signal.Signals(self._stop['signal']).name}"
         elif control.max_steps is not None and seg["steps"] >= control.max_steps:

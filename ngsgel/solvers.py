@@ -45,10 +45,20 @@ class DirectSolver:
             out.data = self._inv * rhs
 
 
+#: chord iterations begin on the previous solve's factorisation while the system's
+#: ``matrix_scale()`` (e.g. the step's Δt) is within this factor of its value there
+#: (benchmarks/jacobian.md)
+KEEP_RATIO = 2.0
+JACOBIANS = ("fresh", "reuse", "keep")
+
+
 class NewtonSolver:
     """Damped Newton (``jacobian="fresh"``: a new matrix at every iteration) or chord
-    iterations (``"reuse"``: the solve's first factorisation kept while the iterations
-    contract by 4x or more) on a nonlinear system.
+    iterations (``"reuse"``: a solve's first factorisation kept while the iterations contract
+    by 4x or more; ``"keep"``: the same across solves, while the system's optional
+    ``matrix_scale()`` stays within ``keep_ratio`` of the value it was factorised at) on a
+    nonlinear system. A solve that fails on a kept factorisation is redone from its initial
+    guess with a fresh one.
 
     Damping: the update is shortened until the state is admissible (a finite residual) and
     ||R|| decreases — on the residual, since a saddle point (min in u, max in μ) rules out a
@@ -57,15 +67,19 @@ class NewtonSolver:
     ``tol`` × the residual scale; or ||R|| at its round-off floor (1e-12 of that scale).
     """
 
-    def __init__(self, linear_solver=None, *, tol=1e-9, maxit=25, jacobian="fresh"):
-        if jacobian not in ("fresh", "reuse"):
-            raise ValueError(f"jacobian must be 'fresh' (Newton) or 'reuse' (chord iterations "
-                             f"with one factorisation per solve while they contract), got "
-                             f"{jacobian!r}")
+    def __init__(self, linear_solver=None, *, tol=1e-9, maxit=25, jacobian="fresh",
+                 keep_ratio=KEEP_RATIO):
+        if jacobian not in JACOBIANS:
+            raise ValueError(f"jacobian must be 'fresh' (Newton), 'reuse' (chord iterations "
+                             f"on a solve's factorisation while they contract) or 'keep' "
+                             f"(reuse, the factorisation kept across solves), got {jacobian!r}")
         self.linear = linear_solver or DirectSolver()
         self.tol, self.maxit, self.jacobian = tol, maxit, jacobian
+        self.keep_ratio = keep_ratio
         self.damped = 0            # damping halvings of the last solve
+        self.kept = 0              # solves that began on the previous solve's factorisation
         self._res = self._du = None
+        self._kept_scale = None    # matrix_scale() of the factorisation held (None: none)
 
     @property
     def factorizations(self):
@@ -76,19 +90,38 @@ class NewtonSolver:
         (NaN, divergence, no admissible update, no convergence in ``maxit``)."""
         if self._res is None or len(self._res) != len(system.x):
             self._res, self._du = system.x.CreateVector(), system.x.CreateVector()
+            self._kept_scale = None
+        scale = getattr(system, "matrix_scale", lambda: 1.0)()
+        keep = (self.jacobian == "keep" and self._kept_scale is not None and
+                self._kept_scale / self.keep_ratio <= scale <= self._kept_scale * self.keep_ratio)
+        if keep:
+            start = system.x.CreateVector()
+            start.data = system.x
+            try:
+                its = self._solve(system, refresh=False)
+                self.kept += 1
+                return its
+            except NewtonFailure:
+                system.x.data = start
+        self._kept_scale = None
+        return self._solve(system, refresh=True)
+
+    def _solve(self, system, refresh):
         res, du = self._res, self._du
-        scale = system.begin_solve()
-        floor = 1e-12 * scale
+        rscale = system.begin_solve()
+        floor = 1e-12 * rscale
         system.residual(system.x, res)
         rnorm = system.free_norm(res)
         if not math.isfinite(rnorm):
             raise NewtonFailure("residual of the initial guess is not finite: J <= 1 or a "
                                 f"negative concentration at some integration point "
                                 f"({system.where()})")
-        self.damped, dprev, refresh = 0, None, True
+        self.damped, dprev, own = 0, None, refresh
+        matrix_scale = getattr(system, "matrix_scale", lambda: 1.0)
         for it in range(1, self.maxit + 1):
             if refresh:
                 self.linear.factor(system.linearization(system.x), system.freedofs)
+                self._kept_scale, own = matrix_scale(), True
             self.linear.solve(res, du)
             dmax = system.update_norm(du)
             if not math.isfinite(dmax):
@@ -98,13 +131,14 @@ class NewtonSolver:
                 return it
             rnorm = new
             theta = dmax / dprev if (alpha == 1.0 and dprev) else 1.0
-            if alpha == 1.0 and self.converged(system, res, dmax, theta, scale, floor):
+            if alpha == 1.0 and self.converged(system, res, dmax, theta, rscale, floor,
+                                               trusted=own):
                 return it
             dprev = dmax if alpha == 1.0 else None
             # the matrix is kept while chord iterations contract fast; a damped update or a
             # slow contraction (θ > 1/4: more iterations than a fresh factorisation costs)
             # refreshes it at the current iterate
-            refresh = self.jacobian != "reuse" or alpha < 1.0 or (it > 1 and theta > 0.25)
+            refresh = self.jacobian == "fresh" or alpha < 1.0 or (it > 1 and theta > 0.25)
             if dmax > 1e4:
                 raise NewtonFailure(f"Newton diverged (update {dmax:.3g} at iteration {it}; "
                                     f"{system.where()})")
@@ -138,9 +172,11 @@ class NewtonSolver:
                             f"negative concentration for every damping factor; "
                             f"{system.where(du)})")
 
-    def converged(self, system, res, dmax, theta, scale, floor):
+    def converged(self, system, res, dmax, theta, scale, floor, trusted=True):
         """The update dmax, or the error left after it, is below ``tol``, and the balance rows
-        are below ``tol`` × scale.
+        are below ``tol`` × scale. ``trusted=False`` (a matrix factorised in an earlier solve):
+        only the error left counts, since a small update on a stale matrix may leave an error
+        of many times its size.
 
         Full Newton steps converge quadratically, |du_{k+1}| ≈ K |du_k|² with
         K = |du_k|/|du_{k−1}|², so the error left is ≈ θ²|du_k|, θ = |du_k|/|du_{k−1}|; once
@@ -148,9 +184,9 @@ class NewtonSolver:
         smaller). Chord iterations converge linearly: θ/(1 − θ)|du_k| once θ < 1/2.
         The mass rows must also balance: at large Δt their residual is ~ Δt L/h² times the μ
         error left, and every unbalanced row is an amount created or lost."""
-        if self.jacobian == "reuse":
+        if self.jacobian != "fresh":
             left = dmax * theta / (1 - theta) if theta < 0.5 else math.inf
         else:
             left = dmax * min(theta / (1 - theta), theta * theta) if theta < 0.1 else math.inf
-        return (dmax < self.tol or left < self.tol) and \
+        return ((dmax < self.tol and trusted) or left < self.tol) and \
             system.balance_norm(res) <= max(self.tol * scale, floor)

@@ -155,14 +155,16 @@ def test_3d_structured_column_equals_1d():
 
 
 def test_chord_iterations_give_the_newton_solution_with_fewer_factorisations(run_200):
-    """jacobian=reuse: the same steps (the Newton tolerance is met either way), the swelling
-    peak and the final displacement to 1e-6, in fewer than half the factorisations."""
-    sim, u_inf, _ = run_200
-    chord, u_inf2, _ = SCENE.simulate(fast(jacobian="reuse"))
+    """jacobian=reuse (the scene's default) against Newton: the same steps (the Newton
+    tolerance is met either way), the swelling peak and the final displacement to 1e-6, in
+    fewer than 0.6 of the factorisations."""
+    assert SCENE.resolve("fast")["jacobian"] == "reuse"
+    chord, u_inf, _ = run_200
+    sim, u_inf2, _ = SCENE.simulate(fast(jacobian="fresh"))
     assert chord.stats.accepted == sim.stats.accepted and u_inf2 == u_inf
     u, v = sim.series("u_top"), chord.series("u_top")
     assert v.max() == pytest.approx(u.max(), rel=1e-6)
     assert v[-1] == pytest.approx(u[-1], rel=1e-6)
     assert chord.factorizations < 0.6 * sim.factorizations
-    with pytest.raises(ValueError, match=r"setting jacobian must be one of \['fresh', 'reuse'\]"):
+    with pytest.raises(ValueError, match=r"setting jacobian must be one of \['fresh', 'reuse', 'keep'\]"):
         fast(jacobian="sometimes")

@@ -189,6 +189,33 @@ def test_newton_chord_iterations_reuse_the_factorisation():
     assert newton.factorizations < its
 
 
+def test_newton_keep_carries_the_factorisation_across_solves():
+    """jacobian=keep: a sequence of nearby problems (the root moves with a parameter, as a
+    time step's does with t) is solved to the tolerance on one factorisation while the
+    system's matrix_scale stays within keep_ratio, and refactorised once it leaves it or
+    once the chord iterations contract too slowly."""
+    shift = [0.0]
+    R = lambda v: np.array([v[0] ** 2 + v[1] ** 2 - 4.0 - shift[0], v[0] - v[1]])
+    dR = lambda v: np.array([[2 * v[0], 2 * v[1]], [1.0, -1.0]])
+    sys_ = Algebraic(R, dR, [1.5, 1.4])
+    scale = [1.0]
+    sys_.matrix_scale = lambda: scale[0]
+    newton = NewtonSolver(DenseSolver(), tol=1e-12, maxit=60, jacobian="keep", keep_ratio=2.0)
+    for k in range(6):
+        shift[0] = 0.01 * k
+        newton.solve(sys_)
+        root = math.sqrt((4.0 + shift[0]) / 2)
+        assert sys_.x.FV().NumPy() == pytest.approx([root] * 2, rel=1e-11)
+    assert newton.factorizations == 1 and newton.kept == 5
+    scale[0] = 2.5                        # beyond keep_ratio of the factorised scale
+    newton.solve(sys_)
+    assert newton.factorizations == 2 and newton.kept == 5
+    shift[0] = 60.0                       # far away: the kept matrix contracts too slowly
+    newton.solve(sys_)                    # and is refreshed on the way
+    assert sys_.x.FV().NumPy() == pytest.approx([math.sqrt(32.0)] * 2, rel=1e-11)
+    assert newton.factorizations > 2
+
+
 def test_newton_damps_where_full_steps_diverge():
     """atan(x) = 0 from x0 = 1.5: undamped Newton diverges (|x| grows every step); halving
     the update until |R| decreases converges to 0."""

@@ -4,6 +4,7 @@ from dataclasses import dataclass
 import os
 
 from ..observers import write_json
+from ..solvers import JACOBIANS
 from ..simulation import RunControl, SimulationError, SimulationInterrupted
 
 
@@ -48,10 +49,12 @@ class Setting:
         return value
 
 
-#: the Newton-matrix setting of the scenes that factorise at every iteration by default
-JACOBIAN = Setting("fresh", "", "Newton's matrix: fresh (factorise every iteration) or reuse "
-                   "(chord iterations on one factorisation per step while they contract "
-                   "by 4x or more)", choices=("fresh", "reuse"))
+def jacobian_setting(default):
+    """The Newton-matrix setting of a scene (``ngsgel.solvers.NewtonSolver``)."""
+    return Setting(default, "", "Newton's matrix: fresh (factorise every iteration), reuse "
+                   "(chord iterations on one factorisation per step while they contract by "
+                   "4x or more) or keep (reuse, the factorisation kept across steps while "
+                   "dt changes by less than 2x)", choices=JACOBIANS)
 
 
 class Scene:
@@ -112,6 +115,13 @@ class Job:
     def folder(self, key):
         """The folder of companion run ``key``."""
         return os.path.join(self.out, "runs", key)
+
+    def workers(self, n_runs):
+        """Worker processes for ``n_runs`` companion runs beside the main run
+        (``ngsgel.parallel.Workers``): ``control.workers`` (None: one per core); with 1 the
+        runs follow the main run in this process."""
+        from ..parallel import Workers, worker_processes
+        return Workers(self.control, worker_processes(self.control.workers, n_runs))
 
     def finish(self, summary):
         """Every output is written: summary.json with status "finished"."""

@@ -25,7 +25,8 @@ from ..simulation import Simulation
 from ..equilibrium import solve_equilibrium
 from ..curves import extremum
 from ..stopping import Near
-from ._base import JACOBIAN, Scene, Setting, Job
+from ._base import Scene, Setting, Job, jacobian_setting
+from ..parallel import scene_run
 from .._blas import single_blas_thread   # also for the scipy reference solver
 
 IONS_mM = {"Na": 10.0, "K": 100.0, "Cl": 110.0}
@@ -86,7 +87,7 @@ class Axon(Scene):
         "settle": Setting(1e-5, "", "stop when |stretch - lambda_inf| < settle and the centre "
                           "concentrations are within settle (relative) of equilibrium",
                           low=1e-12, high=1e-4),
-        "jacobian": JACOBIAN,
+        "jacobian": jacobian_setting("reuse"),
         "figures": Setting(True, "", "also run the other cross-diffusion setting (Fig. 4)"),
         "reference": Setting(True, "", "also solve with the radial FD reference (Fig. 3, "
                              "fd_fem_max_rel_diff)"),
@@ -180,7 +181,13 @@ class Axon(Scene):
         return out
 
     def run(self, p, out, *, vtk=True, quiet=True, control=None):
-        with Job(self, out, control, quiet) as job:
+        with Job(self, out, control, quiet) as job, \
+                job.workers(1 if p["figures"] else 0) as workers:    # beside the main run
+            key = "cross" if p["cross_diffusion"] else "no_cross"
+            other = "no_cross" if p["cross_diffusion"] else "cross"
+            q = dict(p, cross_diffusion=not p["cross_diffusion"])
+            companion = [workers.submit(scene_run, self.name, q, job.folder(other), quiet,
+                                        f"axon_{other}")] if p["figures"] else []
             sim = self.simulate(p, out=out, vtk=vtk, quiet=quiet, control=job.control,
                                 summary=False)
             model = sim.model
@@ -199,8 +206,6 @@ class Axon(Scene):
                 "nominal_mM_center_initial": {n: float(c[0]) for n, c in C.items()},
                 "nominal_mM_center_final": {n: float(c[-1]) for n, c in C.items()}})
             summary.update(self.centre_numbers(t, C))
-            key = "cross" if p["cross_diffusion"] else "no_cross"
-            other = "no_cross" if p["cross_diffusion"] else "cross"
             curves, fig4, extra = {key: sim}, {key: {"fem": self.centre_numbers(t, C)}}, {}
             if p["reference"]:
                 fd = self.reference(p, t)
@@ -214,10 +219,7 @@ class Axon(Scene):
                 extra.update({f"C_{n}_center_fd": fd.C_center_mM[n] for n in model.names})
                 curves[key + "_fd"] = fd
                 fig4[key]["fd"] = self.centre_numbers(t, fd.C_center_mM)
-            if p["figures"]:
-                q = dict(p, cross_diffusion=not p["cross_diffusion"])
-                sim2 = self.simulate(q, out=job.folder(other), quiet=quiet, control=job.control,
-                                     name=f"axon_{other}")
+            for sim2 in workers.results(companion):
                 t2 = sim2.series("t")
                 curves[other] = sim2
                 fig4[other] = {"fem": self.centre_numbers(

@@ -29,7 +29,8 @@ from ..curves import extremum
 from ..observers import Observer
 from ..plotting import Section
 from ..stopping import log_progress
-from ._base import JACOBIAN, Scene, Setting, Job
+from ._base import Scene, Setting, Job, jacobian_setting
+from ..parallel import scene_run
 
 SERIES = ("t", "u2_over_W")
 MODEL_WORDS = {"plane_strain": "plane strain", "3d": "3D"}
@@ -152,7 +153,7 @@ class Beam(Scene):
                               low=0.0, high=1.0),
         "n_vtk": Setting(25, "", "VTK frames, log-spaced in 1e-3 ... 1e5 (written at the "
                          "first step past each time: no extra steps)", low=0, high=10000),
-        "jacobian": JACOBIAN,
+        "jacobian": jacobian_setting("reuse"),
         "figures": Setting(True, "", "also run without cross-diffusion (reference curve)"),
     }
     # why these defaults: the mesh / tolerance convergence in benchmarks/beam.md, beam_d1e-2.md
@@ -213,26 +214,28 @@ class Beam(Scene):
 
     def run(self, p, out, *, vtk=True, quiet=True, control=None):
         with Job(self, out, control, quiet) as job:
-            sim = self.simulate(p, out=out, vtk=vtk, quiet=quiet, control=job.control,
-                                summary=False)
-            t, u = sim.series("t"), sim.series("u2_over_W")
-            model = sim.model
-            eq1 = solve_equilibrium(model, salt_bath(p["ratio"] * p["c_ion"]), sim.forms.kin)
-            job.summary = s = dict(sim.summary, settings=p, J_initial=sim.eq0.J,
-                                   J_final_equilibrium=eq1.J,
-                                   settled=bool(sim.stop_condition(sim)))
-            s.update(self.numbers(t, u, p["sign_floor"]))
-            curves = {p["cross_diffusion"]: (t, u)}
-            if p["figures"]:
-                q = dict(p, cross_diffusion=not p["cross_diffusion"])
-                key = "cross" if q["cross_diffusion"] else "no_cross"
-                sim2 = self.simulate(q, out=job.folder(key), quiet=quiet, control=job.control,
-                                     name=f"beam_{key}")
-                t2, u2 = sim2.series("t"), sim2.series("u2_over_W")
-                curves[q["cross_diffusion"]] = (t2, u2)
-                s[key] = dict(self.numbers(t2, u2, p["sign_floor"]),
-                              steps=sim2.stats.accepted,
-                              newton_iterations=sim2.stats.newton_iterations)
+            q = dict(p, cross_diffusion=not p["cross_diffusion"])
+            key = "cross" if q["cross_diffusion"] else "no_cross"
+            with job.workers(1 if p["figures"] else 0) as workers:   # beside the main run
+                other = [workers.submit(scene_run, self.name, q, job.folder(key), quiet,
+                                        f"beam_{key}")] if p["figures"] else []
+                sim = self.simulate(p, out=out, vtk=vtk, quiet=quiet, control=job.control,
+                                    summary=False)
+                t, u = sim.series("t"), sim.series("u2_over_W")
+                model = sim.model
+                eq1 = solve_equilibrium(model, salt_bath(p["ratio"] * p["c_ion"]),
+                                        sim.forms.kin)
+                job.summary = s = dict(sim.summary, settings=p, J_initial=sim.eq0.J,
+                                       J_final_equilibrium=eq1.J,
+                                       settled=bool(sim.stop_condition(sim)))
+                s.update(self.numbers(t, u, p["sign_floor"]))
+                curves = {p["cross_diffusion"]: (t, u)}
+                for sim2 in workers.results(other):
+                    t2, u2 = sim2.series("t"), sim2.series("u2_over_W")
+                    curves[q["cross_diffusion"]] = (t2, u2)
+                    s[key] = dict(self.numbers(t2, u2, p["sign_floor"]),
+                                  steps=sim2.stats.accepted,
+                                  newton_iterations=sim2.stats.newton_iterations)
             self.write_series(sim, out)
             self.figure_curves(curves, p, os.path.join(out, "u2.png"))
             self.figure_deformed(sim.observer("extremes"), p, out)

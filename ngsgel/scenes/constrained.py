@@ -27,7 +27,7 @@ from ..equilibrium import solve_equilibrium
 from ..kinematics import Confined1D
 from ..stopping import Near
 from .. import geometries as geo
-from ._base import JACOBIAN, Scene, Setting, Job
+from ._base import Scene, Setting, Job, jacobian_setting
 from ..observers import write_json
 
 #: Fig. 9 of the paper: (panel, salt before the jump in mM, d = D_ion/D1) of each case
@@ -79,7 +79,7 @@ class Constrained(Scene):
                          "stepper lands on each)", low=0, high=1000),
         "t_end": Setting(1e7, "L0^2/D1", "latest end time (runs stop at equilibrium)",
                          low=1e-12, high=1e12),
-        "jacobian": JACOBIAN,
+        "jacobian": jacobian_setting("reuse"),
         "figures": Setting(True, "", "also compute Fig. 9 (fig9.png: always the paper's four "
                            "cases, with and without cross-diffusion, at this run's mesh and "
                            "tolerances; u_top.png shows this run's case)"),
@@ -156,18 +156,22 @@ class Constrained(Scene):
 
     def run(self, p, out, *, vtk=True, quiet=True, control=None):
         with Job(self, out, control, quiet) as job:
-            sim, u_inf, lz0 = self.simulate(p, out=out, vtk=vtk, quiet=quiet,
-                                            control=job.control, summary=False)
-            t, u = sim.series("t"), sim.series("u_top")
-            i = int(np.argmax(u))
-            job.summary = dict(sim.summary, u_inf=u_inf, lambda_z0=lz0,
-                               u_top_final=float(u[-1]),
-                               settled=bool(abs(u[-1] - u_inf) < 1e-4 * abs(u_inf)),
-                               max_swell=float(u[i]), t_max_swell=float(t[i]),
-                               nonmonotonic=bool(u[i] > SWELL_THRESHOLD), settings=p)
-            self.figure_single(t, u, u_inf, p, os.path.join(out, "u_top.png"))
-            if p["figures"]:
-                job.summary["fig9"] = self.figure9(p, job)
+            cases = self.fig9_cases(p) if p["figures"] else []
+            with job.workers(len(cases)) as workers:    # Fig. 9's runs beside the main run
+                curves = [workers.submit(fig9_curve, q, job.folder(key), job.quiet, key)
+                          for key, q in cases]
+                sim, u_inf, lz0 = self.simulate(p, out=out, vtk=vtk, quiet=quiet,
+                                                control=job.control, summary=False)
+                t, u = sim.series("t"), sim.series("u_top")
+                i = int(np.argmax(u))
+                job.summary = dict(sim.summary, u_inf=u_inf, lambda_z0=lz0,
+                                   u_top_final=float(u[-1]),
+                                   settled=bool(abs(u[-1] - u_inf) < 1e-4 * abs(u_inf)),
+                                   max_swell=float(u[i]), t_max_swell=float(t[i]),
+                                   nonmonotonic=bool(u[i] > SWELL_THRESHOLD), settings=p)
+                self.figure_single(t, u, u_inf, p, os.path.join(out, "u_top.png"))
+                if cases:
+                    job.summary["fig9"] = self.figure9(cases, workers.results(curves), job)
             return job.finish(job.summary)
 
     # ------------------------------------------------------------------------------------
@@ -188,32 +192,38 @@ class Constrained(Scene):
         fig.savefig(path, dpi=130)
         plt.close(fig)
 
-    def figure9(self, p, job):
+    @staticmethod
+    def fig9_cases(p):
         """Fig. 9a: 10 mM (shrinks only) and 200 mM (swells first) at d = 1e-2; Fig. 9b:
-        d = 1e-3 (swells first) and 0.5 (shrinks only) at 100 mM; each with (solid) and
-        without (dashed) cross-diffusion, the salt tripled at t = 0+. Always these paper
-        cases, at the mesh and tolerances of ``p``; the curves are companion runs in
-        ``runs/fig9_*``, their data in fig9.csv, the extrema in fig9.json."""
+        d = 1e-3 (swells first) and 0.5 (shrinks only) at 100 mM; each with and without
+        cross-diffusion, the salt tripled at t = 0+. Always these paper cases, at the mesh and
+        tolerances of ``p``: [(key, settings)], the companion runs in ``runs/KEY``."""
+        return [(f"fig9_{c_ion:g}mM_d{d:g}_{'cross' if cross else 'nocross'}",
+                 dict(p, c_ion=c_ion, d=d, ratio=3.0, cross_diffusion=cross, figures=False,
+                      model="1d"))
+                for _, c_ion, d in FIG9_CASES for cross in (True, False)]
+
+    def figure9(self, cases, curves, job):
+        """fig9.png (solid: with cross-diffusion, dashed: without) from the runs of
+        :meth:`fig9_cases` (``curves``: their :func:`fig9_curve`), their data in fig9.csv,
+        the extrema in fig9.json."""
         from ..plotting import plt
         fig, axes = plt.subplots(1, 2, figsize=(10, 4))
         axes = dict(zip("ab", axes))
-        table, curves = [], []
-        for j, (panel, c_ion, d) in enumerate(FIG9_CASES):
-            for cross, ls in ((True, "-"), (False, "--")):
-                key = f"fig9_{c_ion:g}mM_d{d:g}_{'cross' if cross else 'nocross'}"
-                q = dict(p, c_ion=c_ion, d=d, ratio=3.0, cross_diffusion=cross, figures=False,
-                         model="1d")
-                sim, u_inf, _ = self.simulate(q, out=job.folder(key), quiet=job.quiet,
-                                              control=job.control, name=key)
-                t, u = sim.series("t"), sim.series("u_top")
-                lab = f"{c_ion:g} mM, D_ion/D1 = {d:g}" + ("" if cross else ", no cross-diff.")
-                axes[panel].semilogx(t[1:], u[1:], ls, color=f"C{j % 2}", label=lab)
-                table.append({"panel": panel, "c_ion_mM": c_ion, "d": d,
-                              "cross_diffusion": cross, "max_swell": float(u.max()),
-                              "u_inf": u_inf, "steps": sim.stats.accepted,
-                              "newton_iterations": sim.stats.newton_iterations,
-                              "factorizations": sim.factorizations})
-                curves += [(panel, c_ion, d, cross, ti, ui) for ti, ui in zip(t, u)]
+        table, rows = [], []
+        panels = [panel for panel, _, _ in FIG9_CASES for _ in (True, False)]
+        for k, ((key, q), curve, panel) in enumerate(zip(cases, curves, panels)):
+            c_ion, d, cross = q["c_ion"], q["d"], q["cross_diffusion"]
+            t, u = curve["t"], curve["u_top"]
+            lab = f"{c_ion:g} mM, D_ion/D1 = {d:g}" + ("" if cross else ", no cross-diff.")
+            axes[panel].semilogx(t[1:], u[1:], "-" if cross else "--",
+                                 color=f"C{(k // 2) % 2}", label=lab)
+            table.append({"panel": panel, "c_ion_mM": c_ion, "d": d,
+                          "cross_diffusion": cross, "max_swell": float(u.max()),
+                          "u_inf": curve["u_inf"], "steps": curve["steps"],
+                          "newton_iterations": curve["newton_iterations"],
+                          "factorizations": curve["factorizations"]})
+            rows += [(panel, c_ion, d, cross, ti, ui) for ti, ui in zip(t, u)]
         for panel, ax in axes.items():
             ax.axhline(0, color="0.6", lw=0.8)
             ax.set_xlabel("D1 t / L0²")
@@ -227,13 +237,22 @@ class Constrained(Scene):
         with open(os.path.join(job.out, "fig9.csv"), "w", newline="") as f:
             w = csv.writer(f)
             w.writerow(["panel", "c_ion_mM", "d", "cross_diffusion", "t", "u_top"])
-            for panel, c_ion, d, cross, ti, ui in curves:
+            for panel, c_ion, d, cross, ti, ui in rows:
                 w.writerow([panel, f"{c_ion:g}", f"{d:g}", int(cross), f"{ti:.12g}", f"{ui:.12g}"])
         write_json(os.path.join(job.out, "fig9.json"), table)
         return table
 
 
 SCENE = Constrained()
+
+
+def fig9_curve(q, folder, quiet, key, control):
+    """One companion run of Fig. 9 (in a worker process, ``ngsgel.parallel``): its curve
+    u_top(t) and cost."""
+    sim, u_inf, _ = SCENE.simulate(q, out=folder, quiet=quiet, control=control, name=key)
+    return {"t": sim.series("t"), "u_top": sim.series("u_top"), "u_inf": u_inf,
+            "steps": sim.stats.accepted, "newton_iterations": sim.stats.newton_iterations,
+            "factorizations": sim.factorizations}
 
 
 # ----------------------------------------------------------------------------------------

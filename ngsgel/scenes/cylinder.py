@@ -23,7 +23,7 @@ from ..simulation import Simulation
 from ..equilibrium import solve_equilibrium, write_fig5
 from ..observers import Timed, write_json
 from ..plotting import Section
-from ._base import Scene, Setting, Job
+from ._base import Scene, Setting, Job, jacobian_setting
 
 SNAPSHOTS_H = (0.0, 3.97, 23.85, 24.25, 47.7)
 MODELS = ("axisymmetric", "3d")
@@ -124,9 +124,7 @@ class Cylinder(Scene):
         "newton_tol": Setting(1e-9, "kT, mm", "Newton tolerance (max-norm of the error left)",
                               low=1e-14, high=1e-3),
         "dt0_s": Setting(0.3, "s", "first step after each bath change", low=1e-12, high=1e4),
-        "jacobian": Setting("auto", "", "Newton (fresh: factorise every iteration), chord "
-                            "iterations on one factorisation per step (reuse), or auto: reuse "
-                            "in 3d, fresh on the section", choices=("auto", "reuse", "fresh")),
+        "jacobian": jacobian_setting("reuse"),
     }
     presets = {"fast": {"cycles": 1, "hours_high": 6.0, "hours_low": 6.0, "maxh": 1.2,
                         "boundary_maxh": 0.5, "layers": 4, "layer_growth": 2.5},
@@ -168,15 +166,6 @@ class Cylinder(Scene):
                "end": "permeable"}
         return mesh, bcs, (0.0, 0.0, 0.0), (R, 0.0, H2)
 
-    @staticmethod
-    def jacobian(p, kind):
-        """Chord iterations where the factorisation dominates the cost of an iteration (3D);
-        Newton on the section, the solver benchmarks/RESULTS.md measures (the comparison:
-        benchmarks/cylinder_3d.md E)."""
-        if p["jacobian"] != "auto":
-            return p["jacobian"]
-        return "reuse" if kind == "3d" else "fresh"
-
     def protocol(self, p, sc):
         low, high = salt_bath(p["c_low"]), salt_bath(p["c_high"])
         return Protocol.cycle(low, high, low, sc.time_from_h(p["hours_high"]),
@@ -201,7 +190,7 @@ class Cylinder(Scene):
                          time_unit=("t_h", sc.time_to_h),
                          rtol=p["rtol"], atol_u=p["atol_u"], atol_mu=p["atol_mu"],
                          dt0=sc.time_from_s(p["dt0_s"]), newton_tol=p["newton_tol"],
-                         jacobian=self.jacobian(p, kind), name=f"cylinder_{kind}",
+                         jacobian=p["jacobian"], name=f"cylinder_{kind}",
                          observers=[snaps] if snaps else (), summary=summary)
         dry_volume = sim.dry_volume
         sim.probes["volume_ratio"] = lambda s: s.values["volume"] / dry_volume
