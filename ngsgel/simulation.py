@@ -164,7 +164,7 @@ class Simulation:
                  atol_u=1e-5, atol_mu=1e-4, dt0=1e-8, dt_min=1e-14, dt_max=math.inf,
                  growth=4.0, fixed_dt=None, quiet=True, newton_tol=1e-9, newton_maxit=25,
                  kinematics_kw=None, equilibrium=None, name="run", intorder=None, max_order=2,
-                 energy_rtol=1e-12, jacobian="reuse", observers=(), summary=True):
+                 energy_rtol=1e-12, jacobian="fresh", observers=(), summary=True):
         self.name, self.out, self.quiet = name, out, quiet
         self.model, self.protocol, self.mesh = model, protocol, mesh
         kin = make_kinematics(kinematics, **(kinematics_kw or {}))

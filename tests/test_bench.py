@@ -43,7 +43,9 @@ def test_quick_constrained_ladder_converges_to_the_scipy_solver(quick):
     assert e[0] > 3 * e[-1]
     # two independent discretisations of docs/theory.md §1 agree to 0.5 % of |u_inf| (paper)
     (default,) = [r for r in fem if r["default"]]
-    assert default["setting"].startswith("60 cells") and default["error_ref"] < 5e-3
+    assert default["setting"].startswith("120 cells") and default["error_ref"] < 5e-3
+    # the phenomenon: the anomalous peak within 1 % of the independent solver (issue 19)
+    assert default["peak_err_ref"] < 1e-2 and default["peak_t_err_ref"] < 2e-2
     assert mol[0]["error_ref"] < 1e-2
     assert default["newton"] / default["steps"] <= 4.0
     with open(out / "bench.csv") as f:
@@ -60,7 +62,8 @@ def test_quick_constrained_ladder_converges_to_the_scipy_solver(quick):
     md = out / "R.md"
     bench.results_md(str(out), str(md))
     text = md.read_text()
-    assert "| ngsgel implicit | 60 cells g 200, atol_u 0.0001\\|u∞\\| ★ |" in text
+    assert "| ngsgel implicit | 120 cells g 50, atol_u 3e-05\\|u∞\\| ★ |" in text
+    assert "## Default presets against the targets (issue 19)" in text
 
 
 def test_cli_unknown_scene_is_one_line(tmp_path):
@@ -69,4 +72,4 @@ def test_cli_unknown_scene_is_one_line(tmp_path):
     assert r.returncode == 2
     assert r.stderr.strip().splitlines() == [
         "ngsgel bench: error: bench: unknown scene 'nosuch'; scenes are "
-        "['axon', 'beam', 'constrained', 'cylinder']"]
+        "['axon', 'beam', 'constrained', 'constrained_fig9b', 'cylinder']"]

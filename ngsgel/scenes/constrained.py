@@ -7,11 +7,13 @@ ratio·c_ion at t = 0+. Probe: u_top, the free-end displacement from the initial
 reduction); ``model=3d`` solves a square column with roller walls to show the reduction is exact
 (the structured hexahedral column reproduces the 1D curve to 1e-9 |u∞|, at ~100–170× the cost).
 
-Presets (measured in benchmarks/constrained.md, 200 mM, d = 1e-2, against the independent
-reference solver at 400 cells): ``paper`` (the defaults) 60 cells graded 200, absolute time-error
-control (atol_u = 1e-4 |u∞|, atol_mu = 1e-2 kT, rtol ≈ 0): max |Δu_top| = 0.25 % of |u∞|,
-175 steps, ~1.7 s CPU; ``fast`` 30 cells graded 100, atol_u = 3e-4 |u∞|: 0.72 %, 134 steps,
-~0.8 s — the phase diagram's default (same flags as the paper preset, max_swell within 5 %).
+Presets (measured in benchmarks/RESULTS.md against the independent reference solver at 400
+cells): ``paper`` (the defaults) 120 cells graded 50, absolute time-error control (atol_u =
+3e-5 |u∞|, atol_mu = 1e-2 kT, rtol ≈ 0): Fig. 9b's late anomalous peak (100 mM, d = 1e-3)
+within 1 % (60 cells graded 200, the defaults before, missed it by 3.9 %: the salt front
+crosses the coarse cells far from the permeable face), max |Δu_top| ≈ 0.2 % of |u∞|;
+``fast`` 30 cells graded 100, atol_u = 3e-4 |u∞|: 0.72 %, 134 steps — the phase
+diagram's default (same flags as the paper preset, max_swell within 5 %).
 Relative control (rtol · the state change since the jump) is a poor fit here: it spends steps
 early and too few in the late shrinkage (1e3 < t < 1e4), where the time error accumulates.
 """
@@ -48,9 +50,9 @@ class Constrained(Scene):
                             "old one (lagged: symmetric energy)", choices=("implicit", "lagged")),
         "model": Setting("1d", "", "1d (the reduction) or 3d (square column, roller walls)",
                          choices=("1d", "3d")),
-        "n_cells": Setting(60, "", "cells along Z (1d; also the 3d structured column)", low=4,
+        "n_cells": Setting(120, "", "cells along Z (1d; also the 3d structured column)", low=4,
                            high=100000),
-        "grading": Setting(200.0, "", "largest/smallest cell, geometric, smallest at the "
+        "grading": Setting(50.0, "", "largest/smallest cell, geometric, smallest at the "
                            "permeable end", low=1.0, high=1e8),
         "mesh3d": Setting("structured", "", "3d mesh: structured hexahedra on the 1d nodes "
                           "(n_lateral² columns) or netgen tetrahedra (maxh, top_maxh)",
@@ -65,7 +67,7 @@ class Constrained(Scene):
                         low=1e-10, high=0.5),
         "atol_u": Setting(1e-5, "L0", "absolute displacement tolerance (atol_u_rel = 0)",
                           low=1e-14, high=1.0),
-        "atol_u_rel": Setting(1e-4, "|u_inf|", "absolute displacement tolerance as a fraction "
+        "atol_u_rel": Setting(3e-5, "|u_inf|", "absolute displacement tolerance as a fraction "
                               "of the final displacement |u_inf| (0: use atol_u)", low=0.0,
                               high=1.0),
         "atol_mu": Setting(1e-2, "kT", "absolute chemical-potential tolerance", low=1e-14,

@@ -37,7 +37,10 @@ import numpy as np
 from .._blas import single_blas_thread
 
 COLUMNS = ["scene", "solver", "setting", "default", "dofs", "steps", "rejected", "newton",
-           "wall_s", "cpu_s", "error", "error_ref"]
+           "wall_s", "cpu_s", "error", "error_ref", "peak_err", "peak_t_err", "peak_err_ref",
+           "peak_t_err_ref"]
+FLOAT_COLUMNS = ("wall_s", "cpu_s", "error", "error_ref", "peak_err", "peak_t_err",
+                 "peak_err_ref", "peak_t_err_ref")
 REPEAT_BELOW_S = 2.0
 
 
@@ -55,6 +58,7 @@ class Outcome:
     t: np.ndarray = None
     y: np.ndarray = None
     extrema: tuple = None
+    peaks: dict = None         # the phenomenon: name -> (t, value), parabola-refined
     dofs: int = 0
     steps: int = 0
     rejected: int = 0
@@ -124,16 +128,35 @@ def curve_error(out, ref, times, scale, log=True):
     return float(np.max(np.abs(a - b) / scale))
 
 
+def peak_errors(out, ref):
+    """(amplitude, time) errors of the phenomenon: max over the named peaks of
+    |v − v_ref| / |v_ref| and |t − t_ref| / t_ref (NaN where the scene has none)."""
+    if not out.peaks or not ref.peaks:
+        return np.nan, np.nan
+    names = [k for k in out.peaks if k in ref.peaks]
+    amp = max(abs(out.peaks[k][1] - ref.peaks[k][1]) / abs(ref.peaks[k][1]) for k in names)
+    when = max(abs(out.peaks[k][0] - ref.peaks[k][0]) / ref.peaks[k][0] for k in names)
+    return float(amp), float(when)
+
+
+def curve_peaks(t, curves):
+    """{name: extremum(t, y, kind)} of ``curves`` = {name: (y, kind)}."""
+    from ..curves import extremum
+    return {k: extremum(t, y, kind) for k, (y, kind) in curves.items()}
+
+
 # ----------------------------------------------------------------------------------------
 # ladders: one bench per scene, its runs through the scene's own ``simulate``
 # ----------------------------------------------------------------------------------------
 class SceneBench:
-    """The ladder of one scene: ``cases`` (:class:`Case`) and ``error(out, ref)``."""
-    name, probe, log, note = "", "", True, ""
+    """The ladder of one scene: ``cases`` (:class:`Case`) and ``error(out, ref)``; each
+    outcome's ``peaks`` are the phenomenon the scene exists to show (``peak_err``)."""
+    name, probe, log, note, phenomenon = "", "", True, "", ""
+    scene_name = None          # the scene (default: name)
 
     def __init__(self, quick):
         from ..scenes import get
-        self.scene = get(self.name)
+        self.scene = get(self.scene_name or self.name)
         self.cases = []
 
     def error(self, out, ref):  # pragma: no cover
@@ -145,50 +168,67 @@ class ConstrainedBench(SceneBench):
     name, probe, log = "constrained", "u_top", True
     note = ("u_top(t), error = max_t |u_top − u_ref| / |u∞| on 40 log-spaced times per decade "
             "from 1e-8 (the first step) to 3e4 L0²/D1")
+    phenomenon = "the anomalous swelling peak max u_top (amplitude and time)"
+    CASE = {}                  # the bath and ions, if not the paper preset's
 
     def __init__(self, quick):
         super().__init__(quick)
         self.times = log_times(1e-8, 3e4)
         self.u_inf = None       # from the scene's runs (the same case in all of them)
         fem = [(10, 50.0, 3e-3), (20, 100.0, 1e-3), (30, 100.0, 3e-4), (60, 200.0, 1e-4),
-               (120, 300.0, 3e-5), (240, 300.0, 1e-5)]
+               (120, 50.0, 3e-5), (240, 50.0, 1e-5), (480, 50.0, 3e-6)]
         mol = [(50, 1e-4), (100, 1e-5), (200, 1e-6), (400, 1e-7)]
         lagged = fem[1:4]
         if quick:
-            fem, mol, lagged = fem[1:4], [(50, 1e-4), (100, 1e-5)], fem[1:3]
+            fem, mol, lagged = fem[2:5], [(50, 1e-4), (100, 1e-5)], fem[1:3]
         self.cases = [self._fem(n, g, a, "implicit") for n, g, a in fem]
         self.cases += [self._fem(n, g, a, "lagged") for n, g, a in lagged]
         self.cases += [self._mol(n, r) for n, r in mol]
 
     def _fem(self, n, g, a, mobility):
-        over = dict(n_cells=n, grading=g, atol_u_rel=a, mobility=mobility, figures=False)
-        p = self.scene.resolve("paper", over)
-        default = all(p[k] == self.scene.resolve("paper")[k] for k in over if k != "figures")
+        over = dict(n_cells=n, grading=g, atol_u_rel=a, mobility=mobility)
+        p = self.scene.resolve("paper", dict(over, figures=False, **self.CASE))
+        default = all(p[k] == self.scene.resolve("paper")[k] for k in over)
 
         def run():
             sim, self.u_inf, _ = self.scene.simulate(p)
-            return _from_sim(sim, sim.series("t"), sim.series("u_top"))
+            t, u = sim.series("t"), sim.series("u_top")
+            o = _from_sim(sim, t, u)
+            o.peaks = curve_peaks(t, {"u_top max": (u, "max")})
+            return o
         return Case(f"ngsgel {mobility}", f"{n} cells g {g:g}, atol_u {a:g}|u∞|", run, default)
 
     def _mol(self, n, rtol):
         from ..reference import solve_confined1d
         from ..inputs import table1_model, salt_bath
-        p = self.scene.resolve()
+        p = self.scene.resolve(None, self.CASE)
 
         def run():
             r = solve_confined1d(table1_model(p["d"], p["cross_diffusion"]), salt_bath(p["c_ion"]),
                                  salt_bath(p["ratio"] * p["c_ion"]), p["lambda_f"], n_cells=n,
                                  rtol=rtol, t_out=self.times, t_end=float(self.times[-1]),
                                  first_step=p["dt0"])
-            return _from_scipy(r, r.u_top)
+            o = _from_scipy(r, r.u_top)
+            o.peaks = curve_peaks(r.t, {"u_top max": (r.u_top, "max")})
+            return o
         return Case("scipy MOL", f"{n} cells g 1e4, rtol {rtol:g}", run)
 
     def error(self, out, ref):
         return curve_error(out, ref, self.times, abs(self.u_inf))
 
 
+class ConstrainedFig9bBench(ConstrainedBench):
+    """Fig. 9b's swell-first case, 100 mM → 300 mM at d = 1e-3: the smallest anomalous peak
+    of the figure (0.036 L0, late, at t ≈ 2800), the hardest to resolve."""
+    name, scene_name = "constrained_fig9b", "constrained"
+    note = ("Fig. 9b's case 100 → 300 mM, d = 1e-3 (the paper preset's mesh and tolerances "
+            "otherwise); u_top(t), error = max_t |u_top − u_ref| / |u∞| as for constrained")
+    CASE = {"c_ion": 100.0, "d": 1e-3}
+
+
 class AxonBench(SceneBench):
     name, probe, log = "axon", "stretch", True
+    phenomenon = "the overshoot peaks of the centre Na+ and Cl− (amplitude and time)"
     note = ("stretch(t) = r(R0)/R0, error = max_t |λ − λ_ref| / λ_ref on 40 log-spaced times "
             "per decade from 1e-6 (the first step) to 900 R0²/D1")
 
@@ -220,7 +260,11 @@ class AxonBench(SceneBench):
 
         def run():
             sim = self.scene.simulate(p)
-            return _from_sim(sim, sim.series("t"), sim.series("stretch"))
+            t = sim.series("t")
+            o = _from_sim(sim, t, sim.series("stretch"))
+            o.peaks = curve_peaks(t, {"centre Na+ peak": (sim.series("C_Na_center"), "max"),
+                                      "centre Cl- peak": (sim.series("C_Cl_center"), "max")})
+            return o
         return Case(f"ngsgel {model}", label, run, default)
 
     def _mol(self, n, rtol):
@@ -228,7 +272,10 @@ class AxonBench(SceneBench):
 
         def run():
             r = self.scene.reference(p, self.times)      # the scene's radial FD solver
-            return _from_scipy(r, r.stretch)
+            o = _from_scipy(r, r.stretch)
+            o.peaks = curve_peaks(r.t, {"centre Na+ peak": (r.C_center_mM["Na"], "max"),
+                                        "centre Cl- peak": (r.C_center_mM["Cl"], "max")})
+            return o
         return Case("scipy MOL", f"{n} cells g {p['fd_grading']:g}, rtol {rtol:g}", run)
 
     def error(self, out, ref):
@@ -276,6 +323,7 @@ class CylinderBench(SceneBench):
 
 class BeamBench(SceneBench):
     name, probe, log = "beam", "u2_over_W", True
+    phenomenon = "the extrema of u2/W (amplitude and time)"
     note = ("extrema of u2/W (parabola-refined, curves.extremum), error = max(|Δu2_min|, "
             "|Δu2_max|) / max(|u2_min|, |u2_max|) of the reference; plane strain, d = 1e-3")
 
@@ -300,11 +348,11 @@ class BeamBench(SceneBench):
                                                   "atol_mu"))
 
         def run():
-            from ..curves import extremum
             sim = self.scene.simulate(p)
             t, u = sim.series("t"), sim.series("u2_over_W")
             o = _from_sim(sim, t, u)
-            o.extrema = (extremum(t, u, "min")[1], extremum(t, u, "max")[1])
+            o.peaks = curve_peaks(t, {"u2 min": (u, "min"), "u2 max": (u, "max")})
+            o.extrema = (o.peaks["u2 min"][1], o.peaks["u2 max"][1])
             return o
         label = f"ny {p['ny']} g {p['grading']:g} nz {p['nz']}, rtol {rtol:g}"
         return Case("ngsgel plane strain", label, run, default)
@@ -314,8 +362,8 @@ class BeamBench(SceneBench):
         return float(d / max(abs(v) for v in ref.extrema))
 
 
-BENCHES = {"constrained": ConstrainedBench, "axon": AxonBench, "cylinder": CylinderBench,
-           "beam": BeamBench}
+BENCHES = {"constrained": ConstrainedBench, "constrained_fig9b": ConstrainedFig9bBench,
+           "axon": AxonBench, "cylinder": CylinderBench, "beam": BeamBench}
 
 
 # ----------------------------------------------------------------------------------------
@@ -340,7 +388,12 @@ def run_scene(name, quick=False, quiet=True, repeats=3):
     independent = outs[mol[-1]] if mol else None
     rows = []
     for case, o in zip(bench.cases, outs):
+        pe, pt = (np.nan, np.nan) if o is finest else peak_errors(o, finest)
+        pe_ref, pt_ref = (np.nan, np.nan) if independent is None or o is independent \
+            else peak_errors(o, independent)
         row = {"scene": name, "solver": case.solver, "setting": case.label,
+               "peak_err": pe, "peak_t_err": pt, "peak_err_ref": pe_ref,
+               "peak_t_err_ref": pt_ref,
                "default": case.default, "dofs": o.dofs, "steps": o.steps, "rejected": o.rejected,
                "newton": o.newton, "wall_s": o.wall_s, "cpu_s": o.cpu_s,
                "error": np.nan if o is finest else bench.error(o, finest),
@@ -352,7 +405,7 @@ def run_scene(name, quick=False, quiet=True, repeats=3):
 
 
 def has_ref(row):
-    return row["scene"] in ("constrained", "axon")
+    return row["scene"] in ("constrained", "constrained_fig9b", "axon")
 
 
 def error_of(row):
@@ -418,7 +471,7 @@ def read_csv(path):
         for r in csv.DictReader(f):
             for k in ("dofs", "steps", "rejected", "newton"):
                 r[k] = int(r[k])
-            for k in ("wall_s", "cpu_s", "error", "error_ref"):
+            for k in FLOAT_COLUMNS:
                 r[k] = float(r[k]) if r[k] not in ("", "nan") else np.nan
             r["default"] = r["default"] == "True"
             rows.append(r)
@@ -583,10 +636,15 @@ def equal_error_ratio(rows, solver="ngsgel implicit", against="scipy MOL"):
     return out
 
 
-TARGETS = {"constrained": ("CPU per run ≤ 1 s", 1.0, None),
-           "axon": ("≤ 20 s at ≤ 0.5 % error", 20.0, 5e-3),
-           "cylinder": ("axisymmetric ≤ 60 s", 60.0, None),
-           "beam": ("plane strain ≤ 60 s", 60.0, None)}
+#: issue 19's targets: scene -> [(what, kind, limit)]; kind "ratio" (CPU of ngsgel / scipy
+#: MOL at equal error, over the solver's points in the reference's range), "wall" (the
+#: default point's wall and CPU time), "run" (the default run's unprofiled time)
+TARGETS = {"constrained": [("≤ 0.5× scipy MOL CPU at equal error", "ratio", 0.5)],
+           "axon": [("radial ≤ 1× scipy MOL CPU at equal error", "ratio", 1.0),
+                    ("2d disk ≤ 5 s", "wall", 5.0)],
+           "cylinder": [("axisymmetric, two cycles ≤ 15 s", "run", 15.0)],
+           "beam": [("plane strain ≤ 15 s", "wall", 15.0)]}
+PEAK_TARGET = 0.01             # the phenomenon within 1 % (amplitude) at the default preset
 
 
 def results_md(out, path):
@@ -645,23 +703,30 @@ def _md_scene(name, sr, sm, out):
     L = [f"## {name}", "", f"Probe and norm: {sm.get('note', '')}.", "",
          f"![{name}](plots/bench_{name}.png)", "",
          "| solver | setting | dofs | steps | rejected | Newton | Newton/step | wall s | "
-         "CPU s | error | error_ref |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+         "CPU s | error | error_ref | peak err | peak t err | peak err_ref | peak t err_ref |",
+         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in sr:
         star = " ★" if r["default"] else ""
         L.append(f"| {r['solver']} | {_cell(r['setting'])}{star} | {r['dofs']} | "
                  f"{r['steps']} | "
                  f"{r['rejected']} | {r['newton']} | {r['newton'] / max(1, r['steps']):.2f}"
                  f" | {r['wall_s']:.2f} | {r['cpu_s']:.2f} | {_e(r['error'])} | "
-                 f"{_e(r['error_ref'])} |")
+                 f"{_e(r['error_ref'])} | " + " | ".join(
+                     _e(r[k]) for k in ("peak_err", "peak_t_err", "peak_err_ref",
+                                        "peak_t_err_ref")) + " |")
     L.append("")
+    if BENCHES[name].phenomenon:
+        L.append(f"Peak errors: {BENCHES[name].phenomenon}, relative, against the finest run "
+                 "(`peak err`) and the finest independent run (`_ref`).")
+        L.append("")
     for s, (mono, dec) in sm.get("monotone", {}).items():
         if mono is not None:
             L.append(f"- {s}: error {'falls monotonically' if mono else 'is NOT monotone'}"
                      f" with CPU time over {dec:.1f} decades.")
     plot(sr, BENCHES[name], os.path.join(out, f"{name}.png"))    # from the CSV
-    if name in ("constrained", "axon"):
-        ratios = equal_error_ratio(sr, "ngsgel implicit" if name == "constrained"
-                                   else "ngsgel radial")
+    if has_ref(sr[0]):
+        ratios = equal_error_ratio(sr, "ngsgel radial" if name == "axon"
+                                   else "ngsgel implicit")
         for s, e, c, cr, q in ratios:
             L.append(f"- equal error {100 * e:.3g} % ({s}): ngsgel {c:.2f} s CPU, scipy "
                      f"MOL {cr:.2f} s (log-log interpolated): ratio {q:.2f}.")
@@ -670,34 +735,60 @@ def _md_scene(name, sr, sm, out):
 
 
 def _md_targets(rows, meta):
-    """The default presets against the targets (TARGETS), and the phase diagram's time."""
-    L = ["## Default presets against the targets", "",
-         "| scene | target | default point (ladder) | CPU s | wall s | error | holds |",
-         "|---|---|---|---|---|---|---|"]
-    for name, (what, lim, elim) in TARGETS.items():
-        d = [r for r in rows if r["scene"] == name and r["default"]]
-        if not d:
-            continue
-        r = d[0]
-        e = error_of(r)
-        ok = r["wall_s"] <= lim and r["cpu_s"] <= lim and (elim is None or e <= elim)
-        L.append(f"| {name} | {what} | {r['solver']}: {_cell(r['setting'])} | {r['cpu_s']:.2f} | "
-                 f"{r['wall_s']:.2f} | {_e(e)} | {'yes' if ok else 'no'} |")
-        pr = meta.get("profiles", {}).get(name)
-        if name == "cylinder" and pr and "unprofiled_wall_s" in pr:
-            ok = max(pr["unprofiled_wall_s"], pr["unprofiled_cpu_s"]) <= lim
-            L.append(f"| {name} | {what} | {pr['run']}, no profiler | "
-                     f"{pr['unprofiled_cpu_s']:.2f} | {pr['unprofiled_wall_s']:.2f} | "
-                     f"(as above) | {'yes' if ok else 'no'} |")
+    """The default presets against the targets (TARGETS, PEAK_TARGET), and the phase
+    diagram's time."""
+    L = ["## Default presets against the targets (issue 19)", "",
+         "| scene | target | measured | holds |", "|---|---|---|---|"]
+    for name, targets in TARGETS.items():
+        sr = [r for r in rows if r["scene"] == name]
+        d = [r for r in sr if r["default"]]
+        for what, kind, lim in targets:
+            if kind == "ratio":
+                solver = "ngsgel radial" if name == "axon" else "ngsgel implicit"
+                q = equal_error_ratio(sr, solver)
+                if not q:
+                    L.append(f"| {name} | {what} | no {solver} point in the reference's "
+                             "error range | no |")
+                    continue
+                best = min(q, key=lambda x: x[4])
+                text = ", ".join(f"{x[4]:.2f} at {100 * x[1]:.2g} %" for x in q)
+                L.append(f"| {name} | {what} | {text} | {'yes' if best[4] <= lim else 'no'} |")
+            elif kind == "wall" and d:
+                r = [x for x in d if name != "axon" or x["solver"] == "ngsgel 2d"] or d
+                r = r[0]
+                ok = max(r["wall_s"], r["cpu_s"]) <= lim
+                L.append(f"| {name} | {what} | {r['solver']}: {_cell(r['setting'])}: "
+                         f"{r['cpu_s']:.2f} s CPU, {r['wall_s']:.2f} s wall | "
+                         f"{'yes' if ok else 'no'} |")
+            elif kind == "run":
+                pr = meta.get("profiles", {}).get(name)
+                if pr and "unprofiled_wall_s" in pr:
+                    ok = max(pr["unprofiled_wall_s"], pr["unprofiled_cpu_s"]) <= lim
+                    L.append(f"| {name} | {what} | {pr['run']}, no profiler: "
+                             f"{pr['unprofiled_cpu_s']:.2f} s CPU, "
+                             f"{pr['unprofiled_wall_s']:.2f} s wall | {'yes' if ok else 'no'} |")
     ph = meta.get("phase_diagram")
     if ph:
         L.append(f"| constrained | phase diagram ≤ 60 s | `ngsgel phase-diagram` ({ph['runs']} "
-                 f"runs, {ph['workers']} workers) | {ph['cpu_s_runs']:.1f} (runs) | "
-                 f"{ph['wall_s']:.1f} | | {'yes' if ph['wall_s'] <= 60 else 'no'} |")
+                 f"runs, {ph['workers']} workers): {ph['cpu_s_runs']:.1f} s CPU (runs), "
+                 f"{ph['wall_s']:.1f} s wall | {'yes' if ph['wall_s'] <= 60 else 'no'} |")
+    L += ["", f"The phenomenon at the default preset (target: amplitude within "
+          f"{100 * PEAK_TARGET:g} % of the finest run and of the independent solver):", "",
+          "| scene | phenomenon | default point | peak err | peak t err | peak err_ref | "
+          "peak t err_ref | holds |", "|---|---|---|---|---|---|---|---|"]
+    for name, b in BENCHES.items():
+        for r in [r for r in rows if r["scene"] == name and r["default"]]:
+            if not np.isfinite(r["peak_err"]):
+                continue
+            errs = [r["peak_err"]] + ([r["peak_err_ref"]] if np.isfinite(r["peak_err_ref"])
+                                      else [])
+            L.append(f"| {name} | {b.phenomenon} | {r['solver']}: {_cell(r['setting'])} | "
+                     + " | ".join(_e(r[k]) for k in ("peak_err", "peak_t_err", "peak_err_ref",
+                                                     "peak_t_err_ref"))
+                     + f" | {'yes' if max(errs) <= PEAK_TARGET else 'no'} |")
     L += ["", "The cylinder's ladder runs 24 h + 1 h; its default run (`ngsgel run cylinder`: "
-          "2 cycles, 96 h) is the second cylinder row (timed before its profile). 3D models "
-          "(cylinder ≤ 10 min, beam ≤ 10 min) are not in this bench: they are measured in "
-          "benchmarks/cylinder_3d.md and benchmarks/beam_d1e-2.md.", ""]
+          "2 cycles, 96 h) is timed before its profile. 3D models are not in this bench: they "
+          "are measured in benchmarks/cylinder_3d.md and benchmarks/beam_d1e-2.md.", ""]
     return L
 
 
