@@ -93,3 +93,13 @@ def test_constrained_companions_in_workers_equal_in_process(tmp_path):
     assert json.loads((a / "fig9.json").read_text()) == json.loads((b / "fig9.json").read_text())
     rows = json.loads((b / "fig9.json").read_text())
     assert len(rows) == 8 and all(r["steps"] > 10 for r in rows)
+
+
+def test_cli_workers_must_be_positive(tmp_path):
+    import subprocess
+    import sys
+    r = subprocess.run([sys.executable, "-m", "ngsgel", "run", "constrained", "--workers", "0",
+                        "--out", str(tmp_path / "o")], capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 2
+    assert "--workers must be an integer >= 1, got '0'" in r.stderr

@@ -10,8 +10,9 @@ reduction); ``model=3d`` solves a square column with roller walls to show the re
 Presets (measured in benchmarks/RESULTS.md against the independent reference solver at 400
 cells): ``paper`` (the defaults) 120 cells graded 50, absolute time-error control (atol_u =
 3e-5 |u∞|, atol_mu = 1e-2 kT, rtol ≈ 0): Fig. 9b's late anomalous peak (100 mM, d = 1e-3)
-within 1 % (60 cells graded 200, the defaults before, missed it by 3.9 %: the salt front
-crosses the coarse cells far from the permeable face), max |Δu_top| ≈ 0.2 % of |u∞|;
+within 1 % (60 cells graded 200, the defaults before, missed it by 3.9 %; at 60 cells a
+grading of 20 instead of 200 halves that error: it sits in the coarse cells far from the
+permeable face), max |Δu_top| ≈ 0.2 % of |u∞|;
 ``fast`` 30 cells graded 100, atol_u = 3e-4 |u∞|: 0.72 %, 134 steps — the phase
 diagram's default (same flags as the paper preset, max_swell within 5 %).
 Relative control (rtol · the state change since the jump) is a poor fit here: it spends steps

@@ -471,8 +471,8 @@ def read_csv(path):
         for r in csv.DictReader(f):
             for k in ("dofs", "steps", "rejected", "newton"):
                 r[k] = int(r[k])
-            for k in FLOAT_COLUMNS:
-                r[k] = float(r[k]) if r[k] not in ("", "nan") else np.nan
+            for k in FLOAT_COLUMNS:          # a file of an older bench lacks some
+                r[k] = float(r[k]) if r.get(k, "") not in ("", "nan") else np.nan
             r["default"] = r["default"] == "True"
             rows.append(r)
     return rows
@@ -659,6 +659,9 @@ def results_md(out, path):
         L += _md_scene(name, [r for r in rows if r["scene"] == name],
                        meta["scenes"].get(name, {}), out)
     L += _md_targets(rows, meta)
+    before = os.path.join(os.path.dirname(os.path.abspath(path)), "plots", BEFORE_CSV)
+    if os.path.exists(before):
+        L += _md_before_after(read_csv(before), rows)
     if meta.get("profiles"):
         L += _md_profiles(meta["profiles"])
     with open(path, "w") as f:
@@ -789,6 +792,36 @@ def _md_targets(rows, meta):
     L += ["", "The cylinder's ladder runs 24 h + 1 h; its default run (`ngsgel run cylinder`: "
           "2 cycles, 96 h) is timed before its profile. 3D models are not in this bench: they "
           "are measured in benchmarks/cylinder_3d.md and benchmarks/beam_d1e-2.md.", ""]
+    return L
+
+
+#: the bench.csv of the bench before issue 19 (committed next to the report's plots)
+BEFORE_CSV = "bench_before.csv"
+
+
+def _md_before_after(before, after):
+    """Per scene: the default point and the equal-error ratio to the scipy solver, before
+    (BEFORE_CSV) and now. CPU times of two benches compare only on the same machine; the
+    ratios, measured side by side within each bench, compare across machines."""
+    L = ["## Before and after (issue 19)", "",
+         f"Before: `plots/{BEFORE_CSV}` (the bench of the previous version, possibly on another "
+         "machine: compare its CPU seconds only through the ratios to the scipy solver run "
+         "beside it); after: this bench.", "",
+         "| scene | | default point | CPU s | error | error_ref | ngsgel / scipy CPU at "
+         "equal error |", "|---|---|---|---|---|---|---|"]
+    for name in dict.fromkeys(r["scene"] for r in after):
+        for label, rows in (("before", before), ("after", after)):
+            sr = [r for r in rows if r["scene"] == name]
+            d = [r for r in sr if r["default"]]
+            if not d:
+                continue
+            solver = "ngsgel radial" if name == "axon" else "ngsgel implicit"
+            q = equal_error_ratio(sr, solver) if has_ref(sr[0]) else []
+            ratio = ", ".join(f"{x[4]:.2f} at {100 * x[1]:.2g} %" for x in q) or "–"
+            r = d[0]
+            L.append(f"| {name} | {label} | {r['solver']}: {_cell(r['setting'])} | "
+                     f"{r['cpu_s']:.2f} | {_e(r['error'])} | {_e(r['error_ref'])} | {ratio} |")
+    L.append("")
     return L
 
 

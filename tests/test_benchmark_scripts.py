@@ -1,0 +1,47 @@
+"""The issue-19 benchmark scripts (benchmarks/jacobian.py, benchmarks/linear3d.py) in their
+smoke mode: the CSV they write holds the rows of the table they write, and the numbers obey
+what the scripts measure (chord iterations: the same answer in fewer factorisations; the
+direct and the iterative solver: the same Newton update where GMRES converges)."""
+import csv
+import os
+import subprocess
+import sys
+
+import pytest
+
+BENCH = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "benchmarks")
+
+pytestmark = pytest.mark.slow
+
+
+def _run(script, out, *args):
+    r = subprocess.run([sys.executable, os.path.join(BENCH, script), "--smoke", "--out",
+                        str(out), *args], capture_output=True, text=True, timeout=600,
+                       cwd=BENCH, env=dict(os.environ, MPLBACKEND="Agg"))
+    assert r.returncode == 0, r.stderr[-3000:]
+    with open(out / script.replace(".py", ".csv")) as f:
+        rows = list(csv.DictReader(f))
+    return rows, (out / script.replace(".py", ".md")).read_text()
+
+
+def test_jacobian_script_csv_and_table(tmp_path):
+    rows, md = _run("jacobian.py", tmp_path, "--repeats", "1", "--scenes", "constrained")
+    assert [r["jacobian"] for r in rows] == ["fresh", "reuse", "keep"]
+    fresh, reuse, keep = ({k: float(v) if k not in ("scene", "jacobian", "shown") else v
+                           for k, v in r.items()} for r in rows)
+    assert fresh["factorizations"] == fresh["newton"]             # Newton: one per iteration
+    assert reuse["factorizations"] < 0.6 * fresh["factorizations"]
+    assert keep["factorizations"] < reuse["factorizations"]       # kept across steps
+    assert abs(reuse["value"] - fresh["value"]) < 1e-6 * abs(fresh["value"])
+    for r in (fresh, reuse, keep):       # the table is the CSV
+        line = (f"| constrained | {r['jacobian']} | {r['cpu_s']:.2f} | {int(r['steps'])} | "
+                f"{int(r['newton'])} | {int(r['factorizations'])} |")
+        assert line in md, line
+
+
+def test_linear3d_script_csv_and_table(tmp_path):
+    rows, md = _run("linear3d.py", tmp_path)
+    (r,) = rows
+    assert int(r["dofs"]) > 1000 and r["converged"] == "True"
+    assert float(r["rel_diff"]) < 1e-6        # GMRES reached UMFPACK's update
+    assert f"| {r['dofs']} | {float(r['assemble_s']):.3f} | {float(r['umfpack_s']):.3f} |" in md
