@@ -147,7 +147,8 @@ def cmd_stress(args):
     out = _outdir(args.out or os.path.join("results", "stress"))
     rows, summary = stress(out, quick=args.quick, workers=args.workers, cap=args.cap,
                            cap_cylinder=4 * args.cap, quiet=args.quiet)
-    if not args.quiet:
+    from .parallel import is_root
+    if not args.quiet and is_root():
         counts = ", ".join(f"{k}: {v}" for k, v in sorted(summary["counts"].items()))
         print(f"stress: {len(rows)} cases ({counts}) in {summary['wall_s']:.0f} s -> "
               f"{out}/stress.csv, stress.png")
@@ -285,10 +286,26 @@ def build_parser():
     return p
 
 
+#: the commands whose runs spread over MPI ranks under ``mpirun -np N`` (ngsgel.parallel)
+MPI_COMMANDS = ("phase-diagram", "stress")
+
+
+def _check_mpi(command):
+    """Under an MPI launcher with several ranks, only the parameter studies run (their runs
+    spread over the ranks); any other command would run N times into one folder."""
+    from .parallel import mpi_comm
+    comm = mpi_comm()
+    if comm is not None and command not in MPI_COMMANDS:
+        raise ValueError(f"'{command}' does not run distributed yet; under mpirun -np "
+                         f"{comm.size} only {', '.join(MPI_COMMANDS)} spread their runs over "
+                         f"the ranks (run '{command}' without mpirun)")
+
+
 def main(argv=None):
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        _check_mpi(args.command)
         return args.func(args)
     except (ValueError, FileNotFoundError) as err:   # bad input: one line, exit code 2
         print(f"ngsgel {args.command}: error: {err}", file=sys.stderr)

@@ -1,4 +1,5 @@
-"""Independent runs (a figure's companion curves) in worker processes, stoppable as one job.
+"""Independent runs in parallel: a job's companion curves in worker processes (stoppable as one
+job), and the runs of a parameter study over worker processes or MPI ranks.
 
 :class:`Workers` submits calls ``fn(*args, control=...)`` that take a
 :class:`ngsgel.simulation.RunControl`; they run in a pool of spawned processes, or (with no
@@ -17,6 +18,52 @@ import numpy as np
 from .simulation import SimulationInterrupted
 
 _STOP = None        # the stop flag, in a worker
+#: environment variables by which MPI launchers (MPICH/hydra, Open MPI, PMIx) tell a
+#: process it is one of several ranks
+_MPI_SIZE_VARS = ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE", "PMIX_SIZE", "MPI_LOCALNRANKS")
+
+
+def mpi_comm():
+    """MPI_COMM_WORLD when this process is one of several ranks (started by ``mpirun`` /
+    ``mpiexec -np N`` with N > 1), else None. mpi4py is imported only then; a launch with
+    several ranks and no mpi4py is a clear error (``pip install "ngsgel[mpi]"``)."""
+    sizes = [os.environ.get(k) for k in _MPI_SIZE_VARS]
+    if not any(v and v.isdigit() and int(v) > 1 for v in sizes):
+        return None
+    try:
+        from mpi4py import MPI
+    except ImportError:
+        raise RuntimeError("ngsgel was started by an MPI launcher with several ranks, but "
+                           "mpi4py is not installed: pip install \"ngsgel[mpi]\" (mpi4py "
+                           "and an MPI from PyPI)") from None
+    return MPI.COMM_WORLD if MPI.COMM_WORLD.size > 1 else None
+
+
+def is_root():
+    """True in the process that writes a study's files: rank 0 under MPI, else always."""
+    comm = mpi_comm()
+    return comm is None or comm.rank == 0
+
+
+def map_runs(fn, jobs, workers=1):
+    """``[fn(job) for job in jobs]``, in order, for the independent runs of a study: over the
+    MPI ranks when started by ``mpirun -np N`` (job i on rank i mod N; every rank gets the
+    whole list), else in a pool of ``workers`` spawned processes (1: in this process).
+    ``fn`` must be importable (a module-level function); the results are the same in all
+    three (each run is deterministic)."""
+    jobs = list(jobs)
+    comm = mpi_comm()
+    if comm is not None:
+        mine = [(i, fn(jobs[i])) for i in range(comm.rank, len(jobs), comm.size)]
+        out = [None] * len(jobs)
+        for part in comm.allgather(mine):
+            for i, r in part:
+                out[i] = r
+        return out
+    if workers > 1:
+        with multiprocessing.get_context("spawn").Pool(workers) as pool:
+            return pool.map(fn, jobs, chunksize=1)
+    return [fn(j) for j in jobs]
 
 
 def worker_processes(workers, n_runs):

@@ -353,7 +353,7 @@ def phase_diagram(out, preset=None, overrides=None, n_salt=8, n_d=6, workers=2, 
     returns (rows, summary)."""
     import csv
     import time
-    from multiprocessing import get_context
+    from ..parallel import is_root, map_runs, mpi_comm
     params = SCENE.resolve(preset or "fast", overrides)
     params["figures"] = False
     salts = np.logspace(np.log10(10.0), np.log10(300.0), n_salt)
@@ -363,18 +363,16 @@ def phase_diagram(out, preset=None, overrides=None, n_salt=8, n_d=6, workers=2, 
     # longest first (no cross-diffusion waits for the minimum, slow ions take longest)
     order = sorted(range(len(jobs)), key=lambda i: (jobs[i][3], jobs[i][2], -jobs[i][1]))
     t0 = time.perf_counter()
-    if workers > 1:
-        with get_context("spawn").Pool(workers) as pool:
-            done = pool.map(_phase_point, [jobs[i] for i in order], chunksize=1)
-        rows = [None] * len(jobs)
-        for i, r in zip(order, done):
-            rows[i] = r
-    else:
-        rows = [_phase_point(j) for j in jobs]
+    done = map_runs(_phase_point, [jobs[i] for i in order], workers)    # processes or ranks
+    rows = [None] * len(jobs)
+    for i, r in zip(order, done):
+        rows[i] = r
     wall = time.perf_counter() - t0
     with_x = [r for r in rows if r["cross_diffusion"]]
     without = [r for r in rows if not r["cross_diffusion"]]
-    summary = {"wall_s": wall, "runs": len(rows), "workers": workers, "early_stop": early_stop,
+    comm = mpi_comm()
+    summary = {"wall_s": wall, "runs": len(rows), "workers": workers,
+               "mpi_ranks": comm.size if comm is not None else 1, "early_stop": early_stop,
                "steps": sum(r["steps"] for r in rows),
                "cpu_s_runs": sum(r["cpu_s"] for r in rows), "settings": params,
                "salts_mM": [float(c) for c in salts], "d": [float(d) for d in ds]}
@@ -388,7 +386,7 @@ def phase_diagram(out, preset=None, overrides=None, n_salt=8, n_d=6, workers=2, 
             "max_overshoot_without_cross": worst["overshoot"],
             "max_overshoot_at": {"c_ion_mM": worst["c_ion_mM"], "d": worst["d"]},
             "overshooting_without_cross": sum(r["overshoot"] > 1e-3 for r in without)})
-    if out is None:
+    if out is None or not is_root():       # under MPI, rank 0 writes the files
         return rows, summary
     os.makedirs(out, exist_ok=True)
     with open(os.path.join(out, "phase.csv"), "w", newline="") as f:

@@ -245,11 +245,10 @@ def stress(out=None, quick=False, workers=1, cap=60.0, cap_cylinder=240.0, quiet
     """Run the design; write stress.csv, stress.png and stress_summary.json into ``out``."""
     cases = design(quick)
     jobs = [(c, cap if c[1] == "constrained" else cap_cylinder) for c in cases]
+    from ..parallel import is_root, map_runs, mpi_comm
     t0 = time.perf_counter()
-    if workers > 1:
-        from multiprocessing import get_context
-        with get_context("spawn").Pool(workers) as pool:
-            rows = pool.map(_run_case, jobs, chunksize=1)
+    if workers > 1 or mpi_comm() is not None:        # processes, or the MPI ranks
+        rows = map_runs(_run_case, jobs, workers)
     else:
         rows = []
         for j in jobs:
@@ -259,7 +258,7 @@ def stress(out=None, quick=False, workers=1, cap=60.0, cap_cylinder=240.0, quiet
                 print(f"{r['case']:>24}: {r['outcome']:<10} {r.get('steps', '')} steps, "
                       f"{r['wall_s']:.1f} s {r['message'][:100]}", flush=True)
     summary = summarize(rows, time.perf_counter() - t0)
-    if out:
+    if out and is_root():                            # under MPI, rank 0 writes the files
         write_outputs(rows, summary, out)
     return rows, summary
 
