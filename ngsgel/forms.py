@@ -20,6 +20,7 @@ import ngsolve as ng
 from ngsolve import BilinearForm, GridFunction, FESpace, H1, VectorH1, Variation, dx
 
 from . import material, boundary
+from ._cores import shares_cores
 from .kinematics import make_kinematics
 
 _ELEMENT_TYPES = (ng.ET.SEGM, ng.ET.TRIG, ng.ET.QUAD, ng.ET.TET, ng.ET.PRISM, ng.ET.PYRAMID,
@@ -48,8 +49,10 @@ class GelForms:
                              f"got a {mesh.dim}D mesh")
         self.mobility, self._compile = mobility, compile
         # NGSolve's TaskManager pays only where an assembly takes far longer than its entry
-        # cost (3D P2, large 2D meshes; benchmarks/RESULTS.md); None: decide by size
-        self.threads = (mesh.dim == 3 or mesh.ne > 3000) if threads is None else bool(threads)
+        # cost (3D P2, large 2D meshes; benchmarks/RESULTS.md), and not in a process that
+        # shares the cores with other runs; None: decide so
+        self.threads = ((mesh.dim == 3 or mesh.ne > 3000) and not shares_cores()) \
+            if threads is None else bool(threads)
         self.permeable, fixed, fixed_bb = boundary.parse(bcs, mesh)
         self.n_mu = 1 + model.n_solutes
         self.field_names = ["u", "mu_solvent"] + [f"mu_{n}" for n in model.names]

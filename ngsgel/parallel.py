@@ -15,36 +15,10 @@ import signal
 
 import numpy as np
 
+from ._cores import is_root, mark_shared, mpi_comm        # noqa: F401 (the API is here)
 from .simulation import SimulationInterrupted
 
 _STOP = None        # the stop flag, in a worker
-#: environment variables by which MPI launchers (MPICH/hydra, Open MPI, PMIx) tell a
-#: process it is one of several ranks
-_MPI_SIZE_VARS = ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE", "PMIX_SIZE", "MPI_LOCALNRANKS")
-
-
-def mpi_comm():
-    """MPI_COMM_WORLD when this process is one of several ranks (started by ``mpirun`` /
-    ``mpiexec -np N`` with N > 1), else None. mpi4py is imported only then; a launch with
-    several ranks and no mpi4py is a clear error (``pip install "ngsgel[mpi]"``)."""
-    sizes = [os.environ.get(k) for k in _MPI_SIZE_VARS]
-    if not any(v and v.isdigit() and int(v) > 1 for v in sizes):
-        return None
-    try:
-        from mpi4py import MPI
-    except ImportError:
-        raise RuntimeError("ngsgel was started by an MPI launcher with several ranks, but "
-                           "mpi4py is not installed: pip install \"ngsgel[mpi]\" (mpi4py "
-                           "and an MPI from PyPI)") from None
-    return MPI.COMM_WORLD if MPI.COMM_WORLD.size > 1 else None
-
-
-def is_root():
-    """True in the process that writes a study's files: rank 0 under MPI, else always."""
-    comm = mpi_comm()
-    return comm is None or comm.rank == 0
-
-
 def map_runs(fn, jobs, workers=1):
     """``[fn(job) for job in jobs]``, in order, for the independent runs of a study: over the
     MPI ranks when started by ``mpirun -np N`` (job i on rank i mod N; every rank gets the
@@ -61,7 +35,7 @@ def map_runs(fn, jobs, workers=1):
                 out[i] = r
         return out
     if workers > 1:
-        with multiprocessing.get_context("spawn").Pool(workers) as pool:
+        with multiprocessing.get_context("spawn").Pool(workers, initializer=mark_shared) as pool:
             return pool.map(fn, jobs, chunksize=1)
     return [fn(j) for j in jobs]
 
@@ -76,6 +50,7 @@ def worker_processes(workers, n_runs):
 def _init_worker(stop):
     global _STOP
     _STOP = stop
+    mark_shared()
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
 

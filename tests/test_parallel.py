@@ -103,3 +103,22 @@ def test_cli_workers_must_be_positive(tmp_path):
                        timeout=120)
     assert r.returncode == 2
     assert "--workers must be an integer >= 1, got '0'" in r.stderr
+
+
+def test_worker_processes_assemble_on_one_thread(monkeypatch):
+    """A 3D body assembles with NGSolve's TaskManager, except in a process that shares the
+    cores with sibling runs (a worker of ngsgel.parallel, an MPI rank): measured on
+    `ngsgel stress --quick` under mpiexec -np 2, 42.7 s with two threads per rank, 24.6 s
+    with one (serial: 28.3 s), the same rows."""
+    from ngsgel import geometries as geo
+    from ngsgel.forms import GelForms
+    from ngsgel.inputs import table1_model
+    from ngsgel.parallel import mark_shared
+    mesh = geo.column_structured(0.25, geo.interval_nodes(1.0, 2, 1.0), 1)
+    bcs = {"bottom": "fix_z", "top": "permeable", "back": "fix_x", "front": "fix_x",
+           "left": "fix_y", "right": "fix_y"}
+    monkeypatch.delenv("NGSGEL_SHARED_CORES", raising=False)
+    assert GelForms(mesh, table1_model(1e-2), "3d", bcs).threads
+    mark_shared()
+    assert not GelForms(mesh, table1_model(1e-2), "3d", bcs).threads
+    monkeypatch.delenv("NGSGEL_SHARED_CORES")
