@@ -98,15 +98,17 @@ class NewtonSolver:
             start = system.x.CreateVector()
             start.data = system.x
             try:
-                its = self._solve(system, refresh=False)
+                its = self._solve(system, refresh=False, scale=scale)
                 self.kept += 1
                 return its
             except NewtonFailure:
                 system.x.data = start
         self._kept_scale = None
-        return self._solve(system, refresh=True)
+        return self._solve(system, refresh=True, scale=scale)
 
-    def _solve(self, system, refresh):
+    def _solve(self, system, refresh, scale):
+        """Newton from ``system.x``; ``refresh=False`` begins on the factorisation held;
+        ``scale``: the system's matrix_scale() during this solve."""
         res, du = self._res, self._du
         rscale = system.begin_solve()
         floor = 1e-12 * rscale
@@ -117,11 +119,10 @@ class NewtonSolver:
                                 f"negative concentration at some integration point "
                                 f"({system.where()})")
         self.damped, dprev, own = 0, None, refresh
-        matrix_scale = getattr(system, "matrix_scale", lambda: 1.0)
         for it in range(1, self.maxit + 1):
             if refresh:
                 self.linear.factor(system.linearization(system.x), system.freedofs)
-                self._kept_scale, own = matrix_scale(), True
+                self._kept_scale, own = scale, True
             self.linear.solve(res, du)
             dmax = system.update_norm(du)
             if not math.isfinite(dmax):

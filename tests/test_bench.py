@@ -54,7 +54,8 @@ def test_quick_constrained_ladder_converges_to_the_scipy_solver(quick):
     for back, r in zip(bench.read_csv(str(out / "bench.csv")), rows, strict=True):
         for k in ("dofs", "steps", "rejected", "newton", "default", "solver", "setting"):
             assert back[k] == r[k], k
-        for k in ("wall_s", "cpu_s", "error_ref"):
+        for k in ("wall_s", "cpu_s", "error_ref", "peak_err", "peak_t_err", "peak_err_ref",
+                  "peak_t_err_ref"):
             assert back[k] == pytest.approx(r[k], rel=5e-6, nan_ok=True), k
     meta = json.loads((out / "bench.json").read_text())
     assert meta["scenes"]["constrained"]["monotone"] == json.loads(json.dumps(bench.monotone(rows)))

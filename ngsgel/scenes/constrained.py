@@ -31,6 +31,7 @@ from ..kinematics import Confined1D
 from ..stopping import Near
 from .. import geometries as geo
 from ._base import Scene, Setting, Job, jacobian_setting
+from ..parallel import RunSeries
 from ..observers import write_json
 
 #: Fig. 9 of the paper: (panel, salt before the jump in mM, d = D_ion/D1) of each case
@@ -208,7 +209,7 @@ class Constrained(Scene):
 
     def figure9(self, cases, curves, job):
         """fig9.png (solid: with cross-diffusion, dashed: without) from the runs of
-        :meth:`fig9_cases` (``curves``: their :func:`fig9_curve`), their data in fig9.csv,
+        :meth:`fig9_cases` (``curves``: their :func:`fig9_curve` RunSeries), their data in fig9.csv,
         the extrema in fig9.json."""
         from ..plotting import plt
         fig, axes = plt.subplots(1, 2, figsize=(10, 4))
@@ -217,15 +218,15 @@ class Constrained(Scene):
         panels = [panel for panel, _, _ in FIG9_CASES for _ in (True, False)]
         for k, ((key, q), curve, panel) in enumerate(zip(cases, curves, panels)):
             c_ion, d, cross = q["c_ion"], q["d"], q["cross_diffusion"]
-            t, u = curve["t"], curve["u_top"]
+            t, u = curve.series("t"), curve.series("u_top")
             lab = f"{c_ion:g} mM, D_ion/D1 = {d:g}" + ("" if cross else ", no cross-diff.")
             axes[panel].semilogx(t[1:], u[1:], "-" if cross else "--",
                                  color=f"C{(k // 2) % 2}", label=lab)
             table.append({"panel": panel, "c_ion_mM": c_ion, "d": d,
                           "cross_diffusion": cross, "max_swell": float(u.max()),
-                          "u_inf": curve["u_inf"], "steps": curve["steps"],
-                          "newton_iterations": curve["newton_iterations"],
-                          "factorizations": curve["factorizations"]})
+                          "u_inf": curve.u_inf, "steps": curve.stats.accepted,
+                          "newton_iterations": curve.stats.newton_iterations,
+                          "factorizations": curve.factorizations})
             rows += [(panel, c_ion, d, cross, ti, ui) for ti, ui in zip(t, u)]
         for panel, ax in axes.items():
             ax.axhline(0, color="0.6", lw=0.8)
@@ -250,12 +251,12 @@ SCENE = Constrained()
 
 
 def fig9_curve(q, folder, quiet, key, control):
-    """One companion run of Fig. 9 (in a worker process, ``ngsgel.parallel``): its curve
-    u_top(t) and cost."""
+    """One companion run of Fig. 9 (in a worker process, ``ngsgel.parallel``): its
+    RunSeries, with the run's u∞."""
     sim, u_inf, _ = SCENE.simulate(q, out=folder, quiet=quiet, control=control, name=key)
-    return {"t": sim.series("t"), "u_top": sim.series("u_top"), "u_inf": u_inf,
-            "steps": sim.stats.accepted, "newton_iterations": sim.stats.newton_iterations,
-            "factorizations": sim.factorizations}
+    curve = RunSeries(sim)
+    curve.u_inf = u_inf
+    return curve
 
 
 # ----------------------------------------------------------------------------------------
