@@ -12,10 +12,81 @@ def _outdir(path):
     return path
 
 
+def _pairs(text, what):
+    """'a=1,b=2' -> {'a': 1.0, 'b': 2.0} (values as numbers), errors naming ``what``."""
+    out = {}
+    for item in filter(None, (t.strip() for t in (text or "").split(","))):
+        if "=" not in item:
+            raise ValueError(f"{what} expects NAME=VALUE[,NAME=VALUE...], got {item!r}")
+        k, v = (t.strip() for t in item.split("=", 1))
+        try:
+            out[k] = float(v)
+        except ValueError:
+            raise ValueError(f"{what}: {k} must be a number, got {v!r}") from None
+    return out
+
+
+def _chemistry_equilibrium(args, out):
+    """``--gel`` / ``--bath`` / ``--ph``: one bath (equilibrium.json) or a pH sweep in NaCl
+    (equilibrium_ph.csv) of a gel given by its constants (Table 1's where not given)."""
+    import dataclasses
+    from .inputs import Gel, Species, Model, Bath, KNOWN_VALENCES, ph_bath, table1_gel
+    from .equilibrium import solve_equilibrium
+    from .material import dissociation_degree
+    from .observers import write_json
+    gel_kw = _pairs(args.gel, "--gel")
+    fields = {f.name for f in dataclasses.fields(Gel)}
+    bad = sorted(set(gel_kw) - fields)
+    if bad:
+        raise ValueError(f"--gel: unknown gel constant(s) {bad}; they are {sorted(fields)}")
+    if "z_f" in gel_kw:
+        gel_kw["z_f"] = int(gel_kw["z_f"])
+    gel = dataclasses.replace(table1_gel(), **gel_kw)
+
+    def state(model, bath):
+        eq = solve_equilibrium(model, bath, "3d")
+        row = {"J": eq.J, "stretch": eq.free_stretch, "phi": eq.phi, "Pi": eq.Pi}
+        row.update({f"c_{n}_mM": v for n, v in eq.true_mM(model).items() if n != "solvent"})
+        if model.tau > 0:
+            row["alpha"] = float(dissociation_degree(eq.mu[1 + model.i_H], eq.phi, model))
+            row["pH_inside"] = float(-np.log10(eq.true_mM(model)["H"] / 1000.0))
+        return row
+
+    if args.ph:
+        lo, hi, n = (float(v) for v in args.ph.split(":"))
+        species = [Species(k, KNOWN_VALENCES[k], 1e-9) for k in ("H", "Na", "Cl")]
+        model = Model(gel, species)
+        rows = [dict(pH=pH, **state(model, ph_bath(pH, args.salt)))
+                for pH in np.linspace(lo, hi, int(n))]
+        path = os.path.join(out, "equilibrium_ph.csv")
+        with open(path, "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(list(rows[0]))
+            for r in rows:
+                w.writerow([f"{v:.12g}" for v in r.values()])
+        if not args.quiet:
+            print(f"wrote {path}: J from {rows[0]['J']:.4g} (pH {lo:g}) to {rows[-1]['J']:.4g} "
+                  f"(pH {hi:g}) in {args.salt:g} mM NaCl")
+        return 0
+    bath = Bath(_pairs(args.bath, "--bath"))
+    species = [Species(k, bath.valence(k), 1e-9) for k in bath.solutes]
+    row = state(Model(gel, species), bath)
+    path = os.path.join(out, "equilibrium.json")
+    write_json(path, {"gel": dataclasses.asdict(gel), "bath_mM": bath.solutes, **row})
+    if not args.quiet:
+        print(f"wrote {path}: J = {row['J']:.6g}, phi = {row['phi']:.6g} kT/e")
+    return 0
+
+
 def cmd_equilibrium(args):
-    """Paper Fig. 5: equilibrium J (w.r.t. dry) of the Table 1 gel in NaCl, 1 mM to 1 M."""
+    """Paper Fig. 5: equilibrium J (w.r.t. dry) of the Table 1 gel in NaCl, 1 mM to 1 M; with
+    ``--bath`` or ``--ph``, any gel (``--gel``) in any bath."""
     from .equilibrium import write_fig5
     out = _outdir(args.out or os.path.join("results", "equilibrium"))
+    if args.bath or args.ph:
+        return _chemistry_equilibrium(args, out)
+    if args.gel:
+        raise ValueError("--gel needs --bath or --ph (the Fig. 5 curve is the Table 1 gel's)")
     salts, Js = write_fig5(out, c_min=args.c_min, c_max=args.c_max, n=args.n,
                            prepared_J=args.prepared_J)
     if not args.quiet:
@@ -194,6 +265,13 @@ def build_parser():
     e.add_argument("--prepared-J", type=float, default=TABLE1_PREPARED_J,
                    help=f"J of the as-prepared state w.r.t. dry (default {TABLE1_PREPARED_J}, "
                         "paper Sec. 5.2)")
+    e.add_argument("--gel", help="gel constants NAME=VALUE,... (Gel fields: N_Omega, chi, "
+                   "C_f_mM, z_f, ionizable_mM, pKa, ...; Table 1's where not given)")
+    e.add_argument("--bath", help="one bath, mobile solutes in mM: e.g. Na=100,Ca=5,Cl=110 "
+                   "(electroneutral); writes equilibrium.json")
+    e.add_argument("--ph", help="pH sweep LO:HI:N in NaCl (--salt) with H+ as a species; "
+                   "writes equilibrium_ph.csv (J, phi, alpha, pH inside)")
+    e.add_argument("--salt", type=float, default=100.0, help="NaCl of the pH sweep [mM]")
     e.add_argument("--quiet", action="store_true", help="no progress output")
     e.set_defaults(func=cmd_equilibrium)
     r = sub.add_parser("run", help="run a scene (paper benchmark); see 'ngsgel list'")

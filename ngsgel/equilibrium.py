@@ -22,8 +22,8 @@ class Equilibrium:
     free_stretch: float
     J: float
     mu: tuple               # (μ1, μ_2, …)
-    C: tuple                # nominal concentrations (C1 = J − 1, then solutes)
-    c: tuple                # true concentrations
+    C: tuple                # nominal amounts (C1 = J − 1, then solutes; H counts bound H)
+    c: tuple                # true concentrations of the free species
     phi: float              # electric potential, kT/e
     Pi: float               # osmotic pressure, kT/Ω
     names: tuple            # ("solvent", solute names…)
@@ -78,13 +78,14 @@ def solve_equilibrium(model, bath, kinematics="3d", *, J_max=1e7, **kin_kw) -> E
 
 
 def _state(model, kin, mu, J, n_roots):
-    C = tuple(float(v) for v in material.nominal_concentrations(J, mu, model))
+    phi = material.electric_potential(J, mu, model)
+    C = tuple(float(v) for v in material.nominal_concentrations(J, mu, model, phi))
+    c = tuple(float(v) for v in material.true_concentrations(J, mu, model, phi))
     lam = kin.free_stretch(J)
     return Equilibrium(kinematics=kin.name, stretches=tuple(float(s) for s in kin.stretches(lam)),
-                       free_stretch=float(lam), J=float(J), mu=mu, C=C,
-                       c=tuple(Ck / J for Ck in C),
-                       phi=float(material.electric_potential(J, mu, model)),
-                       Pi=float(material.osmotic_pressure(J, mu, model)),
+                       free_stretch=float(lam), J=float(J), mu=mu, C=C, c=c,
+                       phi=float(phi),
+                       Pi=float(material.osmotic_pressure(J, mu, model, phi)),
                        names=("solvent",) + tuple(model.names), n_roots=n_roots)
 
 

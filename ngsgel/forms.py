@@ -55,7 +55,10 @@ class GelForms:
             if threads is None else bool(threads)
         self.permeable, fixed, fixed_bb = boundary.parse(bcs, mesh)
         self.n_mu = 1 + model.n_solutes
-        self.field_names = ["u", "mu_solvent"] + [f"mu_{n}" for n in model.names]
+        #: φ is a field (an L2 block after the potentials) where it has no closed form
+        self.has_phi = not model.closed_form
+        self.field_names = (["u", "mu_solvent"] + [f"mu_{n}" for n in model.names]
+                            + (["phi"] if self.has_phi else []))
         self._spaces(order_u, order_mu, fixed, fixed_bb)
         self.gf = GridFunction(self.X)        # state n+1 (the unknown)
         self.gf_old = GridFunction(self.X)    # state n
@@ -86,11 +89,14 @@ class GelForms:
                        for c in range(mesh.dim) if fixed_bb[c]})
             U = VectorH1(mesh, order=order_u, **kw)
         self.M = H1(mesh, order=order_mu, dirichlet=boundary.regex(self.permeable))
-        self.X = FESpace([U] + [self.M] * self.n_mu)
+        # φ enters no gradient: electroneutrality holds per element, in L2 of μ's order
+        extra = [ng.L2(mesh, order=order_mu)] if self.has_phi else []
+        self.X = FESpace([U] + [self.M] * self.n_mu + extra)
         self.freedofs = self._freedofs()
         free = np.array([self.freedofs[i] for i in range(self.X.ndof)], dtype=bool)
         self._free_idx, self._fixed_idx = np.nonzero(free)[0], np.nonzero(~free)[0]
-        self._free_mu_idx = self._free_idx[self._free_idx >= self.X.Range(1).start]
+        self._free_mu_idx = self._free_idx[(self._free_idx >= self.X.Range(1).start)
+                                           & (self._free_idx < self.X.Range(self.n_mu).stop)]
 
     def _c(self, cf):
         return cf.Compile() if self._compile else cf
@@ -98,20 +104,19 @@ class GelForms:
     def _step_form(self):
         """Π_n without its history term: Ŵ − β Δt Φ (lagged), or Ŵ and the flux residual."""
         model, kin = self.model, self.kin
-        trial = self.X.TrialFunction()
-        u, mu = trial[0], list(trial[1:])
+        u, mu, phi = self._split(self.X.TrialFunction())
         I1, J = kin.invariants(u)
         grads = [kin.grad(m) for m in mu]
-        energy = material.grand_energy(I1, J, mu, model)
+        energy = material.grand_energy(I1, J, mu, model, phi)
         if self.mobility == "lagged":
             st = self.state_cf(self.gf_mob)
             energy = energy - self.beta_dt * material.dissipation_potential(
-                grads, st["C"], st["Minv"], model)
+                grads, st["C_mobile"], st["Minv"], model)
         a = BilinearForm(self.X, symmetric=False)
         a += Variation(self._c(energy * self.w) * self.dx)
         if self.mobility == "implicit":
-            tests = [kin.grad(s) for s in self.X.TestFunction()[1:]]
-            C = material.nominal_concentrations(J, mu, model)
+            tests = [kin.grad(s) for s in self._split(self.X.TestFunction())[1]]
+            C = material.mobile_concentrations(J, mu, model, phi)
             flux = material.mobility_form(grads, tests, C, kin.metric_inv(u), model)
             a += self._c(-self.beta_dt * flux * self.w) * self.dx
         return a
@@ -122,7 +127,7 @@ class GelForms:
         zero Hessian) through every linearisation (half the assembly time)."""
         C_old = self.state_cf(self.gf_old)["C"]
         C_older = self.state_cf(self.gf_older)["C"]
-        tests = list(self.X.TestFunction()[1:])
+        tests = self._split(self.X.TestFunction())[1]
         load = sum((self.c_old * C_old[k] + self.c_older * C_older[k]) * tests[k]
                    for k in range(self.n_mu))
         f = ng.LinearForm(self.X)
@@ -134,9 +139,9 @@ class GelForms:
         inflow rates (the reaction of the mass equations)."""
         src = self.gf_mob if self.mobility == "lagged" else self.gf
         st_src, st_new = self.state_cf(src), self.state_cf(self.gf)
-        tests = [self.kin.grad(s) for s in self.X.TestFunction()[1:]]
+        tests = [self.kin.grad(s) for s in self._split(self.X.TestFunction())[1]]
         f = BilinearForm(self.X, symmetric=False, nonassemble=True)
-        f += material.mobility_form(st_new["grads"], tests, st_src["C"], st_src["Minv"],
+        f += material.mobility_form(st_new["grads"], tests, st_src["C_mobile"], st_src["Minv"],
                                     self.model) * self.w * self.dx
         return f
 
@@ -170,20 +175,34 @@ class GelForms:
         return masks
 
     # ---------------------------------------------------------------------- state
+    def _split(self, fields):
+        """(u, [μ1, μ_2, …], φ or None) of a compound trial/test function or GridFunction's
+        components."""
+        fields = list(fields)
+        return (fields[0], fields[1:1 + self.n_mu],
+                fields[1 + self.n_mu] if self.has_phi else None)
+
     def state_cf(self, gf=None):
-        """Derived fields of a state as CoefficientFunctions: u, μ, I1, J, C_k, c_k, φ, Π,
-        Cg⁻¹ and Grad μ (default: the unknown state)."""
+        """Derived fields of a state as CoefficientFunctions: u, μ, I1, J, C_k (amounts, the
+        bound protons included), C_mobile (free), c_k (free, true), φ, Π, Cg⁻¹, Grad μ and,
+        with weak groups, α (charged fraction) and pH (default: the unknown state)."""
         gf = self.gf if gf is None else gf
-        u = gf.components[0]
-        mu = list(gf.components[1:])
+        u, mu, phi = self._split(gf.components)
         I1, J = self.kin.invariants(u)
-        C = material.nominal_concentrations(J, mu, self.model)
-        return {"u": u, "mu": mu, "I1": I1, "J": J, "C": C,
-                "c": [Ck / J for Ck in C],
-                "phi": material.electric_potential(J, mu, self.model),
-                "Pi": material.osmotic_pressure(J, mu, self.model),
-                "Minv": self.kin.metric_inv(u),
-                "grads": [self.kin.grad(m) for m in mu]}
+        m = self.model
+        C = material.nominal_concentrations(J, mu, m, phi)
+        C_mob = material.mobile_concentrations(J, mu, m, phi)
+        st = {"u": u, "mu": mu, "I1": I1, "J": J, "C": C, "C_mobile": C_mob,
+              "c": [Ck / J for Ck in C_mob],
+              "phi": material.electric_potential(J, mu, m, phi),
+              "Pi": material.osmotic_pressure(J, mu, m, phi),
+              "Minv": self.kin.metric_inv(u),
+              "grads": [self.kin.grad(mk) for mk in mu]}
+        if m.tau > 0:
+            st["alpha"] = material.dissociation_degree(mu[1 + m.i_H], phi, m)
+            # c_H in mol/L: dimensionless c / (Ω N_A) is mol/m³ = mM
+            st["pH"] = -ng.log(st["c"][1 + m.i_H] / m.scales.conc_from_mM(1000.0)) / np.log(10.0)
+        return st
 
     def set_bath(self, mu_bar, gf=None):
         """Set μ_k = μ̄_k on the permeable faces of ``gf`` (default: the unknown), dofs only
@@ -200,6 +219,8 @@ class GelForms:
             gf.components[0].Set(self.kin.reference_displacement(eq.stretches))
             for k, value in enumerate(eq.mu):
                 gf.components[1 + k].Set(value)
+            if self.has_phi:
+                gf.components[1 + self.n_mu].Set(eq.phi)
             self.set_bath(eq.mu, gf)
 
     def set_step(self, coefficients, extrapolation=(1.0, 0.0)):
@@ -268,8 +289,10 @@ class GelForms:
         return self.free_norm(res, self._free_mu_idx)
 
     def update_norm(self, du):
-        """Max-norm of an update (u in L0, μ in kT), the electric gauge direction removed."""
-        return float(max(np.abs(b).max(initial=0.0) for b in self._gauge_free_blocks(du)))
+        """Max-norm of an update (u in L0, μ in kT, φ in kT/e), the electric gauge direction
+        removed."""
+        return float(max(np.abs(b).max(initial=0.0)
+                         for b in self._gauge_free_blocks(du, with_phi=True)))
 
     def where(self, du=None):
         """Where the iterate is worst: the element of smallest J (after subtracting the update
@@ -291,9 +314,9 @@ class GelForms:
         except Exception:      # diagnostics must never hide the original failure
             return "location unavailable"
 
-    def _gauge_free_blocks(self, vec):
-        """Blocks of a compound vector (u, μ1, μ_2, …) as numpy arrays, with the electric gauge
-        direction μ_m += z_m δ removed from the solute blocks.
+    def _gauge_free_blocks(self, vec, with_phi=False):
+        """Blocks of a compound vector (u, μ1, μ_2, …, and φ if ``with_phi``) as numpy arrays,
+        with the electric gauge direction μ_m += z_m δ (φ += δ) removed from the solute blocks.
 
         That direction moves no concentration; at small Δt it is set only by the Δt-weighted
         current, so its round-off (up to ~1e-6 on coarse far-field elements) would otherwise
@@ -305,8 +328,17 @@ class GelForms:
         zz = float(z @ z)
         if zz > 0:
             ions = np.array(blocks[2:])
-            ions = ions - np.outer(z, z @ ions / zz)
+            # the gauge moves φ by δ too; φ lives on other dofs, so remove it by its mean
+            # shift (the δ of the solute blocks), which is exact for a pure gauge update
+            delta = z @ ions / zz
+            ions = ions - np.outer(z, delta)
             blocks[2:] = list(ions)
+            if self.has_phi and with_phi:
+                p = self.X.Range(1 + self.n_mu)
+                blocks.append(v[p.start:p.stop] - float(np.mean(delta)))
+        elif self.has_phi and with_phi:
+            p = self.X.Range(1 + self.n_mu)
+            blocks.append(v[p.start:p.stop])
         return blocks
 
     def block_norms(self, vec):
@@ -337,7 +369,7 @@ class GelForms:
         if self._diag_cf is None:
             st = self.state_cf(self.gf)
             G = material.grand_potential_density(st["I1"], st["J"], st["mu"], self._diag_mu,
-                                                 self.model)
+                                                 self.model, self._split(self.gf.components)[2])
             parts = [st["J"]] + st["C"] + [Ck * self._phi_bnd for Ck in st["C"]] + [G]
             self._diag_cf = (ng.CoefficientFunction(tuple(parts)) * self.w).Compile()
         for par, value in zip(self._diag_mu, mu_bar):

@@ -23,11 +23,20 @@ def _finite(name, value, *, positive=False, nonnegative=False):
     return float(value)
 
 
+#: largest |z| of a mobile ion
+MAX_VALENCE = 3
+#: the species name of the proton that weak fixed groups exchange
+PROTON = "H"
+#: pKa range accepted for weak fixed groups (water's pH scale, with margin)
+PKA_RANGE = (-2.0, 16.0)
+
+
 @dataclass(frozen=True)
 class Species:
-    """A mobile solute: name, valence z (−1, 0 or +1) and diffusivity D [m²/s].
+    """A mobile solute: name, valence z (an integer from −3 to +3) and diffusivity D [m²/s].
 
-    The solvent is implicit (species 1 of the paper); list only solutes here.
+    The solvent is implicit (species 1 of the paper); list only solutes here. The name "H" is
+    the proton of weak fixed groups (:class:`Gel` ``ionizable_mM``) and must have z = +1.
     """
     name: str
     z: int
@@ -37,10 +46,12 @@ class Species:
         if not isinstance(self.name, str) or not self.name.strip():
             raise ValueError(f"species name must be a non-empty string, got {self.name!r}")
         if isinstance(self.z, (bool, np.bool_)) or not isinstance(self.z, numbers.Integral) \
-                or self.z not in (-1, 0, 1):
-            raise ValueError(
-                f"valence z of species '{self.name}' must be -1, 0 or +1 (got {self.z!r}); "
-                "general valences need a pointwise electroneutrality solve, not implemented")
+                or not -MAX_VALENCE <= self.z <= MAX_VALENCE:
+            raise ValueError(f"valence z of species '{self.name}' must be an integer from "
+                             f"-{MAX_VALENCE} to +{MAX_VALENCE}, got {self.z!r}")
+        if self.name == PROTON and self.z != 1:
+            raise ValueError(f"valence z of species '{PROTON}' (the proton) must be +1, "
+                             f"got {self.z!r}")
         _finite(f"diffusivity D of species '{self.name}' [m^2/s]", self.D, positive=True)
 
 
@@ -50,8 +61,13 @@ class Gel:
 
     N_Omega: chain density times Ω (dimensionless, paper's NΩ), > 0.
     chi: Flory–Huggins parameter χ (finite).
-    C_f_mM: nominal fixed-charge concentration [mM per dry volume], >= 0.
-    z_f: sign of the fixed charge, −1 or +1.
+    C_f_mM: nominal concentration of strong (always charged) fixed groups [mM per dry
+    volume], >= 0.
+    z_f: sign of the fixed charge, −1 or +1 (strong and weak groups alike).
+    ionizable_mM: weak fixed groups τ [mM per dry volume], >= 0 (paper Eq. 29): acid groups
+    AH ⇌ A⁻ + H⁺ for z_f = −1, base groups BH⁺ ⇌ B + H⁺ for z_f = +1, in local equilibrium
+    with the gel's H⁺ (the model needs a mobile species "H").
+    pKa: −log10 of the groups' dissociation constant Ka [mol/L]; needed with ionizable_mM.
     D1: solvent diffusivity [m²/s]; Omega: solvent molecule volume [m³]; T [K].
     """
     N_Omega: float
@@ -61,6 +77,8 @@ class Gel:
     D1: float = 1e-8
     Omega: float = 1e-28
     T: float = 300.0
+    ionizable_mM: float = 0.0
+    pKa: float = None
 
     def __post_init__(self):
         _finite("N_Omega (chain density N times Omega)", self.N_Omega, positive=True)
@@ -72,6 +90,20 @@ class Gel:
         _finite("D1 (solvent diffusivity, m^2/s)", self.D1, positive=True)
         _finite("Omega (solvent molecule volume, m^3)", self.Omega, positive=True)
         _finite("T (temperature, K)", self.T, positive=True)
+        _finite("ionizable_mM (weak fixed groups, mM)", self.ionizable_mM, nonnegative=True)
+        if self.ionizable_mM > 0 and self.pKa is None:
+            raise ValueError("pKa (of the weak fixed groups) is needed with ionizable_mM > 0; "
+                             f"give a number in [{PKA_RANGE[0]:g}, {PKA_RANGE[1]:g}]")
+        if self.pKa is not None:
+            pKa = _finite("pKa (of the weak fixed groups)", self.pKa)
+            if not PKA_RANGE[0] <= pKa <= PKA_RANGE[1]:
+                raise ValueError(f"pKa (of the weak fixed groups) must be in "
+                                 f"[{PKA_RANGE[0]:g}, {PKA_RANGE[1]:g}], got {self.pKa!r}")
+
+    @property
+    def Ka_mM(self):
+        """Dissociation constant of the weak groups [mM] (None without them)."""
+        return None if self.pKa is None else 1000.0 * 10.0 ** (-self.pKa)
 
     @classmethod
     def from_number_densities(cls, N, C_f, chi, z_f, Omega=1e-28, **kw):
@@ -83,6 +115,8 @@ class Gel:
 
 #: valences of common mobile solutes, so that a Bath can check its charge when it is made
 KNOWN_VALENCES = {"H": +1, "Li": +1, "Na": +1, "K": +1, "NH4": +1, "Cs": +1,
+                  "Ca": +2, "Mg": +2, "Ba": +2, "Sr": +2, "Zn": +2, "Cu": +2, "Fe": +3,
+                  "La": +3, "Al": +3, "SO4": -2, "CO3": -2, "HPO4": -2, "PO4": -3,
                   "Cl": -1, "Br": -1, "I": -1, "F": -1, "OH": -1, "NO3": -1, "HCO3": -1,
                   "Glc": 0, "glucose": 0, "sucrose": 0, "urea": 0}
 
@@ -150,9 +184,15 @@ class BathState:
 
 
 class Model:
-    """Dimensionless constitutive constants (docs/theory.md §1–5) for one gel and its mobile solutes."""
+    """Dimensionless constitutive constants (docs/theory.md §1–5) for one gel and its mobile solutes.
 
-    def __init__(self, gel: Gel, species, L0=1e-3, cross_diffusion=True):
+    electroneutrality: "auto" eliminates φ in closed form (Eq. 35) where that exists — every
+    ion monovalent and no weak groups — and otherwise carries φ as a field of the step;
+    "field" carries φ as a field always (to check the two against each other).
+    """
+
+    def __init__(self, gel: Gel, species, L0=1e-3, cross_diffusion=True,
+                 electroneutrality="auto"):
         species = tuple(species)
         names = [s.name for s in species]
         dup = sorted({n for n in names if names.count(n) > 1})
@@ -160,6 +200,9 @@ class Model:
             raise ValueError(f"species list has duplicate names: {dup}")
         if not isinstance(cross_diffusion, bool):
             raise ValueError(f"cross_diffusion must be True or False, got {cross_diffusion!r}")
+        if electroneutrality not in ("auto", "field"):
+            raise ValueError(f"electroneutrality must be 'auto' or 'field', "
+                             f"got {electroneutrality!r}")
         self.gel = gel
         self.species = species
         self.scales = Scales(Omega=gel.Omega, T=gel.T, L0=L0, D1=gel.D1)
@@ -167,14 +210,35 @@ class Model:
         self.chi = gel.chi
         self.C_f = self.scales.conc_from_mM(gel.C_f_mM)
         self.z_f = gel.z_f
+        self.tau = self.scales.conc_from_mM(gel.ionizable_mM)
+        self.Ka = None if self.tau == 0 else self.scales.conc_from_mM(gel.Ka_mM)
         self.names = tuple(names)
         self.z = tuple(s.z for s in species)
         self.d = tuple(s.D / gel.D1 for s in species)
         self.cross_diffusion = cross_diffusion
-        if self.C_f > 0 and not any(z == -self.z_f for z in self.z):
+        self.electroneutrality = electroneutrality
+        self.i_H = names.index(PROTON) if PROTON in names else None
+        if self.tau > 0 and self.i_H is None:
+            raise ValueError(f"weak fixed groups (ionizable_mM > 0) exchange protons: the "
+                             f"species need a '{PROTON}' (z = +1; species: {list(names)})")
+        if self.i_H is not None and "OH" in names:
+            raise ValueError("species 'OH' next to 'H' needs water's ionic product, which is "
+                             "not implemented: leave 'OH' out (its bath concentration then "
+                             "goes to the other anions)")
+        ions = [z for z in self.z if z != 0]
+        #: φ in closed form (Eq. 35): no ions, or every ion monovalent and no weak groups
+        self.closed_form = (not ions) or (
+            electroneutrality == "auto" and self.tau == 0 and all(abs(z) == 1 for z in ions))
+        if self.C_f + self.tau > 0 and not any(z * self.z_f < 0 for z in self.z):
             raise ValueError(
-                "a charged gel needs a mobile counter-ion: no species has valence "
+                "a charged gel needs a mobile counter-ion: no species has a valence of sign "
                 f"{-self.z_f:+d} (species: {list(self.names)})")
+        positive = any(z > 0 for z in ions) or (self.z_f > 0 and self.C_f + self.tau > 0)
+        negative = any(z < 0 for z in ions) or (self.z_f < 0 and self.C_f + self.tau > 0)
+        if ions and not (positive and negative):
+            raise ValueError("electroneutrality needs charges of both signs: the mobile ions "
+                             f"(valences {list(self.z)}) and the fixed groups (z_f = "
+                             f"{self.z_f:+d}) carry only one sign")
 
     @property
     def n_solutes(self):
@@ -183,7 +247,7 @@ class Model:
     def with_(self, **changes):
         """A copy with other switches (e.g. ``cross_diffusion=False``)."""
         kw = dict(gel=self.gel, species=self.species, L0=self.scales.L0,
-                  cross_diffusion=self.cross_diffusion)
+                  cross_diffusion=self.cross_diffusion, electroneutrality=self.electroneutrality)
         kw.update(changes)
         return Model(**kw)
 
@@ -211,6 +275,19 @@ def salt_bath(c_mM, cation="Na", anion="Cl"):
     """A 1:1 salt bath of concentration ``c_mM`` > 0 (ionic strength I = c); the same checks
     as :class:`Bath` (zero is not a bath of the salt's ions: their potentials are ln c)."""
     return Bath({cation: c_mM, anion: c_mM})
+
+
+def ph_bath(pH, salt_mM, cation="Na", anion="Cl"):
+    """An electroneutral bath of a 1:1 salt (``salt_mM`` > 0) brought to ``pH`` with the
+    salt's acid (HCl for NaCl): c_H = 10^(−pH) mol/L, c_anion = salt + c_H. OH⁻ is not a
+    species of the model (water's ionic product is not implemented), so above pH ≈ 11 the
+    bath lacks the OH⁻ that a real one would carry (10^(pH−14) mol/L)."""
+    pH = _finite("pH of the bath", pH)
+    if not 0.0 <= pH <= 14.0:
+        raise ValueError(f"pH of the bath must be in [0, 14], got {pH!r}")
+    salt = _finite("salt_mM (bath salt concentration, mM)", salt_mM, positive=True)
+    h = 1000.0 * 10.0 ** (-pH)
+    return Bath({PROTON: h, cation: salt, anion: salt + h})
 
 
 def nacl(D_Na=5e-10, D_Cl=5e-10):

@@ -3,7 +3,10 @@
 Every function takes plain numbers, numpy arrays or NGSolve CoefficientFunctions (via
 ``ngsgel._ops``), so the weak forms and the numpy solvers evaluate the same expressions.
 The state is (I1 = F:F, J = det F, μ) with μ = (μ1, μ2, …, μ_n): solvent first, then the
-mobile solutes in ``model.names`` order. φ is eliminated by electroneutrality (Eq. 35).
+mobile solutes in ``model.names`` order. Where ``model.closed_form`` holds (monovalent ions,
+strong groups) φ is eliminated by electroneutrality in closed form (Eq. 35); otherwise φ is
+an argument (``phi``): a field of the weak form, or solved pointwise (:func:`solve_phi`) when
+the arguments are numbers or arrays.
 """
 import numpy as np
 
@@ -56,66 +59,197 @@ def donnan_factor(J, mu, model):
     return x, s
 
 
-def ion_energy_hat(J, mu, model):
-    """Ŵ_ion, the Legendre transform of W_sol (Eq. 28) made stationary in φ (Eq. 35):
-    −J √(q² + 4ab) − z_f C_f ln x, plus −J e^{μ_m} for each neutral solute."""
-    x, s = donnan_factor(J, mu, model)
-    _, _, n = _ion_sums(mu, model)
-    w = -J * s
-    if x is not None and model.C_f != 0.0:
-        w = w - model.z_f * model.C_f * op.log(x)
-    if n is not None:
-        w = w - J * n
+def dissociation_energy_hat(mu_H, phi, model):
+    """Ŵ_dis, the Legendre transform of W_dis (Eq. 29) in the bound protons, made stationary in
+    the degree of dissociation α (docs/theory.md §4b): τ weak groups per dry volume with
+    dissociation constant Ka, in equilibrium with the gel's H⁺ (c_H = e^{μ_H − φ}):
+        acid (z_f = −1, AH ⇌ A⁻ + H⁺):   −τ ln(e^{μ_H} + Ka e^{φ}),
+        base (z_f = +1, BH⁺ ⇌ B + H⁺):   −τ ln(Ka + e^{μ_H − φ}).
+    −∂/∂μ_H is the bound H (τ(1 − α) or τα), ∂/∂φ the groups' charge z_f τ α."""
+    if model.z_f < 0:
+        return -model.tau * op.log(op.exp(mu_H) + model.Ka * op.exp(phi))
+    return -model.tau * op.log(model.Ka + op.exp(mu_H - phi))
+
+
+def dissociation_degree(mu_H, phi, model):
+    """α, the charged fraction of the weak groups: Ka/(Ka + c_H) (acid), c_H/(Ka + c_H) (base)."""
+    c_H = op.exp(mu_H - phi)
+    return (model.Ka if model.z_f < 0 else c_H) / (model.Ka + c_H)
+
+
+def _mu_H(mu, model):
+    return mu[1 + model.i_H]
+
+
+def fixed_charge(mu, phi, model):
+    """Nominal charge of the network per dry volume, z_f (C_f + τ α)."""
+    Q = model.z_f * model.C_f
+    if model.tau > 0:
+        Q = Q + model.z_f * model.tau * dissociation_degree(_mu_H(mu, model), phi, model)
+    return Q
+
+
+def _free_ions(J, mu, phi, model):
+    """J e^{μ_m − z_m φ} of every solute (the free, mobile amounts per dry volume)."""
+    return [J * op.exp(mu[m + 1] - z * phi) if z else J * op.exp(mu[m + 1])
+            for m, z in enumerate(model.z)]
+
+
+def charge_density(J, mu, phi, model):
+    """∂Ŵ/∂φ = Σ_m z_m C_m + z_f (C_f + τα), nominal charge per dry volume (Eq. 35's
+    electroneutrality sets it to 0); strictly decreasing in φ."""
+    rho = fixed_charge(mu, phi, model)
+    for z, C in zip(model.z, _free_ions(J, mu, phi, model)):
+        if z:
+            rho = rho + z * C
+    return rho
+
+
+def _charge_slope(J, mu, phi, model):
+    """∂ρ/∂φ = −Σ z_m² C_m − τ α(1 − α) < 0."""
+    slope = 0.0 * J
+    for z, C in zip(model.z, _free_ions(J, mu, phi, model)):
+        if z:
+            slope = slope - z * z * C
+    if model.tau > 0:
+        alpha = dissociation_degree(_mu_H(mu, model), phi, model)
+        slope = slope - model.tau * alpha * (1.0 - alpha)
+    return slope
+
+
+def solve_phi(J, mu, model, tol=1e-15, max_iter=200):
+    """φ with :func:`charge_density` = 0 (Eq. 35) for numbers or numpy arrays: Newton on the
+    monotone function, safeguarded by bisection on a bracket that always holds the root."""
+    if any(op.is_cf(v) for v in [J] + list(mu)):
+        raise TypeError("solve_phi takes numbers or arrays; in a weak form φ is a field")
+    shape = np.broadcast(J, *mu).shape
+    J = np.broadcast_to(np.asarray(J, float), shape)
+    mu = [np.broadcast_to(np.asarray(m, float), shape) for m in mu]
+    lo, hi = np.full(shape, -1.0), np.full(shape, 1.0)
+    for _ in range(60):                     # widen until the bracket holds the sign change
+        with np.errstate(over="ignore", invalid="ignore"):
+            grow_lo = ~(charge_density(J, mu, lo, model) > 0)
+            grow_hi = ~(charge_density(J, mu, hi, model) < 0)
+        if not (grow_lo.any() or grow_hi.any()):
+            break
+        lo, hi = np.where(grow_lo, 2.0 * lo, lo), np.where(grow_hi, 2.0 * hi, hi)
+    else:
+        raise FloatingPointError("electroneutrality has no root with |φ| < 2^60 kT/e")
+    phi = 0.5 * (lo + hi)
+    for _ in range(max_iter):
+        with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+            f = charge_density(J, mu, phi, model)
+            lo, hi = np.where(f > 0, phi, lo), np.where(f > 0, hi, phi)
+            step = phi - f / _charge_slope(J, mu, phi, model)
+        inside = np.isfinite(step) & (step > lo) & (step < hi)
+        new = np.where(inside, step, 0.5 * (lo + hi))
+        done = np.abs(new - phi) <= tol * np.maximum(1.0, np.abs(phi))
+        phi = new
+        if np.all(done | (hi - lo <= tol * np.maximum(1.0, np.abs(phi)))):
+            break
+    return phi if shape else float(phi)
+
+
+def _phi(J, mu, model, phi):
+    """φ of a state: the closed form, the given field, or the pointwise solve."""
+    if model.closed_form:
+        x, _ = donnan_factor(J, mu, model)
+        return None if x is None else -op.log(x)
+    return solve_phi(J, mu, model) if phi is None else phi
+
+
+def ion_energy_hat(J, mu, model, phi=None):
+    """Ŵ_ion, the Legendre transform of W_sol (Eq. 28) at stationary φ (Eq. 35):
+    −J Σ_m e^{μ_m − z_m φ} + z_f C_f φ + Ŵ_dis, whose φ-derivative is :func:`charge_density`.
+    Closed form (monovalent, strong groups): −J √(q² + 4ab) − z_f C_f ln x."""
+    if model.closed_form:
+        x, s = donnan_factor(J, mu, model)
+        _, _, n = _ion_sums(mu, model)
+        w = -J * s
+        if x is not None and model.C_f != 0.0:
+            w = w - model.z_f * model.C_f * op.log(x)
+        if n is not None:
+            w = w - J * n
+        return w
+    phi = _phi(J, mu, model, phi)
+    w = model.z_f * model.C_f * phi
+    for C in _free_ions(J, mu, phi, model):
+        w = w - C
+    if model.tau > 0:
+        w = w + dissociation_energy_hat(_mu_H(mu, model), phi, model)
     return w
 
 
-def grand_energy(I1, J, mu, model):
-    """Ŵ(F, μ) per dry volume (docs/theory.md §4): W_el + Legendre transforms of W_mix and W_sol.
+def grand_energy(I1, J, mu, model, phi=None):
+    """Ŵ(F, μ) per dry volume (docs/theory.md §4): W_el + Legendre transforms of W_mix and W_sol
+    (and W_dis); stationary in φ (a maximum).
 
     ∂Ŵ/∂F = P (Eq. 31a) and −∂Ŵ/∂μ_k = C_k (Eq. 31b–c)."""
     return (elastic_energy(I1, J, model.N_Omega)
             + mixing_energy_hat(J, mu[0], model.chi)
-            + ion_energy_hat(J, mu, model))
+            + ion_energy_hat(J, mu, model, phi))
 
 
-def nominal_concentrations(J, mu, model):
-    """C_k = −∂Ŵ/∂μ_k (Eqs. 14, 31c): C1 = J − 1 and C_m = J e^{μ_m} x^{z_m} (x = e^{−φ})."""
-    x, _ = donnan_factor(J, mu, model)
-    out = [J - 1.0]
-    for m, z in enumerate(model.z):
-        c = J * op.exp(mu[m + 1])
-        if z > 0:
-            c = c * x
-        elif z < 0:
-            c = c / x
-        out.append(c)
-    return out
+def mobile_concentrations(J, mu, model, phi=None):
+    """The mobile (free) nominal concentrations: C1 = J − 1 and J e^{μ_m − z_m φ}; the
+    mobilities of the kinetics (Eqs. 21–24) are made of them."""
+    if model.closed_form:
+        x, _ = donnan_factor(J, mu, model)
+        out = [J - 1.0]
+        for m, z in enumerate(model.z):
+            c = J * op.exp(mu[m + 1])
+            if z > 0:
+                c = c * x
+            elif z < 0:
+                c = c / x
+            out.append(c)
+        return out
+    return [J - 1.0] + _free_ions(J, mu, _phi(J, mu, model, phi), model)
 
 
-def true_concentrations(J, mu, model):
-    """c_k = C_k / J."""
-    return [C / J for C in nominal_concentrations(J, mu, model)]
+def bound_protons(mu, phi, model):
+    """H bound to the weak groups per dry volume: τ(1 − α) (acid) or τα (base)."""
+    alpha = dissociation_degree(_mu_H(mu, model), phi, model)
+    return model.tau * (1.0 - alpha if model.z_f < 0 else alpha)
 
 
-def electric_potential(J, mu, model):
+def nominal_concentrations(J, mu, model, phi=None):
+    """C_k = −∂Ŵ/∂μ_k (Eqs. 14, 31c): C1 = J − 1 and C_m = J e^{μ_m} x^{z_m} (x = e^{−φ});
+    the proton's C_H counts the bound H as well (what its balance conserves)."""
+    if model.closed_form:
+        return mobile_concentrations(J, mu, model)
+    phi = _phi(J, mu, model, phi)
+    C = mobile_concentrations(J, mu, model, phi)
+    if model.tau > 0:
+        C[1 + model.i_H] = C[1 + model.i_H] + bound_protons(mu, phi, model)
+    return C
+
+
+def true_concentrations(J, mu, model, phi=None):
+    """c_k = C_k / J of the mobile species (free ions)."""
+    return [C / J for C in mobile_concentrations(J, mu, model, phi)]
+
+
+def electric_potential(J, mu, model, phi=None):
     """φ = −ln x (Eq. 35), in units of kT/e; 0 for a model without ions."""
-    x, _ = donnan_factor(J, mu, model)
-    return 0.0 * J if x is None else -op.log(x)
+    phi = _phi(J, mu, model, phi)
+    return 0.0 * J if phi is None else phi
 
 
-def osmotic_pressure(J, mu, model):
-    """Π from the solvent potential, Eq. 31b: μ1 = ln(1−1/J) + 1/J + χ/J² + Π − Σ_m c_m."""
-    c = true_concentrations(J, mu, model)[1:]
+def osmotic_pressure(J, mu, model, phi=None):
+    """Π from the solvent potential, Eq. 31b: μ1 = ln(1−1/J) + 1/J + χ/J² + Π − Σ_m c_m
+    (free solutes: bound protons belong to the network)."""
+    c = true_concentrations(J, mu, model, phi)[1:]
     total = sum(c) if c else 0.0
     return mu[0] - op.log1p(-1.0 / J) - 1.0 / J - model.chi / J ** 2 + total
 
 
-def stress(F, mu, model):
+def stress(F, mu, model, phi=None):
     """First Piola–Kirchhoff stress P = NΩ(F − F⁻ᵀ) − Π J F⁻ᵀ (Eq. 31a), numpy 3×3."""
     F = np.asarray(F, float)
     J = np.linalg.det(F)
     FinvT = np.linalg.inv(F).T
-    return model.N_Omega * (F - FinvT) - osmotic_pressure(J, mu, model) * J * FinvT
+    return model.N_Omega * (F - FinvT) - osmotic_pressure(J, mu, model, phi) * J * FinvT
 
 
 def bath_chemical_potentials(c_bath, c_impermeable=0.0):
@@ -131,7 +265,8 @@ def onsager_coefficients(C, model, cross_diffusion=None):
     gradients (B is symmetric; the mean makes L symmetric to the last bit as well).
 
     Maxwell–Stefan with solvent friction: L11 = C1, L1m = C_m, L_mn = C_m C_n/C1 + δ_mn d_m C_m.
-    Without cross-diffusion: L = diag(C1, d_m C_m). ``C`` are nominal concentrations.
+    Without cross-diffusion: L = diag(C1, d_m C_m). ``C`` are the mobile nominal
+    concentrations (:func:`mobile_concentrations`).
     Returned as a nested list so entries can be CoefficientFunctions (the finite-volume
     reference solvers take their face mobilities from it).
     """
@@ -200,12 +335,12 @@ def nominal_fluxes(grads, C, metric_inv, model, cross_diffusion=None):
     return out
 
 
-def grand_potential_density(I1, J, mu, mu_bar, model):
+def grand_potential_density(I1, J, mu, mu_bar, model, phi=None):
     """W(F, C) − Σ μ̄_k C_k = Ŵ + Σ (μ_k − μ̄_k) C_k per dry volume (docs/theory.md §4, §6): the free
     energy minus the work of a bath of potentials μ̄; its integral never increases while the
     bath is constant (the Lyapunov functional of the kinetics)."""
-    C = nominal_concentrations(J, mu, model)
-    W = grand_energy(I1, J, mu, model)
+    C = nominal_concentrations(J, mu, model, phi)
+    W = grand_energy(I1, J, mu, model, phi)
     for k in range(len(C)):
         W = W + (mu[k] - mu_bar[k]) * C[k]
     return W

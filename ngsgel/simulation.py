@@ -226,6 +226,9 @@ class Simulation:
         out = {"u": st["u"], "J": st["J"], "phi": st["phi"], "Pi": st["Pi"]}
         for n, m, C, c in zip(names, st["mu"], st["C"], st["c"]):
             out.update({f"mu_{n}": m, f"C_{n}": C, f"c_{n}": c})
+        for extra in ("alpha", "pH"):          # weak fixed groups only
+            if extra in st:
+                out[extra] = st[extra]
         return out
 
     def bath_mu_at(self, t):
@@ -528,7 +531,10 @@ class Simulation:
             "cross_diffusion": m.cross_diffusion,
             "species": [{"name": s.name, "z": s.z, "D_m2_s": s.D} for s in m.species],
             "gel": {"N_Omega": m.N_Omega, "chi": m.chi, "C_f_mM": m.gel.C_f_mM, "z_f": m.z_f,
-                    "D1_m2_s": m.gel.D1, "Omega_m3": m.gel.Omega, "T_K": m.gel.T},
+                    "D1_m2_s": m.gel.D1, "Omega_m3": m.gel.Omega, "T_K": m.gel.T,
+                    **({"ionizable_mM": m.gel.ionizable_mM, "pKa": m.gel.pKa}
+                       if m.tau > 0 else {})},
+            **({"electroneutrality": "field"} if self.forms.has_phi else {}),
             "L0_m": m.scales.L0, "time_scale_s": m.scales.time_scale_s,
             "mesh": {"dim": self.mesh.dim, "elements": self.mesh.ne, "vertices": self.mesh.nv},
             "ndof": self.forms.ndof,

@@ -7,6 +7,7 @@ import sys
 import numpy as np
 import pytest
 
+import ngsgel as g
 from ngsgel import Model, table1_gel, nacl, salt_bath, solve_equilibrium
 
 
@@ -77,3 +78,45 @@ def test_run_constrained_fast(tmp_path):
     eq1 = solve_equilibrium(model, salt_bath(600.0), Confined1D(2.0))
     assert s["u_inf"] == pytest.approx(eq1.stretches[2] - eq.stretches[2], rel=1e-12)
     assert s["nonmonotonic"] and s["max_swell"] > 0.1          # swells first at 200 mM, d = 1e-2
+
+
+def test_equilibrium_bath_json(tmp_path):
+    """``--gel`` + ``--bath`` (Ca²⁺): equilibrium.json read back against the solver."""
+    r = ngsgel("equilibrium", "--gel", "N_Omega=0.01,chi=0.3,C_f_mM=300,z_f=-1",
+               "--bath", "Na=10,Ca=5,Cl=20", "--out", "eq", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    d = json.load(open(tmp_path / "eq" / "equilibrium.json"))
+    gel = g.Gel(N_Omega=0.01, chi=0.3, C_f_mM=300.0, z_f=-1, D1=g.table1_gel().D1)
+    model = g.Model(gel, [g.Species("Na", 1, 1e-9), g.Species("Ca", 2, 1e-9),
+                          g.Species("Cl", -1, 1e-9)])
+    eq = solve_equilibrium(model, g.Bath({"Na": 10.0, "Ca": 5.0, "Cl": 20.0}))
+    assert d["J"] == pytest.approx(eq.J, rel=1e-12)
+    assert d["phi"] == pytest.approx(eq.phi, rel=1e-12)
+    assert d["c_Ca_mM"] == pytest.approx(eq.true_mM(model)["Ca"], rel=1e-12)
+
+
+def test_equilibrium_ph_sweep_csv(tmp_path):
+    """``--ph``: equilibrium_ph.csv read back against the solver; swelling rises with pH."""
+    r = ngsgel("equilibrium", "--gel", "N_Omega=0.01,chi=0.3,C_f_mM=0,z_f=-1,"
+               "ionizable_mM=500,pKa=4.5", "--ph", "2:12:6", "--salt", "10", "--out", "eq",
+               cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    rows = list(csv.DictReader(open(tmp_path / "eq" / "equilibrium_ph.csv")))
+    assert [float(r["pH"]) for r in rows] == pytest.approx([2, 4, 6, 8, 10, 12])
+    gel = g.Gel(N_Omega=0.01, chi=0.3, z_f=-1, ionizable_mM=500.0, pKa=4.5,
+                D1=g.table1_gel().D1)
+    model = g.Model(gel, [g.Species("H", 1, 1e-9), g.Species("Na", 1, 1e-9),
+                          g.Species("Cl", -1, 1e-9)])
+    J = [float(r["J"]) for r in rows]
+    for row in rows:
+        eq = solve_equilibrium(model, g.ph_bath(float(row["pH"]), 10.0))
+        assert float(row["J"]) == pytest.approx(eq.J, rel=1e-10)
+        assert float(row["pH_inside"]) == pytest.approx(float(row["pH"]) + eq.phi / np.log(10),
+                                                        abs=1e-9)
+    assert np.all(np.diff(J) > 0)
+
+
+def test_equilibrium_bad_gel_constant(tmp_path):
+    r = ngsgel("equilibrium", "--gel", "foo=1", "--bath", "Na=1,Cl=1", cwd=tmp_path)
+    assert r.returncode == 2
+    assert "--gel: unknown gel constant(s) ['foo']" in r.stderr

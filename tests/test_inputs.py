@@ -3,6 +3,7 @@ import math
 
 import numpy as np
 import pytest
+import ngsgel as g
 
 from ngsgel import (AVOGADRO, Bath, Gel, Model, Scales, Species, nacl, salt_bath,
                     table1_gel)
@@ -113,11 +114,49 @@ def test_species_diffusivity_positive(bad):
         Species("Na", +1, bad)
 
 
-@pytest.mark.parametrize("bad", (2, -2, 3))
+@pytest.mark.parametrize("bad", (4, -4, 7, 1.5, True))
 def test_species_valence(bad):
-    with pytest.raises(ValueError, match=rf"valence z of species 'X' must be -1, 0 or \+1 "
-                                         rf"\(got {bad}\)"):
+    with pytest.raises(ValueError, match=r"valence z of species 'X' must be an integer from "
+                                         rf"-3 to \+3, got {bad}"):
         Species("X", bad, 1e-9)
+
+
+@pytest.mark.parametrize("z", (-3, -2, 2, 3))
+def test_species_multivalent_accepted(z):
+    assert Species("X", z, 1e-9).z == z
+
+
+def test_proton_valence():
+    with pytest.raises(ValueError, match=r"valence z of species 'H' \(the proton\) must be \+1"):
+        Species("H", 2, 1e-9)
+
+
+def test_weak_groups_need_pKa_and_proton():
+    with pytest.raises(ValueError, match=r"pKa \(of the weak fixed groups\) is needed"):
+        Gel(N_Omega=0.01, chi=0.3, ionizable_mM=100.0)
+    with pytest.raises(ValueError, match=r"pKa \(of the weak fixed groups\) must be in \[-2, 16\]"):
+        Gel(N_Omega=0.01, chi=0.3, ionizable_mM=100.0, pKa=20.0)
+    with pytest.raises(ValueError, match=r"ionizable_mM \(weak fixed groups, mM\) must be >= 0"):
+        Gel(N_Omega=0.01, chi=0.3, ionizable_mM=-1.0, pKa=4.0)
+    gel = Gel(N_Omega=0.01, chi=0.3, ionizable_mM=100.0, pKa=4.0)
+    with pytest.raises(ValueError, match=r"the species need a 'H'"):
+        Model(gel, (Species("Na", 1, 1e-9), Species("Cl", -1, 1e-9)))
+    with pytest.raises(ValueError, match=r"species 'OH' next to 'H' needs water's ionic product"):
+        Model(gel, (Species("H", 1, 1e-9), Species("OH", -1, 1e-9), Species("Na", 1, 1e-9)))
+
+
+def test_one_sign_of_charge_refused():
+    with pytest.raises(ValueError, match=r"electroneutrality needs charges of both signs"):
+        Model(Gel(N_Omega=0.01, chi=0.3), (Species("Ca", 2, 1e-9), Species("Na", 1, 1e-9)))
+
+
+def test_ph_bath():
+    b = g.ph_bath(3.0, 100.0)
+    assert b.solutes == {"H": 1.0, "Na": 100.0, "Cl": 101.0}
+    with pytest.raises(ValueError, match=r"pH of the bath must be in \[0, 14\]"):
+        g.ph_bath(15.0, 100.0)
+    with pytest.raises(ValueError, match=r"salt_mM \(bath salt concentration, mM\) must be > 0"):
+        g.ph_bath(7.0, 0.0)
 
 
 def test_species_name():
@@ -133,7 +172,7 @@ def test_duplicate_species_names():
 
 def test_charged_gel_needs_counter_ion():
     with pytest.raises(ValueError, match=r"a charged gel needs a mobile counter-ion: no species "
-                                         r"has valence -1"):
+                                         r"has a valence of sign -1"):
         Model(table1_gel(), (Species("Na", 1, 1e-9), Species("Glc", 0, 1e-9)))
 
 

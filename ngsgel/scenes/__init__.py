@@ -2,7 +2,7 @@
 from importlib import import_module
 
 _MODULES = {"constrained": "constrained", "axon": "axon", "cylinder": "cylinder",
-            "beam": "beam"}
+            "beam": "beam", "ph": "ph"}
 
 
 def get(name):

@@ -1,6 +1,7 @@
 """What every scene shares: typed settings with units, presets, parsing of ``--set k=v``, and
 the :class:`Job` that runs it into a folder (main run, companion runs, figures, summary)."""
 from dataclasses import dataclass
+import csv
 import os
 
 from ..observers import write_json
@@ -47,6 +48,16 @@ class Setting:
                 raise ValueError(f"setting {name} = {value!r} is outside the allowed range "
                                  f"[{self.low}, {self.high}] {self.unit}".rstrip())
         return value
+
+
+def write_series(sim, out, first):
+    """series.csv of a run: the scene's columns ``first``, then the simulation's own."""
+    cols = list(first) + [c for c in sim.columns if c not in first]
+    with open(os.path.join(out, "series.csv"), "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(cols)
+        for r in sim.rows:
+            w.writerow([f"{float(r[c]):.12g}" for c in cols])
 
 
 def jacobian_setting(default):

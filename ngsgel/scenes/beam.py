@@ -29,7 +29,7 @@ from ..curves import extremum
 from ..observers import Observer
 from ..plotting import Section
 from ..stopping import log_progress
-from ._base import Scene, Setting, Job, jacobian_setting
+from ._base import Scene, Setting, Job, jacobian_setting, write_series
 from ..parallel import scene_run
 
 SERIES = ("t", "u2_over_W")
@@ -244,12 +244,7 @@ class Beam(Scene):
     @staticmethod
     def write_series(sim, out):
         """series.csv: the issue's columns first, then the simulation's own."""
-        cols = list(SERIES) + [c for c in sim.columns if c not in SERIES]
-        with open(os.path.join(out, "series.csv"), "w", newline="") as f:
-            w = csv.writer(f)
-            w.writerow(cols)
-            for r in sim.rows:
-                w.writerow([f"{float(r[c]):.12g}" for c in cols])
+        write_series(sim, out, SERIES)
 
     # ------------------------------------------------------------------------------------
     @staticmethod
