@@ -326,7 +326,7 @@ def build_parser():
     so = sub.add_parser("stress", help="numerical stability stress suite (1D confined grid, "
                         "axisymmetric cylinder points)")
     so.add_argument("--out", help="output folder (default results/stress/)")
-    so.add_argument("--quick", action="store_true", help="a 10-case selection (~1.5 min)")
+    so.add_argument("--quick", action="store_true", help="an 11-case selection (~1.5 min)")
     so.add_argument("--workers", type=int, default=1, help="parallel processes (default 1)")
     so.add_argument("--cap", type=float, default=60.0,
                     help="wall-time cap per 1D case in s (cylinder: 4x; default 60)")

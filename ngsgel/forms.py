@@ -91,6 +91,8 @@ class GelForms:
         self.M = H1(mesh, order=order_mu, dirichlet=boundary.regex(self.permeable))
         # φ enters no gradient: electroneutrality holds per element, in L2 of μ's order
         extra = [ng.L2(mesh, order=order_mu)] if self.has_phi else []
+        # λz = 1 + w of long bodies: one global dof, its equation zero net axial force
+        extra += [ng.NumberSpace(mesh)] if self.kin.global_stretch else []
         self.X = FESpace([U] + [self.M] * self.n_mu + extra)
         self.freedofs = self._freedofs()
         free = np.array([self.freedofs[i] for i in range(self.X.ndof)], dtype=bool)
@@ -104,20 +106,23 @@ class GelForms:
     def _step_form(self):
         """Π_n without its history term: Ŵ − β Δt Φ (lagged), or Ŵ and the flux residual."""
         model, kin = self.model, self.kin
-        u, mu, phi = self._split(self.X.TrialFunction())
-        I1, J = kin.invariants(u)
+        u, mu, phi, w = self._split(self.X.TrialFunction())
+        I1, J = kin.invariants(self._kin_arg(u, w))
         grads = [kin.grad(m) for m in mu]
         energy = material.grand_energy(I1, J, mu, model, phi)
         if self.mobility == "lagged":
             st = self.state_cf(self.gf_mob)
             energy = energy - self.beta_dt * material.dissipation_potential(
-                grads, st["C_mobile"], st["Minv"], model)
+                grads, st["C_mob_weights"], st["Minv"], model, C_tied=st["C_tied"])
         a = BilinearForm(self.X, symmetric=False)
         a += Variation(self._c(energy * self.w) * self.dx)
         if self.mobility == "implicit":
             tests = [kin.grad(s) for s in self._split(self.X.TestFunction())[1]]
-            C = material.mobile_concentrations(J, mu, model, phi)
-            flux = material.mobility_form(grads, tests, C, kin.metric_inv(u), model)
+            C = material.mobility_weights(J, material.mobile_concentrations(J, mu, model, phi),
+                                          model)
+            C_tied = material.tied_concentrations(J, mu, model, phi) if model.tied else None
+            Minv = material.mobility_metric(kin.metric_inv(self._kin_arg(u, w)), model)
+            flux = material.mobility_form(grads, tests, C, Minv, model, C_tied=C_tied)
             a += self._c(-self.beta_dt * flux * self.w) * self.dx
         return a
 
@@ -141,8 +146,8 @@ class GelForms:
         st_src, st_new = self.state_cf(src), self.state_cf(self.gf)
         tests = [self.kin.grad(s) for s in self._split(self.X.TestFunction())[1]]
         f = BilinearForm(self.X, symmetric=False, nonassemble=True)
-        f += material.mobility_form(st_new["grads"], tests, st_src["C_mobile"], st_src["Minv"],
-                                    self.model) * self.w * self.dx
+        f += material.mobility_form(st_new["grads"], tests, st_src["C_mob_weights"], st_src["Minv"],
+                                    self.model, C_tied=st_src["C_tied"]) * self.w * self.dx
         return f
 
     def _freedofs(self):
@@ -176,19 +181,43 @@ class GelForms:
 
     # ---------------------------------------------------------------------- state
     def _split(self, fields):
-        """(u, [μ1, μ_2, …], φ or None) of a compound trial/test function or GridFunction's
-        components."""
+        """(u, [μ1, μ_2, …], φ or None, w or None) of a compound trial/test function or a
+        GridFunction's components (w: the axial stretch's global unknown, λz = 1 + w)."""
         fields = list(fields)
-        return (fields[0], fields[1:1 + self.n_mu],
-                fields[1 + self.n_mu] if self.has_phi else None)
+        k = 1 + self.n_mu
+        phi = fields[k] if self.has_phi else None
+        w = fields[k + self.has_phi] if self.kin.global_stretch else None
+        return fields[0], fields[1:k], phi, w
+
+    def _kin_arg(self, u, w):
+        """What the kinematics takes: u, or (u, w) with a free axial stretch."""
+        return (u, w) if self.kin.global_stretch else u
+
+    def axial_force(self):
+        """Net axial force ∫ P_zz w dV of the unknown state (per radian where w = R): the row of
+        the global unknown w in the step's residual, zero at a converged step (its scale:
+        ∫ NΩ λz w dV). None without a free axial stretch."""
+        if not self.kin.global_stretch:
+            return None
+        self.a.Apply(self.gf.vec, self._res)
+        r = self.X.Range(1 + self.n_mu + self.has_phi)
+        return float(self._res.FV().NumPy()[r.start])
+
+    def lambda_z(self):
+        """The free axial stretch λz = 1 + w of the unknown state (None without one)."""
+        if not self.kin.global_stretch:
+            return None
+        r = self.X.Range(1 + self.n_mu + self.has_phi)
+        return 1.0 + float(self.gf.vec.FV().NumPy()[r.start])
 
     def state_cf(self, gf=None):
         """Derived fields of a state as CoefficientFunctions: u, μ, I1, J, C_k (amounts, the
         bound protons included), C_mobile (free), c_k (free, true), φ, Π, Cg⁻¹, Grad μ and,
         with weak groups, α (charged fraction) and pH (default: the unknown state)."""
         gf = self.gf if gf is None else gf
-        u, mu, phi = self._split(gf.components)
-        I1, J = self.kin.invariants(u)
+        u, mu, phi, w = self._split(gf.components)
+        arg = self._kin_arg(u, w)
+        I1, J = self.kin.invariants(arg)
         m = self.model
         C = material.nominal_concentrations(J, mu, m, phi)
         C_mob = material.mobile_concentrations(J, mu, m, phi)
@@ -196,10 +225,15 @@ class GelForms:
               "c": [Ck / J for Ck in C_mob],
               "phi": material.electric_potential(J, mu, m, phi),
               "Pi": material.osmotic_pressure(J, mu, m, phi),
-              "Minv": self.kin.metric_inv(u),
-              "grads": [self.kin.grad(mk) for mk in mu]}
+              "Minv": material.mobility_metric(self.kin.metric_inv(arg), m),
+              "C_mob_weights": material.mobility_weights(J, C_mob, m),
+              "grads": [self.kin.grad(mk) for mk in mu],
+              "C_tied": material.tied_concentrations(J, mu, m, phi) if m.tied else None,
+              "phi_field": phi,
+              "lambda_z": None if w is None else 1.0 + w}
         if m.tau > 0:
             st["alpha"] = material.dissociation_degree(mu[1 + m.i_H], phi, m)
+        if m.tau > 0 or m.tied:
             # c_H in mol/L: dimensionless c / (Ω N_A) is mol/m³ = mM
             st["pH"] = -ng.log(st["c"][1 + m.i_H] / m.scales.conc_from_mM(1000.0)) / np.log(10.0)
         return st
@@ -221,6 +255,8 @@ class GelForms:
                 gf.components[1 + k].Set(value)
             if self.has_phi:
                 gf.components[1 + self.n_mu].Set(eq.phi)
+            if self.kin.global_stretch:
+                gf.components[1 + self.n_mu + self.has_phi].Set(eq.stretches[2] - 1.0)
             self.set_bath(eq.mu, gf)
 
     def set_step(self, coefficients, extrapolation=(1.0, 0.0)):
@@ -324,6 +360,9 @@ class GelForms:
         v = vec.FV().NumPy()
         r = [self.X.Range(k) for k in range(1 + self.n_mu)]
         blocks = [v[r[k].start:r[k].stop] for k in range(1 + self.n_mu)]
+        if self.kin.global_stretch:      # w = λz − 1 is a displacement gradient: u's block
+            p = self.X.Range(1 + self.n_mu + self.has_phi)
+            blocks[0] = np.concatenate([blocks[0], v[p.start:p.stop]])
         z = np.array(self.model.z, float)
         zz = float(z @ z)
         if zz > 0:
@@ -369,7 +408,7 @@ class GelForms:
         if self._diag_cf is None:
             st = self.state_cf(self.gf)
             G = material.grand_potential_density(st["I1"], st["J"], st["mu"], self._diag_mu,
-                                                 self.model, self._split(self.gf.components)[2])
+                                                 self.model, st["phi_field"])
             parts = [st["J"]] + st["C"] + [Ck * self._phi_bnd for Ck in st["C"]] + [G]
             self._diag_cf = (ng.CoefficientFunction(tuple(parts)) * self.w).Compile()
         for par, value in zip(self._diag_mu, mu_bar):

@@ -23,10 +23,16 @@ def _finite(name, value, *, positive=False, nonnegative=False):
     return float(value)
 
 
+#: solvent mobility laws of ``Model(mobility_law=...)`` (docs/theory.md §5b)
+MOBILITY_LAWS = ("current", "constant", "reference")
 #: largest |z| of a mobile ion
 MAX_VALENCE = 3
 #: the species name of the proton that weak fixed groups exchange
 PROTON = "H"
+#: the species name of the hydroxide ion, tied to H⁺ by water's ionic product
+HYDROXIDE = "OH"
+#: water's ionic product c_H c_OH [mM²] (1e-14 mol²/L², 25 °C)
+KW_MM2 = 1e-8
 #: pKa range accepted for weak fixed groups (water's pH scale, with margin)
 PKA_RANGE = (-2.0, 16.0)
 
@@ -186,13 +192,15 @@ class BathState:
 class Model:
     """Dimensionless constitutive constants (docs/theory.md §1–5) for one gel and its mobile solutes.
 
+    mobility_law: the solvent mobility (docs/theory.md §5b): "current" (THEORY §5, C_k Cg⁻¹),
+    "constant" (a constant Eulerian solvent mobility, J Cg⁻¹) or "reference" (C_k I).
     electroneutrality: "auto" eliminates φ in closed form (Eq. 35) where that exists — every
     ion monovalent and no weak groups — and otherwise carries φ as a field of the step;
     "field" carries φ as a field always (to check the two against each other).
     """
 
     def __init__(self, gel: Gel, species, L0=1e-3, cross_diffusion=True,
-                 electroneutrality="auto"):
+                 electroneutrality="auto", mobility_law="current"):
         species = tuple(species)
         names = [s.name for s in species]
         dup = sorted({n for n in names if names.count(n) > 1})
@@ -200,6 +208,10 @@ class Model:
             raise ValueError(f"species list has duplicate names: {dup}")
         if not isinstance(cross_diffusion, bool):
             raise ValueError(f"cross_diffusion must be True or False, got {cross_diffusion!r}")
+        if mobility_law not in MOBILITY_LAWS:
+            raise ValueError(f"mobility_law must be one of {list(MOBILITY_LAWS)}, "
+                             f"got {mobility_law!r}")
+        self.mobility_law = mobility_law
         if electroneutrality not in ("auto", "field"):
             raise ValueError(f"electroneutrality must be 'auto' or 'field', "
                              f"got {electroneutrality!r}")
@@ -212,24 +224,34 @@ class Model:
         self.z_f = gel.z_f
         self.tau = self.scales.conc_from_mM(gel.ionizable_mM)
         self.Ka = None if self.tau == 0 else self.scales.conc_from_mM(gel.Ka_mM)
+        # OH⁻ next to H⁺ is tied to it by water's ionic product, μ_OH = ln Kw − μ_H: a species
+        # of the free energy and the kinetics, but not a field (docs/theory.md §4b)
+        tied = [s for s in species if s.name == HYDROXIDE and PROTON in names]
+        if tied and tied[0].z != -1:
+            raise ValueError(f"valence z of species '{HYDROXIDE}' must be -1, got {tied[0].z!r}")
+        self.all_species = species
+        species = tuple(s for s in species if s not in tied)
+        self.species = species
+        names = [s.name for s in species]
         self.names = tuple(names)
         self.z = tuple(s.z for s in species)
         self.d = tuple(s.D / gel.D1 for s in species)
         self.cross_diffusion = cross_diffusion
         self.electroneutrality = electroneutrality
         self.i_H = names.index(PROTON) if PROTON in names else None
+        #: tied species: (name, z, d, ln K) with μ = ln K − μ_H
+        self.tied = tuple((s.name, s.z, s.D / gel.D1,
+                           2.0 * math.log(self.scales.conc_from_mM(math.sqrt(KW_MM2))))
+                          for s in tied)
         if self.tau > 0 and self.i_H is None:
             raise ValueError(f"weak fixed groups (ionizable_mM > 0) exchange protons: the "
                              f"species need a '{PROTON}' (z = +1; species: {list(names)})")
-        if self.i_H is not None and "OH" in names:
-            raise ValueError("species 'OH' next to 'H' needs water's ionic product, which is "
-                             "not implemented: leave 'OH' out (its bath concentration then "
-                             "goes to the other anions)")
-        ions = [z for z in self.z if z != 0]
+        ions = [z for z in self.z + tuple(t[1] for t in self.tied) if z != 0]
         #: φ in closed form (Eq. 35): no ions, or every ion monovalent and no weak groups
         self.closed_form = (not ions) or (
-            electroneutrality == "auto" and self.tau == 0 and all(abs(z) == 1 for z in ions))
-        if self.C_f + self.tau > 0 and not any(z * self.z_f < 0 for z in self.z):
+            electroneutrality == "auto" and self.tau == 0 and not self.tied
+            and all(abs(z) == 1 for z in ions))
+        if self.C_f + self.tau > 0 and not any(z * self.z_f < 0 for z in ions):
             raise ValueError(
                 "a charged gel needs a mobile counter-ion: no species has a valence of sign "
                 f"{-self.z_f:+d} (species: {list(self.names)})")
@@ -246,15 +268,17 @@ class Model:
 
     def with_(self, **changes):
         """A copy with other switches (e.g. ``cross_diffusion=False``)."""
-        kw = dict(gel=self.gel, species=self.species, L0=self.scales.L0,
-                  cross_diffusion=self.cross_diffusion, electroneutrality=self.electroneutrality)
+        kw = dict(gel=self.gel, species=self.all_species, L0=self.scales.L0,
+                  cross_diffusion=self.cross_diffusion, electroneutrality=self.electroneutrality,
+                  mobility_law=self.mobility_law)
         kw.update(changes)
         return Model(**kw)
 
     def bath_state(self, bath: Bath) -> BathState:
         """Validate ``bath`` against the species and return its dimensionless state."""
         from .material import bath_chemical_potentials
-        unknown = sorted(set(bath.solutes) - set(self.names))
+        tied = {t[0] for t in self.tied}
+        unknown = sorted(set(bath.solutes) - set(self.names) - tied)
         if unknown:
             raise ValueError(f"bath has unknown species {unknown}; the model's mobile species are "
                              f"{list(self.names)} (impermeable solutes go in Bath.impermeable)")
@@ -266,8 +290,18 @@ class Model:
             if bath.valence(name) != z:
                 raise ValueError(f"species '{name}' has valence {z:+d} in the model but "
                                  f"{bath.valence(name):+d} in the bath")
+        for name in tied:
+            if name not in bath.solutes:
+                raise ValueError(f"bath concentration of '{name}' must be > 0 mM, got none: "
+                                 f"c_H c_OH = Kw = {KW_MM2:g} mM^2 (ph_bath builds such baths)")
+            product = bath.solutes[name] * bath.solutes[PROTON]
+            if abs(product / KW_MM2 - 1.0) > 1e-6:
+                raise ValueError(f"bath has c_H c_OH = {product:.6g} mM^2; water's ionic "
+                                 f"product Kw = {KW_MM2:g} mM^2 (to 1e-6 relative)")
         c = tuple(self.scales.conc_from_mM(bath.solutes[n]) for n in self.names)
-        c_imp = self.scales.conc_from_mM(sum(bath.impermeable.values()))
+        # tied solutes count in the bath's osmotic pressure, like every other solute
+        c_imp = self.scales.conc_from_mM(sum(bath.impermeable.values())
+                                         + sum(bath.solutes[n] for n in tied))
         return BathState(c=c, c_impermeable=c_imp, mu=tuple(bath_chemical_potentials(c, c_imp)))
 
 
@@ -277,17 +311,23 @@ def salt_bath(c_mM, cation="Na", anion="Cl"):
     return Bath({cation: c_mM, anion: c_mM})
 
 
-def ph_bath(pH, salt_mM, cation="Na", anion="Cl"):
+def ph_bath(pH, salt_mM, cation="Na", anion="Cl", hydroxide=False):
     """An electroneutral bath of a 1:1 salt (``salt_mM`` > 0) brought to ``pH`` with the
-    salt's acid (HCl for NaCl): c_H = 10^(−pH) mol/L, c_anion = salt + c_H. OH⁻ is not a
-    species of the model (water's ionic product is not implemented), so above pH ≈ 11 the
-    bath lacks the OH⁻ that a real one would carry (10^(pH−14) mol/L)."""
+    salt's acid or base (HCl or NaOH for NaCl): c_H = 10^(−pH) mol/L. With ``hydroxide``
+    the bath also carries OH⁻ at water's ionic product (c_OH = Kw / c_H; a model with "H"
+    and "OH" ties them), otherwise OH⁻ is left out (fine below pH ≈ 10, where it is
+    ≪ the salt). The counter-ions of the acid or base go to ``anion`` or ``cation``."""
     pH = _finite("pH of the bath", pH)
     if not 0.0 <= pH <= 14.0:
         raise ValueError(f"pH of the bath must be in [0, 14], got {pH!r}")
     salt = _finite("salt_mM (bath salt concentration, mM)", salt_mM, positive=True)
     h = 1000.0 * 10.0 ** (-pH)
-    return Bath({PROTON: h, cation: salt, anion: salt + h})
+    oh = KW_MM2 / h if hydroxide else 0.0
+    excess = h - oh                     # > 0: acid added (anions), < 0: base (cations)
+    solutes = {PROTON: h, cation: salt + max(-excess, 0.0), anion: salt + max(excess, 0.0)}
+    if hydroxide:
+        solutes[HYDROXIDE] = oh
+    return Bath(solutes)
 
 
 def nacl(D_Na=5e-10, D_Cl=5e-10):

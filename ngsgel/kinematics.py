@@ -11,6 +11,11 @@ for the homogeneous equilibrium solver, the stretches as a function of the free 
 - ``Confined1D``: Z mesh, F = diag(λf, λf, 1 + u'), paper Eq. 55.
 - ``Radial1D`` / ``Spherical1D``: R mesh of a radially symmetric long cylinder (plane strain,
   paper Eq. 41) or sphere, F = diag(1 + u', 1 + u/R, 1 or 1 + u/R), weights R or R².
+- ``LongCylinder1D`` / ``GeneralizedPlaneStrain``: the long cylinder's R mesh or any 2D
+  section with a free uniform axial stretch λz = 1 + w, w one global unknown (a NumberSpace
+  dof) whose equation is zero net axial force, ∫ P_zz = 0.
+
+Kinematics with ``global_stretch`` take (u, w) where the others take u.
 """
 import numpy as np
 
@@ -19,6 +24,7 @@ class Kinematics:
     name = ""
     mesh_dim = 3
     n_free = 3          # number of equal free stretches in a homogeneous state
+    global_stretch = False   # a free uniform axial stretch λz = 1 + w (w: one global unknown)
 
     def stretches(self, lam):
         """Principal stretches (λ1, λ2, λ3) of the homogeneous state with free stretch ``lam``."""
@@ -90,6 +96,21 @@ class PlaneStrain(Kinematics):
     def extra_stretch(self, u):
         from ngsolve import CF
         return CF(1.0)
+
+
+class GeneralizedPlaneStrain(PlaneStrain):
+    """A 2D section of a long body with a free uniform axial stretch: F = diag-block(I + Grad u,
+    1 + w), zero net axial force."""
+    name, n_free, global_stretch = "generalized_plane_strain", 3, True
+
+    def stretches(self, lam):
+        return (lam, lam, lam)
+
+    def F_block(self, arg):
+        return super().F_block(arg[0])
+
+    def extra_stretch(self, arg):
+        return 1.0 + arg[1]
 
 
 class Axisymmetric(Kinematics):
@@ -175,6 +196,23 @@ class Radial1D(_Radial1D):
         return (lam, lam, 1.0)
 
 
+class LongCylinder1D(_Radial1D):
+    """Long cylinder, radially symmetric, free uniform axial stretch: F = diag(1 + u',
+    1 + u/R, 1 + w), zero net axial force ∫ P_zz R dR = 0."""
+    name, n_free, n_hoop, global_stretch = "long_cylinder", 3, 1, True
+
+    def stretches(self, lam):
+        return (lam, lam, lam)
+
+    def invariants(self, arg):
+        u, w = arg
+        lr, lt, lz = self.F_block(u), self._hoop(u), 1.0 + w
+        return lr * lr + lt * lt + lz * lz, lr * lt * lz
+
+    def metric_inv(self, arg):
+        return super().metric_inv(arg[0])
+
+
 class Spherical1D(_Radial1D):
     """Sphere, radially symmetric: F = diag(1 + u', 1 + u/R, 1 + u/R)."""
     name, n_free, n_hoop = "spherical", 3, 2
@@ -184,7 +222,9 @@ class Spherical1D(_Radial1D):
 
 
 KINEMATICS = {"3d": Solid3D, "plane_strain": PlaneStrain, "axisymmetric": Axisymmetric,
-              "confined1d": Confined1D, "radial": Radial1D, "spherical": Spherical1D}
+              "confined1d": Confined1D, "radial": Radial1D, "spherical": Spherical1D,
+              "long_cylinder": LongCylinder1D,
+              "generalized_plane_strain": GeneralizedPlaneStrain}
 
 
 def make_kinematics(name, **kw):

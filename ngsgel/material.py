@@ -95,11 +95,25 @@ def _free_ions(J, mu, phi, model):
             for m, z in enumerate(model.z)]
 
 
+def tied_concentrations(J, mu, model, phi):
+    """Nominal amounts of the tied species (OH⁻: μ_OH = ln Kw − μ_H, water's ionic product),
+    J e^{ln K − μ_H − z φ}."""
+    return [J * op.exp(lnK - _mu_H(mu, model) - z * phi) for _, z, _, lnK in model.tied]
+
+
+def _all_ions(J, mu, phi, model):
+    """(z, C) of every solute, the tied ones included."""
+    pairs = list(zip(model.z, _free_ions(J, mu, phi, model)))
+    if model.tied:
+        pairs += list(zip((t[1] for t in model.tied), tied_concentrations(J, mu, model, phi)))
+    return pairs
+
+
 def charge_density(J, mu, phi, model):
     """∂Ŵ/∂φ = Σ_m z_m C_m + z_f (C_f + τα), nominal charge per dry volume (Eq. 35's
     electroneutrality sets it to 0); strictly decreasing in φ."""
     rho = fixed_charge(mu, phi, model)
-    for z, C in zip(model.z, _free_ions(J, mu, phi, model)):
+    for z, C in _all_ions(J, mu, phi, model):
         if z:
             rho = rho + z * C
     return rho
@@ -108,7 +122,7 @@ def charge_density(J, mu, phi, model):
 def _charge_slope(J, mu, phi, model):
     """∂ρ/∂φ = −Σ z_m² C_m − τ α(1 − α) < 0."""
     slope = 0.0 * J
-    for z, C in zip(model.z, _free_ions(J, mu, phi, model)):
+    for z, C in _all_ions(J, mu, phi, model):
         if z:
             slope = slope - z * z * C
     if model.tau > 0:
@@ -173,7 +187,7 @@ def ion_energy_hat(J, mu, model, phi=None):
         return w
     phi = _phi(J, mu, model, phi)
     w = model.z_f * model.C_f * phi
-    for C in _free_ions(J, mu, phi, model):
+    for _, C in _all_ions(J, mu, phi, model):
         w = w - C
     if model.tau > 0:
         w = w + dissociation_energy_hat(_mu_H(mu, model), phi, model)
@@ -215,13 +229,16 @@ def bound_protons(mu, phi, model):
 
 def nominal_concentrations(J, mu, model, phi=None):
     """C_k = −∂Ŵ/∂μ_k (Eqs. 14, 31c): C1 = J − 1 and C_m = J e^{μ_m} x^{z_m} (x = e^{−φ});
-    the proton's C_H counts the bound H as well (what its balance conserves)."""
+    the proton's C_H counts the bound H as well, less the OH⁻ tied to it (what its balance
+    conserves: H⁺ + bound H − OH⁻)."""
     if model.closed_form:
         return mobile_concentrations(J, mu, model)
     phi = _phi(J, mu, model, phi)
     C = mobile_concentrations(J, mu, model, phi)
     if model.tau > 0:
         C[1 + model.i_H] = C[1 + model.i_H] + bound_protons(mu, phi, model)
+    for C_t in (tied_concentrations(J, mu, model, phi) if model.tied else ()):
+        C[1 + model.i_H] = C[1 + model.i_H] - C_t
     return C
 
 
@@ -240,6 +257,8 @@ def osmotic_pressure(J, mu, model, phi=None):
     """Π from the solvent potential, Eq. 31b: μ1 = ln(1−1/J) + 1/J + χ/J² + Π − Σ_m c_m
     (free solutes: bound protons belong to the network)."""
     c = true_concentrations(J, mu, model, phi)[1:]
+    if model.tied:
+        c += [C / J for C in tied_concentrations(J, mu, model, _phi(J, mu, model, phi))]
     total = sum(c) if c else 0.0
     return mu[0] - op.log1p(-1.0 / J) - 1.0 / J - model.chi / J ** 2 + total
 
@@ -283,7 +302,24 @@ def _scalar_pairing(g, h):
     return g * h
 
 
-def mobility_form(grads, tests, C, metric_inv, model, cross_diffusion=None, pairing=None):
+def mobility_weights(J, C_mobile, model):
+    """The concentrations that weigh the mobilities of :func:`mobility_form`, by the model's
+    solvent mobility law (docs/theory.md §5b): "current" and "reference" C_k (the Eulerian
+    mobility c_k D_k, THEORY §5), "constant" with C1 replaced by J (a constant Eulerian
+    solvent mobility, j1 = −(D1/ΩkT) grad μ1 for a neutral gel; the ions keep c_m D_m)."""
+    if model.mobility_law == "constant":
+        return [J] + list(C_mobile[1:])
+    return C_mobile
+
+
+def mobility_metric(metric_inv, model):
+    """The tensor of the Lagrangian mobilities: Cg⁻¹ (an isotropic Eulerian mobility pulled
+    back, "current" and "constant"), or I ("reference": isotropic in the dry body)."""
+    return 1.0 if model.mobility_law == "reference" else metric_inv
+
+
+def mobility_form(grads, tests, C, metric_inv, model, cross_diffusion=None, pairing=None,
+                  C_tied=None):
     """B(Grad μ, Grad s) = −Σ_k J_k · Grad s_k, the bilinear form of the kinetics (Eqs. 21–24):
     with the solvent drag D = C1 Grad μ1 + Σ C_m Grad μ_m (docs/theory.md §5),
         B = D · Cg⁻¹ (Grad s1 + Σ (C_m/C1) Grad s_m) + Σ d_m C_m Grad μ_m · Cg⁻¹ Grad s_m,
@@ -294,9 +330,17 @@ def mobility_form(grads, tests, C, metric_inv, model, cross_diffusion=None, pair
     from it. Written through the drag so that it never subtracts large numbers (far cheaper
     than Σ_kl L_kl). ``grads``, ``tests``: gradients (numpy vectors or CFs), solvent first;
     ``metric_inv``: Cg⁻¹ on the directions the gradients live in (a scalar in 1D);
-    ``pairing(g, h)`` replaces g·Cg⁻¹h where the "gradients" are unit scalars."""
+    ``pairing(g, h)`` replaces g·Cg⁻¹h where the "gradients" are unit scalars; ``C_tied``:
+    the amounts of the tied species (:func:`tied_concentrations`), which move with −Grad μ_H."""
     cross = model.cross_diffusion if cross_diffusion is None else cross_diffusion
     pair = pairing or (lambda g, h: op.quad(g, metric_inv, h))
+    d = model.d
+    if C_tied:                  # OH⁻: Grad μ_OH = −Grad μ_H, and so for the tests
+        h = 1 + model.i_H
+        grads = list(grads) + [-1.0 * grads[h]] * len(C_tied)
+        tests = list(tests) + [-1.0 * tests[h]] * len(C_tied)
+        C = list(C) + list(C_tied)
+        d = d + tuple(t[2] for t in model.tied)
     n = len(C)
     if cross:
         drag = C[0] * grads[0]
@@ -309,14 +353,15 @@ def mobility_form(grads, tests, C, metric_inv, model, cross_diffusion=None, pair
     else:
         total = C[0] * pair(grads[0], tests[0])
     for m in range(1, n):
-        total = total + model.d[m - 1] * C[m] * pair(grads[m], tests[m])
+        total = total + d[m - 1] * C[m] * pair(grads[m], tests[m])
     return total
 
 
-def dissipation_potential(grads, C, metric_inv, model, cross_diffusion=None):
+def dissipation_potential(grads, C, metric_inv, model, cross_diffusion=None, C_tied=None):
     """Φ(Grad μ) = ½ B(Grad μ, Grad μ) (docs/theory.md §5, from Eqs. 24a–b):
     1/(2C1)|C1 Grad μ1 + Σ C_m Grad μ_m|² + Σ (d_m C_m/2)|Grad μ_m|², norms in Cg⁻¹."""
-    return 0.5 * mobility_form(grads, grads, C, metric_inv, model, cross_diffusion)
+    return 0.5 * mobility_form(grads, grads, C, metric_inv, model, cross_diffusion,
+                               C_tied=C_tied)
 
 
 def nominal_fluxes(grads, C, metric_inv, model, cross_diffusion=None):

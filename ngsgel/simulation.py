@@ -226,7 +226,9 @@ class Simulation:
         out = {"u": st["u"], "J": st["J"], "phi": st["phi"], "Pi": st["Pi"]}
         for n, m, C, c in zip(names, st["mu"], st["C"], st["c"]):
             out.update({f"mu_{n}": m, f"C_{n}": C, f"c_{n}": c})
-        for extra in ("alpha", "pH"):          # weak fixed groups only
+        for (n, *_), C in zip(self.model.tied, st["C_tied"] or ()):
+            out[f"c_{n}"] = C / st["J"]
+        for extra in ("alpha", "pH"):          # weak fixed groups and protons only
             if extra in st:
                 out[extra] = st[extra]
         return out
@@ -282,6 +284,9 @@ class Simulation:
         for n, q, b, b0 in zip(names, self._inflow["cum"], B, self._inflow["B0"]):
             vals[f"inflow_{n}"] = q + b - b0
         vals["grand_potential"] = d["grand_potential"]
+        if self.forms.kin.global_stretch:          # long bodies: the free axial stretch
+            vals["lambda_z"] = self.forms.lambda_z()
+            vals["axial_force"] = self.forms.axial_force()
         return vals
 
     def _record(self, t, info):

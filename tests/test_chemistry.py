@@ -34,6 +34,12 @@ def acid_model():
                          g.Species("Cl", -1, 0.1 * D1)))
 
 
+def hydroxide_model():
+    gel = g.Gel(N_Omega=0.01, chi=0.3, ionizable_mM=500.0, pKa=4.5, z_f=-1, D1=D1)
+    return g.Model(gel, (g.Species("H", 1, D1), g.Species("Na", 1, 0.1 * D1),
+                         g.Species("Cl", -1, 0.1 * D1), g.Species("OH", -1, 0.5 * D1)))
+
+
 def calcium_model():
     gel = g.Gel(N_Omega=0.01, chi=0.3, C_f_mM=300.0, z_f=-1, D1=D1)
     return g.Model(gel, (g.Species("Na", 1, 0.1 * D1), g.Species("Ca", 2, 0.05 * D1),
@@ -41,6 +47,9 @@ def calcium_model():
 
 
 CASES = {
+    # OH⁻ tied to H⁺ (water's ionic product): the H balance conserves H⁺ + bound H − OH⁻
+    "oh": (hydroxide_model, g.ph_bath(12.0, 10.0, hydroxide=True),
+           g.ph_bath(4.0, 10.0, hydroxide=True), 1e5),
     "ph": (acid_model, g.ph_bath(3.0, 100.0), g.ph_bath(7.0, 100.0), 1e6),
     "ca": (calcium_model, g.Bath({"Na": 10.0, "Ca": 1e-3, "Cl": 10.002}),
            g.Bath({"Na": 10.0, "Ca": 5.0, "Cl": 20.0}), 1e5),
@@ -65,8 +74,8 @@ def simulate(case, geometry, model=None):
     return sim, eq
 
 
-@pytest.mark.parametrize("geometry", ["1d", "2d"])
-@pytest.mark.parametrize("case", ["ph", "ca"])
+@pytest.mark.parametrize("case, geometry", [("ph", "1d"), ("ph", "2d"), ("ca", "1d"),
+                                            ("ca", "2d"), ("oh", "1d")])
 def test_conservation_dissipation_and_limit(case, geometry):
     sim, eq = simulate(case, geometry)
     assert sim.forms.has_phi
@@ -91,6 +100,8 @@ def test_conservation_dissipation_and_limit(case, geometry):
     J0 = sim.rows[0]["volume"] / dry
     if case == "ph":            # dissociation at pH 7 swells the polyacid
         assert J_end > J0 * 1.02
+    elif case == "oh":          # protonation at pH 4 shrinks it
+        assert J_end < J0 * 0.95
     else:                       # Ca²⁺ replaces two Na⁺: fewer counter-ions, the gel shrinks
         assert J_end < J0 * 0.97
 
@@ -156,7 +167,8 @@ def test_ph_scene_outputs(tmp_path):
     assert s["status"] == "finished"
     model = scene.model(p)
     for key, pH in (("low", p["pH_low"]), ("high", p["pH_high"])):
-        eq = solve_equilibrium(model, g.ph_bath(pH, p["salt_mM"]), "plane_strain")
+        eq = solve_equilibrium(model, g.ph_bath(pH, p["salt_mM"], hydroxide=True),
+                               "plane_strain")
         assert s[f"equilibrium_{key}"]["J"] == pytest.approx(eq.J, rel=1e-12)
         # inside the gel pH is lower than the bath's by the Donnan potential (φ < 0)
         assert s[f"equilibrium_{key}"]["pH_inside"] < pH
@@ -180,3 +192,6 @@ def test_ph_scene_outputs(tmp_path):
     assert np.max(np.abs(data["pH"] - eq_low["pH_inside"])) < 1e-6
     assert np.max(np.abs(data["alpha"] - eq_low["alpha"])) < 1e-6
     assert np.max(np.abs(data["phi"] - eq_low["phi"])) < 1e-6
+    # OH⁻ is tied to H⁺ by water's ionic product at every point, inside the gel too
+    kw = scene.model(q).scales.conc_from_mM(1e-4) ** 2
+    assert np.max(np.abs(data["c_H"] * data["c_OH"] / kw - 1.0)) < 1e-9

@@ -45,7 +45,7 @@ import ngsgel as g
 
 PREC = 50                                   # decimal digits of the reference
 AVOGADRO = Decimal("6.02214076e23")         # exact (SI 2019)
-VALENCE = {"H": 1, "Na": 1, "Ca": 2, "Mg": 2, "Cl": -1, "SO4": -2}
+VALENCE = {"H": 1, "Na": 1, "Ca": 2, "Mg": 2, "Cl": -1, "SO4": -2, "OH": -1}
 RTOL_J = 1e-8
 TOL_PHI = 1e-8
 D_ION = 1e-9                                # diffusivities do not enter the equilibrium
@@ -323,6 +323,44 @@ def test_weak_base(pH, salt):
 def test_weak_and_strong_groups():
     """Strong and weak acid groups together (C_f 100 mM + τ 500 mM, pH 5, 10 mM)."""
     check(weak_case(5.0, 10.0, C_f_mM=100.0), (5.0, 10.0), label="strong + weak acid")
+
+
+# ------------------------------------------------------------------------------ 3b. OH⁻
+def ph_bath_oh_mM(pH, salt):
+    """``g.ph_bath(..., hydroxide=True)``'s recipe in Decimal: H = 10^(−pH) M, OH = Kw/H with
+    Kw = 1e-14 M² = 1e-8 mM², NaCl brought there with HCl or NaOH."""
+    with localcontext() as ctx:
+        ctx.prec = PREC
+        h = 1000 * Decimal(10) ** (-D(pH))
+        oh = Decimal("1e-8") / h
+        excess = h - oh
+        return {"H": h, "Na": D(salt) + max(-excess, 0), "Cl": D(salt) + max(excess, 0),
+                "OH": oh}
+
+
+@pytest.mark.parametrize("pH", (2.0, 7.0, 10.0, 11.0, 12.0, 13.0))
+def test_weak_acid_with_hydroxide(pH):
+    """OH⁻ tied to H⁺ by water's ionic product in ngsgel (not a field); in the reference an
+    ordinary ion of the bath's concentration: at equilibrium both say c_OH = c̄_OH e^{φ}."""
+    case = _case(dict(WEAK, z_f=-1, pKa=ACID_PKA), ph_bath_oh_mM(pH, 10.0))
+    ref = only_root(case)
+    species = [g.Species(n, VALENCE[n], D_ION) for n in ("H", "Na", "Cl", "OH")]
+    model = g.Model(g.Gel(**dict(case[0])), species)
+    assert model.names == ("H", "Na", "Cl") and model.tied
+    bath = g.ph_bath(pH, 10.0, hydroxide=True)
+    for n, v in case[2]:
+        assert bath.solutes[n] == pytest.approx(float(v), rel=1e-14), n
+    eq = g.solve_equilibrium(model, bath, "3d")
+    dJ = rel(eq.J, ref["J"])
+    MAX_DJ.append((dJ, abs(eq.phi - float(ref["phi"])), f"weak acid + OH, pH {pH:g}"))
+    assert dJ <= RTOL_J
+    assert abs(eq.phi - float(ref["phi"])) <= TOL_PHI
+    for name, c in zip(eq.names[1:], eq.c[1:]):
+        assert rel(c, ref["c"][name]) <= 2 * RTOL_J, name
+    # without OH⁻ the pH 12 and 13 baths lack 10 and 100 mM of it: a different gel
+    if pH >= 12:
+        without = ngsgel_solution(weak_case(pH, 10.0), (pH, 10.0))[1]
+        assert abs(without.J / eq.J - 1) > 0.05
 
 
 # ------------------------------------------------------------------------------ 4. trends

@@ -112,6 +112,44 @@ def test_own_geometry(tmp_path):
     assert (out / "vtk" / "hollow_sphere.pvd").exists()
 
 
+def test_calcium_exchange(tmp_path):
+    """Divalent counter-ions (φ as a field): 5 mM CaCl2 halves a polyanion bead swollen in
+    10 mM NaCl; every species is conserved, the end state is the equilibrium's, and the
+    Donnan enrichment of Ca²⁺ is the square of Na⁺'s."""
+    out = tmp_path / "out"
+    res = run_example("calcium_exchange", out)
+    with open(out / "checks.json") as f:
+        assert json.load(f) == res
+    for name, defect in res["conservation_max_rel"].items():
+        assert defect < 1e-8, name
+    for name, defect in res["equilibrium_rel"].items():
+        assert defect < 1e-6, name
+    assert res["J_initial"] == pytest.approx(res["J_equilibrium_Na"], rel=1e-10)
+    assert res["J_final"] < 0.55 * res["J_initial"]
+    assert res["enrichment_Ca"] == pytest.approx(res["enrichment_Na"] ** 2, rel=1e-10)
+    import csv
+    with open(out / "series.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert float(rows[-1]["volume"]) == pytest.approx(
+        res["J_final"] * float(rows[0]["volume"]) / res["J_initial"], rel=1e-9)
+
+
+def test_neutral_gel(tmp_path):
+    """A neutral rod (no species) with a free axial stretch, three mobility laws: each starts
+    at μ̄1 = −0.01 kT's free swelling and ends at pure solvent's, zero axial force throughout,
+    and "reference" > "constant" > "current" while it swells."""
+    out = tmp_path / "out"
+    res = run_example("neutral_gel", out)
+    with open(out / "checks.json") as f:
+        assert json.load(f) == res
+    for law, r in res.items():
+        assert r["a_final"] == pytest.approx(r["free_stretch"], rel=1e-8), law
+        assert r["lambda_z_final"] == pytest.approx(r["free_stretch"], rel=1e-8), law
+        assert r["max_abs_axial_force"] < 1e-11, law
+        assert (out / law / "series.csv").exists()
+    assert res["reference"]["a_t10"] > res["constant"]["a_t10"] > res["current"]["a_t10"]
+
+
 # ---- webgui snapshots ---------------------------------------------------------------------
 def test_snapshots_observer(tmp_path):
     """Snapshots land on their times (t = 0 included), copy the state exactly, and a run

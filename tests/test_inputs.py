@@ -141,8 +141,25 @@ def test_weak_groups_need_pKa_and_proton():
     gel = Gel(N_Omega=0.01, chi=0.3, ionizable_mM=100.0, pKa=4.0)
     with pytest.raises(ValueError, match=r"the species need a 'H'"):
         Model(gel, (Species("Na", 1, 1e-9), Species("Cl", -1, 1e-9)))
-    with pytest.raises(ValueError, match=r"species 'OH' next to 'H' needs water's ionic product"):
-        Model(gel, (Species("H", 1, 1e-9), Species("OH", -1, 1e-9), Species("Na", 1, 1e-9)))
+
+
+def test_hydroxide_tied_to_proton():
+    """OH⁻ next to H⁺ is tied by water's ionic product: not a field; its bath must obey Kw."""
+    gel = Gel(N_Omega=0.01, chi=0.3, ionizable_mM=100.0, pKa=4.0)
+    m = Model(gel, (Species("H", 1, 1e-9), Species("OH", -1, 1e-9), Species("Na", 1, 1e-9),
+                    Species("Cl", -1, 1e-9)))
+    assert m.names == ("H", "Na", "Cl") and [t[0] for t in m.tied] == ["OH"]
+    assert not m.closed_form
+    with pytest.raises(ValueError, match=r"bath concentration of 'OH' must be > 0 mM, got none"):
+        m.bath_state(g.ph_bath(7.0, 10.0))
+    with pytest.raises(ValueError, match=r"bath has c_H c_OH = 2e-08 mM\^2; water's ionic "
+                                         r"product Kw = 1e-08 mM\^2"):
+        m.bath_state(Bath({"H": 1e-4, "OH": 2e-4, "Na": 10.0001, "Cl": 10.0}))
+    b = g.ph_bath(12.0, 10.0, hydroxide=True)
+    assert b.solutes["OH"] == pytest.approx(10.0) and b.solutes["Na"] == pytest.approx(20.0 - 1e-9)
+    st = m.bath_state(b)
+    # μ̄1 counts the tied OH⁻ with every other solute (van 't Hoff)
+    assert st.mu[0] == pytest.approx(-m.scales.conc_from_mM(sum(b.solutes.values())), rel=1e-12)
 
 
 def test_one_sign_of_charge_refused():

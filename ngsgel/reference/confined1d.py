@@ -126,6 +126,15 @@ def apply_charge_row(model, M, G, row, offset=0):
 # ----------------------------------------------------------------------------------------
 # generic DAE integrator:  d/dt M(x) + G(x) = 0   (BDF2, Newton, coloured complex-step Jacobian)
 # ----------------------------------------------------------------------------------------
+def require_paper_model(model):
+    """The finite-volume references implement THEORY's model as the paper has it: monovalent
+    ions and strong groups (φ in closed form) and the "current" mobility law."""
+    if not model.closed_form or model.mobility_law != "current":
+        raise ValueError("the finite-volume reference solvers need monovalent ions, strong "
+                         "fixed groups and mobility_law='current' (got closed_form = "
+                         f"{model.closed_form}, mobility_law = {model.mobility_law!r})")
+
+
 class BandedProblem:
     """Interface of a semi-discrete problem  d/dt M(x) + G(x) = 0  for :func:`integrate`.
 
@@ -428,6 +437,7 @@ class Confined1DProblem(BandedProblem):
     bandwidth = 1
 
     def __init__(self, model, bath1_state, J_boundary, lambda_f, nodes):
+        require_paper_model(model)
         self.model = model
         self.ns = 1 + model.n_solutes
         self.nb = self.ns + 1

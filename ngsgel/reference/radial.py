@@ -43,7 +43,7 @@ import numpy as np
 from .. import material
 from ..equilibrium import solve_equilibrium
 from .confined1d import (BandedProblem, Stats, apply_charge_row, charge_row, graded_nodes,
-                         integrate)
+                         integrate, require_paper_model)
 
 
 class RadialProblem(BandedProblem):
@@ -54,6 +54,7 @@ class RadialProblem(BandedProblem):
     bandwidth = 2
 
     def __init__(self, model, bath1_state, nodes):
+        require_paper_model(model)
         self.model = model
         self.ns = 1 + model.n_solutes
         self.nb = self.ns + 1

@@ -2,7 +2,7 @@
 from importlib import import_module
 
 _MODULES = {"constrained": "constrained", "axon": "axon", "cylinder": "cylinder",
-            "beam": "beam", "ph": "ph"}
+            "beam": "beam", "ph": "ph", "swelling": "swelling"}
 
 
 def get(name):

@@ -17,7 +17,8 @@ import os
 
 import numpy as np
 
-from ..inputs import Model, table1_gel, nacl, salt_bath, TABLE1_D1, TABLE1_PREPARED_J as J_PREPARED
+from ..inputs import (Model, table1_gel, nacl, salt_bath, MOBILITY_LAWS, TABLE1_D1,
+                      TABLE1_PREPARED_J as J_PREPARED)
 from ..protocol import Protocol
 from ..simulation import Simulation
 from ..equilibrium import solve_equilibrium, write_fig5
@@ -91,6 +92,9 @@ class Cylinder(Scene):
         "D1": Setting(TABLE1_D1, "m^2/s", "solvent diffusivity", low=1e-15, high=1.0),
         "D_ion": Setting(5e-10, "m^2/s", "Na+ and Cl- diffusivity", low=1e-15, high=1.0),
         "cross_diffusion": Setting(True, "", "Maxwell-Stefan solvent-ion drag"),
+        "mobility_law": Setting("current", "", "solvent mobility law (docs/theory.md §5b; "
+                                "benchmarks/cylinder.md: how far each is from equilibrium)",
+                                choices=MOBILITY_LAWS),
         # gel constants: Table 1 by default (settable, e.g. from `ngsgel fit equilibrium`)
         "N_Omega": Setting(TABLE1.N_Omega, "", "chain density x Omega", low=1e-12, high=10.0),
         "chi": Setting(TABLE1.chi, "", "Flory-Huggins parameter", low=-10.0, high=10.0),
@@ -138,7 +142,7 @@ class Cylinder(Scene):
         gel = dataclasses.replace(TABLE1, D1=p["D1"], N_Omega=p["N_Omega"], chi=p["chi"],
                                   C_f_mM=p["C_f_mM"])
         return Model(gel, nacl(p["D_ion"], p["D_ion"]), L0=1e-3,
-                     cross_diffusion=p["cross_diffusion"])
+                     cross_diffusion=p["cross_diffusion"], mobility_law=p["mobility_law"])
 
     @staticmethod
     def dry_size(p):

@@ -47,6 +47,9 @@ class PH(Scene):
         "D_H": Setting(9.3e-9, "m^2/s", "H+ diffusivity", low=1e-15, high=1e-3),
         "D_Na": Setting(1.33e-9, "m^2/s", "Na+ diffusivity", low=1e-15, high=1e-3),
         "D_Cl": Setting(2.03e-9, "m^2/s", "Cl- diffusivity", low=1e-15, high=1e-3),
+        "hydroxide": Setting(True, "", "OH- as a species, tied to H+ by water's ionic product "
+                             "(in the baths and the gel)"),
+        "D_OH": Setting(5.27e-9, "m^2/s", "OH- diffusivity", low=1e-15, high=1e-3),
         "maxh": Setting(0.03, "R0", "mesh size (model 2d)", low=1e-3, high=1.0),
         "boundary_maxh": Setting(0.03, "R0", "mesh size along the permeable arc (model 2d)",
                                  low=1e-4, high=1.0),
@@ -72,13 +75,20 @@ class PH(Scene):
                   ionizable_mM=p["ionizable_mM"], pKa=p["pKa"])
         species = (Species("H", +1, p["D_H"]), Species("Na", +1, p["D_Na"]),
                    Species("Cl", -1, p["D_Cl"]))
+        if p["hydroxide"]:
+            species += (Species("OH", -1, p["D_OH"]),)
         return Model(gel, species, L0=1e-3 * p["radius_mm"])
+
+    @staticmethod
+    def bath(p, pH):
+        """The bath at ``pH``: NaCl of salt_mM brought there with HCl or NaOH."""
+        return ph_bath(pH, p["salt_mM"], hydroxide=p["hydroxide"])
 
     def simulate(self, p, out=None, vtk=False, quiet=True, control=None, summary=True):
         from .. import geometries as geo
         model = self.model(p)
         sc = model.scales
-        low, high = ph_bath(p["pH_low"], p["salt_mM"]), ph_bath(p["pH_high"], p["salt_mM"])
+        low, high = self.bath(p, p["pH_low"]), self.bath(p, p["pH_high"])
         t1 = sc.time_from_h(p["hours_high"])
         prot = Protocol(low, [(0.0, high), (t1, low)])
         if p["model"] == "2d":
@@ -107,10 +117,9 @@ class PH(Scene):
         sim.run(t_end, control=control)
         return sim
 
-    @staticmethod
-    def equilibrium(model, pH, salt_mM):
+    def equilibrium(self, model, p, pH):
         """The homogeneous equilibrium (plane strain) and its α at ``pH``."""
-        eq = solve_equilibrium(model, ph_bath(pH, salt_mM), "plane_strain")
+        eq = solve_equilibrium(model, self.bath(p, pH), "plane_strain")
         alpha = float(dissociation_degree(eq.mu[1 + model.i_H], eq.phi, model))
         return eq, alpha
 
@@ -126,7 +135,7 @@ class PH(Scene):
             summary["settings"] = p
             for key, pH, i in (("low", p["pH_low"], -1),
                                ("high", p["pH_high"], int(np.searchsorted(t, t1)))):
-                eq, alpha = self.equilibrium(model, pH, p["salt_mM"])
+                eq, alpha = self.equilibrium(model, p, pH)
                 summary[f"equilibrium_{key}"] = {
                     "pH": pH, "J": eq.J, "stretch": eq.free_stretch, "phi": eq.phi,
                     "alpha": alpha,

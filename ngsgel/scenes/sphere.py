@@ -22,7 +22,7 @@ class Sphere(Scene):
     settings = {
         **{k: CYLINDER.settings[k] for k in (
             "N_Omega", "chi", "C_f_mM", "cycles", "c_low", "c_high", "hours_high",
-            "hours_low", "diameter_mm", "D1", "D_ion", "cross_diffusion")},
+            "hours_low", "diameter_mm", "D1", "D_ion", "cross_diffusion", "mobility_law")},
         "prepared_J": Setting(TABLE1_PREPARED_J, "", "as-prepared J w.r.t. dry", low=1.0,
                               high=1e6),
         "cells": Setting(20, "", "cells of the radial mesh", low=2, high=2000),

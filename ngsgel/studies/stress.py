@@ -43,8 +43,20 @@ CYL_CASES = [dict(), dict(c_low=50.0, c_high=500.0), dict(c_low=1.0, c_high=10.0
 # 3D points: the confined column as hexahedra (the 1D nodes extruded, roller side walls),
 # the base case and the two hardest 1D corners
 CASES_3D = [dict(), CORNERS[0], CORNERS[6]]
+# the paper's whole chemistry (issue 21) on the same 1D confined column: weak acid and base
+# groups across pH jumps (with OH⁻ tied to H⁺), divalent and trivalent ions
+CHEM_CASES = {
+    "pH 3->7": dict(groups="acid", before=(3.0, 100.0), after=(7.0, 100.0)),
+    "pH 7->3": dict(groups="acid", before=(7.0, 100.0), after=(3.0, 100.0)),
+    "pH 2->12 OH": dict(groups="acid", before=(2.0, 10.0), after=(12.0, 10.0), oh=True),
+    "pH 12->2 OH": dict(groups="acid", before=(12.0, 10.0), after=(2.0, 10.0), oh=True),
+    "base pH 9->5": dict(groups="base", before=(9.0, 100.0), after=(5.0, 100.0), oh=True),
+    "Ca 0->5 mM": dict(ions="Ca"),
+    "Na2SO4 10->100": dict(ions="SO4"),
+    "La 0->1 mM": dict(ions="La"),
+}
 QUICK = ["base", "c_ion=1", "d=0.0001", "ratio=10", "chi=0.6", "N_Omega=0.1", "dt0=1",
-         "corner 1", "3d base", "cylinder base"]
+         "corner 1", "3d base", "cylinder base", "chem Ca 0->5 mM"]
 COLUMNS = ["case", "scene", "factor", "value", "outcome", "message", "t_reached", "steps",
            "rejected_error", "rejected_newton", "newton_iterations", "conservation",
            "dissipation", "eq_volume", "eq_mu", "J_eq", "nonfinite", "wall_s"]
@@ -64,6 +76,7 @@ def design(quick=False):
              "ratio 10x default mesh"]
     cases += [(f"cylinder {n}", "cylinder", "cylinder", n,
                c) for n, c in zip(names, CYL_CASES)]
+    cases += [(f"chem {n}", "chemistry", "chemistry", n, c) for n, c in CHEM_CASES.items()]
     if quick:
         cases = [c for c in cases if c[0] in QUICK]
     return cases
@@ -91,27 +104,71 @@ def _confined(case, cap, dim=1):
     ``dim`` 3: the scene's structured column (0.25 × 0.25 × 1, one cell across, the 1D nodes
     along Z, roller side walls)."""
     from ..inputs import salt_bath
+    q = dict(BASE, **case)
+    return _column_run(_confined_model(q), salt_bath(q["c_ion"]),
+                       salt_bath(q["ratio"] * q["c_ion"]), q["d"], q["dt0"], cap,
+                       {"model": "1d" if dim == 1 else "3d", "mesh3d": "structured",
+                        "width": 0.25, "n_lateral": 1})
+
+
+def _column_run(model, before, after, d, dt0, cap, scene_settings=None):
+    """A bath change on the constrained scene's column (λf = 2, its fast mesh), to
+    :func:`stationary` after an ion diffusion time 1/d; the target: the final equilibrium."""
     from ..kinematics import Confined1D
     from ..protocol import Protocol
     from ..simulation import Simulation
     from ..equilibrium import solve_equilibrium
     from ..scenes.constrained import SCENE
-    q = dict(BASE, **case)
-    model = _confined_model(q)
-    before, after = salt_bath(q["c_ion"]), salt_bath(q["ratio"] * q["c_ion"])
-    p = SCENE.resolve("fast", {"lambda_f": 2.0, "model": "1d" if dim == 1 else "3d",
-                               "mesh3d": "structured", "width": 0.25, "n_lateral": 1})
+    p = SCENE.resolve("fast", {"lambda_f": 2.0, **(scene_settings or {})})
     kin = Confined1D(p["lambda_f"])
     eq0, eq1 = solve_equilibrium(model, before, kin), solve_equilibrium(model, after, kin)
     u_inf = eq1.stretches[2] - eq0.stretches[2]
     atol_u = 3e-4 * abs(u_inf) if abs(u_inf) > 1e-12 else 1e-5
     mesh, fem_kin, bcs, _, _ = SCENE.mesh(p)
     sim = Simulation(mesh, model, fem_kin, bcs, Protocol.step(before, after), rtol=1e-6,
-                     atol_u=atol_u, atol_mu=1e-2, dt0=q["dt0"], newton_tol=1e-9,
+                     atol_u=atol_u, atol_mu=1e-2, dt0=dt0, newton_tol=1e-9,
                      equilibrium=kin, name="stress")
-    sim.run(1e8, stop_when=lambda s: s.t > max(1.0, 1.0 / q["d"]) and stationary(s),
+    sim.run(1e8, stop_when=lambda s: s.t > max(1.0, 1.0 / d) and stationary(s),
             control=_control(cap))
     return sim, [(sim.t, eq1)]
+
+
+def _chemistry_problem(case):
+    """(model, bath before, bath after, d) of a chemistry case: the Table 1 gel's network
+    (NΩ, χ) with weak groups (τ = 500 mM, pKa 4.5 acid or 9 base) and H⁺, or strong groups
+    with Ca²⁺, SO₄²⁻ or La³⁺; ions of d = 1e-2 (H⁺ 0.2, OH⁻ 0.1)."""
+    from ..inputs import Gel, Species, Model, Bath, ph_bath, table1_gel, TABLE1_D1
+    D1, d = TABLE1_D1, 1e-2
+    net = table1_gel()
+    if "groups" in case:
+        acid = case["groups"] == "acid"
+        gel = Gel(N_Omega=net.N_Omega, chi=net.chi, z_f=-1 if acid else +1, D1=D1,
+                  ionizable_mM=500.0, pKa=4.5 if acid else 9.0)
+        species = [Species("H", 1, 0.2 * D1), Species("Na", 1, d * D1),
+                   Species("Cl", -1, d * D1)]
+        oh = case.get("oh", False)
+        if oh:
+            species.append(Species("OH", -1, 0.1 * D1))
+        baths = [ph_bath(*case[k], hydroxide=oh) for k in ("before", "after")]
+        return Model(gel, species), baths[0], baths[1], d
+    ion = case["ions"]
+    if ion == "SO4":            # the Table 1 gel (positive) in Na2SO4
+        species = [Species("Na", 1, d * D1), Species("SO4", -2, d * D1)]
+        return (Model(table1_gel(), species), Bath({"Na": 20.0, "SO4": 10.0}),
+                Bath({"Na": 200.0, "SO4": 100.0}), d)
+    z = {"Ca": 2, "La": 3}[ion]
+    c = {"Ca": 5.0, "La": 1.0}[ion]
+    gel = Gel(N_Omega=net.N_Omega, chi=net.chi, C_f_mM=net.C_f_mM, z_f=-1, D1=D1)
+    species = [Species("Na", 1, d * D1), Species(ion, z, d * D1), Species("Cl", -1, d * D1)]
+    trace = 1e-4
+    return (Model(gel, species), Bath({"Na": 50.0, ion: trace, "Cl": 50.0 + z * trace}),
+            Bath({"Na": 50.0, ion: c, "Cl": 50.0 + z * c}), d)
+
+
+def _chemistry(case, cap):
+    """A chemistry case on the column of :func:`_confined`."""
+    model, before, after, d = _chemistry_problem(case)
+    return _column_run(model, before, after, d, 1e-8, cap)
 
 
 def stationary(sim):
@@ -221,7 +278,8 @@ def run_case(case, cap=60.0):
         if scene == "constrained3d":
             sim, targets = _confined(overrides, cap, dim=3)
         else:
-            runner = _confined if scene == "constrained" else _cylinder
+            runner = {"constrained": _confined, "cylinder": _cylinder,
+                      "chemistry": _chemistry}[scene]
             sim, targets = runner(overrides, cap)
         outcome = "finished"
     except SimulationInterrupted as err:
@@ -244,7 +302,7 @@ def _run_case(args):
 def stress(out=None, quick=False, workers=1, cap=60.0, cap_cylinder=240.0, quiet=True):
     """Run the design; write stress.csv, stress.png and stress_summary.json into ``out``."""
     cases = design(quick)
-    jobs = [(c, cap if c[1] == "constrained" else cap_cylinder) for c in cases]
+    jobs = [(c, cap if c[1] in ("constrained", "chemistry") else cap_cylinder) for c in cases]
     from ..parallel import is_root, map_runs, mpi_comm
     t0 = time.perf_counter()
     if workers > 1 or mpi_comm() is not None:        # processes, or the MPI ranks

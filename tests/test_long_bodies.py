@@ -1,0 +1,184 @@
+"""Issue 22: a free axial stretch (long_cylinder, generalized_plane_strain), the solvent
+mobility laws, and the swelling scene (film, long cylinder, sphere) of a neutral gel.
+
+- long cylinder: λz is one global unknown; at equilibrium it is the free-swelling stretch
+  (1e-10), and the net axial force (its residual row) vanishes at every step;
+- a 2D section in generalized plane strain follows the 1D long cylinder;
+- every mobility law conserves the solvent, never raises the grand potential and ends at the
+  equilibrium; "reference" (C I) swells faster than "current" (C Cg⁻¹), "constant" (J Cg⁻¹)
+  faster than "current" too, by about J/(J − 1);
+- the swelling scene's files read back.
+``pytest -s`` prints the numbers.
+"""
+import csv
+import json
+
+import numpy as np
+import pytest
+
+import ngsgel as g
+from ngsgel.equilibrium import solve_equilibrium
+from ngsgel.geometries import interval, quarter_disk
+from ngsgel.protocol import Protocol
+from ngsgel.scenes import get
+from ngsgel.simulation import Simulation
+
+HONG = dict(N_Omega=1e-3, chi=0.4)          # Hong et al. 2008's neutral gel
+
+
+def neutral(law="current", N_Omega=1e-3):
+    return g.Model(g.Gel(N_Omega=N_Omega, chi=0.4, D1=1e-9), (), mobility_law=law)
+
+
+def baths(model, mu_before=-0.01):
+    return g.Bath({}, {"IS": model.scales.conc_to_mM(-mu_before)}), g.Bath({})
+
+
+def long_cylinder(model, t_end, cells=60, **kw):
+    mesh = interval(1.0, cells, 50.0)
+    edge = mesh(1.0)
+    sim = Simulation(mesh, model, "long_cylinder", {"bottom": "fix", "top": "permeable"},
+                     Protocol.step(*baths(model)), dt0=1e-6,
+                     probes={"a": lambda s: 1.0 + s.u(edge)}, **kw)
+    sim.run(t_end, land_at=[0.1, 1.0, 10.0])
+    return sim
+
+
+def test_long_cylinder_axial_stretch_and_force():
+    model = neutral()
+    sim = long_cylinder(model, 1e7, rtol=1e-5, newton_tol=1e-12)
+    eq0, eq1 = (solve_equilibrium(model, b, "long_cylinder") for b in baths(model))
+    lz = sim.series("lambda_z")
+    N = sim.series("axial_force")
+    # the scale of the axial force's terms: ∫ NΩ λz R dR
+    scale = model.N_Omega * lz.max() * 0.5
+    print(f"\nlong cylinder: λz {lz[0]:.10f} -> {lz[-1]:.12f} (free swelling "
+          f"{eq1.free_stretch:.12f}), max |axial force| / scale {np.abs(N).max() / scale:.2e}")
+    assert lz[0] == pytest.approx(eq0.free_stretch, rel=1e-12)
+    assert eq1.stretches == pytest.approx((eq1.free_stretch,) * 3, rel=1e-14)
+    assert abs(lz[-1] - eq1.free_stretch) < 1e-10
+    assert abs(sim.series("a")[-1] - eq1.free_stretch) < 1e-10
+    assert np.abs(N).max() < 1e-10 * scale
+    # the swollen shell pulls the core along: λz leads the radius while the gel swells
+    i = int(np.argmin(np.abs(sim.series("t") - 1.0)))
+    assert lz[i] > sim.series("a")[i]
+
+
+def test_generalized_plane_strain_section_follows_the_1d_long_cylinder():
+    """The quarter disk in generalized plane strain against the 1D long cylinder (NΩ = 0.01,
+    where the section stays axisymmetric): a and λz to 2e-4 on this mesh (1.1e-4 at 9.7k
+    dofs; with the softer Hong gel the 2D section drifts from axisymmetry by ~1e-4 and the
+    difference is 3e-4)."""
+    model = neutral(N_Omega=1e-2)
+    ref = long_cylinder(model, 10.0, cells=200, rtol=1e-5)
+    mesh = quarter_disk(1.0, maxh=0.15, boundary_maxh=0.05,
+                        boundary_layer=[0.002 * 1.6 ** k for k in range(10)])
+    edge = mesh(1.0, 0.0)
+    sim = Simulation(mesh, model, "generalized_plane_strain",
+                     {"outer": "permeable", "xsym": "fix_y", "ysym": "fix_x"},
+                     Protocol.step(*baths(model)), dt0=1e-6, rtol=1e-5, jacobian="reuse",
+                     probes={"a": lambda s: 1.0 + s.u(edge)[0]})
+    sim.run(10.0, land_at=[0.1, 1.0, 10.0])
+    worst = 0.0
+    for t in (0.1, 1.0, 10.0):
+        i, j = (int(np.argmin(np.abs(s.series("t") - t))) for s in (sim, ref))
+        for col in ("a", "lambda_z"):
+            worst = max(worst, abs(sim.series(col)[i] / ref.series(col)[j] - 1.0))
+    print(f"\ngeneralized plane strain vs 1D long cylinder: max rel. difference {worst:.2e}")
+    assert worst < 2e-4
+    assert np.abs(sim.series("axial_force")).max() < 1e-9 * model.N_Omega
+
+
+@pytest.mark.parametrize("law", ["current", "constant", "reference"])
+@pytest.mark.parametrize("ions", [False, True])
+def test_mobility_law_conserves_dissipates_and_equilibrates(law, ions):
+    if ions:        # a charged gel in NaCl: the ion terms of each law too
+        gel = g.Gel(N_Omega=1e-2, chi=0.4, C_f_mM=100.0, z_f=-1, D1=1e-9)
+        model = g.Model(gel, g.nacl(1e-10, 1e-10), mobility_law=law)
+        before, after = g.salt_bath(50.0), g.salt_bath(200.0)
+    else:
+        model = neutral(law)
+        before, after = baths(model)
+    mesh = interval(1.0, 40, 20.0)
+    sim = Simulation(mesh, model, "spherical", {"bottom": "fix", "top": "permeable"},
+                     Protocol.step(before, after), dt0=1e-6)
+    sim.run(1e4 if ions else 1e6)
+    eq = solve_equilibrium(model, after, "spherical")
+    names = ["solvent"] + list(model.names)
+    cons = max(float(np.abs(sim.series(f"amount_{n}") - sim.series(f"amount_{n}")[0]
+                            - sim.series(f"inflow_{n}")).max()
+                     / np.abs(sim.series(f"amount_{n}") - sim.series(f"amount_{n}")[0]).max())
+               for n in names)
+    G = sim.series("grand_potential")
+    J_end = sim.rows[-1]["volume"] / sim.dry_volume
+    print(f"\n{law} (ions {ions}): conservation {cons:.2e}, max rise of G "
+          f"{np.diff(G).max():.2e} of {G.max() - G.min():.2e}, J_end/J_eq - 1 "
+          f"{J_end / eq.J - 1:.2e}")
+    assert cons < 1e-8
+    assert np.diff(G).max() <= 1e-12 * np.abs(G).max()       # round-off of the integral
+    assert J_end == pytest.approx(eq.J, rel=1e-8)
+
+
+def test_mobility_laws_order():
+    """At a time the neutral sphere is still swelling: reference (C I, no Cg⁻¹ < I) fastest,
+    then constant (C1 -> J), then current."""
+    V = {}
+    for law in ("current", "constant", "reference"):
+        model = neutral(law)
+        sim = Simulation(interval(1.0, 40, 20.0), model, "spherical",
+                         {"bottom": "fix", "top": "permeable"}, Protocol.step(*baths(model)),
+                         dt0=1e-6, rtol=1e-5)
+        sim.run(10.0, land_at=[10.0])
+        V[law] = sim.rows[-1]["volume"] - sim.rows[0]["volume"]
+    print(f"\nswelling by t = 10: {V}")
+    assert V["reference"] > 2.0 * V["current"]
+    assert V["current"] < V["constant"] < 1.5 * V["current"]
+
+
+@pytest.mark.parametrize("shape, column", [("film", "H"), ("long_cylinder", "a"),
+                                           ("sphere", "a")])
+def test_swelling_scene_outputs(shape, column, tmp_path):
+    scene = get("swelling")
+    p = scene.resolve("fast", {"shape": shape})
+    scene.run(p, str(tmp_path), quiet=True)
+    rows = list(csv.DictReader(open(tmp_path / "series.csv")))
+    s = json.load(open(tmp_path / "summary.json"))
+    first = list(rows[0])[:3]
+    assert first == ["t", "V", column]
+    assert ("lambda_z" in rows[0]) == (shape == "long_cylinder")
+    V = np.array([float(r["V"]) for r in rows])
+    assert V[0] == pytest.approx(s["equilibrium_before"]["J"], rel=1e-10)
+    assert V[-1] == pytest.approx(s["V_final"], rel=1e-10)
+    assert abs(s["rel_distance_to_equilibrium"]) < 2e-6
+    stretch = np.array([float(r[column]) for r in rows])
+    eq_after = s["equilibrium_after"]["stretches"]
+    assert stretch[-1] == pytest.approx(eq_after[2 if shape == "film" else 0], rel=1e-5)
+    if shape == "film":        # the film swells only in thickness: V = λf² H
+        assert V == pytest.approx(p["lambda_f"] ** 2 * stretch, rel=1e-9)
+    if shape == "long_cylinder":
+        lz = np.array([float(r["lambda_z"]) for r in rows])
+        assert lz[-1] == pytest.approx(eq_after[2], rel=1e-5)
+        # Newton's tolerance (1e-9), with chord iterations at the fast preset
+        assert s["max_abs_axial_force"] < 1e-8 * p["N_Omega"]
+
+
+@pytest.mark.parametrize("law", ["current", "constant"])
+def test_swelling_film_against_the_finite_volume_reference(law):
+    """The swelling scene's film (defaults) against ngsgel.reference.swelling (finite volumes,
+    Radau, Richardson-extrapolated from 200/400 cells: ~1e-6): H to 1e-4 relative (measured
+    5e-5 at t = 100; the `fine` preset 3e-6, benchmarks/swelling.md)."""
+    from ngsgel.reference.swelling import solve_film
+    T = np.array([0.0, 1e-3, 1e-2, 0.1, 1.0, 10.0, 100.0])
+    scene = get("swelling")
+    p = scene.resolve("paper", {"shape": "film", "mobility_law": law, "t_end": 100.0})
+    sim = scene.simulate(p, land_at=list(T[1:]))
+    t = sim.series("t")
+    H = np.array([sim.series("H")[np.argmin(np.abs(t - x))] for x in T])
+    coarse, fine = (solve_film(p["N_Omega"], p["chi"], p["lambda_f"], p["mu_before"],
+                               p["mu_after"], mobility_law=law, n_cells=n, rtol=1e-10,
+                               t_out=T).H for n in (200, 400))
+    ref = fine + (fine - coarse) / 3.0          # second order in the cell size
+    err = np.abs(H / ref - 1.0)
+    print(f"\nfilm ({law}) vs reference: rel. error {np.array2string(err, precision=2)}")
+    assert err[0] < 1e-10                       # the same initial equilibrium
+    assert err.max() < 1e-4
