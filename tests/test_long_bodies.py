@@ -182,3 +182,24 @@ def test_swelling_film_against_the_finite_volume_reference(law):
     print(f"\nfilm ({law}) vs reference: rel. error {np.array2string(err, precision=2)}")
     assert err[0] < 1e-10                       # the same initial equilibrium
     assert err.max() < 1e-4
+
+
+@pytest.mark.parametrize("law", ["current", "constant"])
+def test_swelling_long_cylinder_against_the_converged_reference(law):
+    """The swelling scene's long cylinder (defaults) against the reference's converged values
+    (ngsgel.reference.swelling.REFERENCE_VALUES, 800/1600 cells extrapolated, ~1e-9): a and
+    λz to 2e-4 relative (measured 1.2e-4 at t = 100; the `fine` preset 7e-6)."""
+    from ngsgel.reference.swelling import reference_values
+    ref = reference_values("long_cylinder", law)
+    T = ref["t"][ref["t"] <= 100.0]
+    scene = get("swelling")
+    p = scene.resolve("paper", {"shape": "long_cylinder", "mobility_law": law, "t_end": 100.0})
+    sim = scene.simulate(p, land_at=list(T))
+    t = sim.series("t")
+    worst = 0.0
+    for col, key in (("a", "a"), ("lambda_z", "lambda_z")):
+        fem = np.array([sim.series(col)[np.argmin(np.abs(t - x))] for x in T])
+        err = np.abs(fem / ref[key][:T.size] - 1.0)
+        print(f"\nlong cylinder ({law}) {col} vs reference: {np.array2string(err, precision=2)}")
+        worst = max(worst, err.max())
+    assert worst < 2e-4

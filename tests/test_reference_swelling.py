@@ -260,3 +260,45 @@ def test_cylinder_early_time_is_a_film():
     print(f"\nΔV_cyl / (2 ΔV_film) at t = 1e-3, 1e-2: {ratio}")
     assert abs(ratio[0] - 1.0) < 2e-3
     assert abs(ratio[1] - 1.0) > abs(ratio[0] - 1.0)       # the deviation grows with δ
+
+
+# --------------------------------------------------------------------------------------
+def _asymptotic_ratio(x1, x2, ref):
+    """|X_n − ref| / (|X_n − X_{n/2}|/3): 1 when ref is the limit and the error ∝ 1/n²."""
+    return np.abs(x2 - ref) / (np.abs(x2 - x1) / 3.0)
+
+
+def test_embedded_reference_values():
+    """The converged table (sw.REFERENCE_VALUES, meshes up to 6400 / 1600 cells) against the
+    runs of the fast tests: the cylinder at n = 32, 64 differs from it by its asymptotic
+    error, the n = 100 film by < 2e-4."""
+    assert sw.REFERENCE_TIMES[:7] == tuple(T_ALL[1:8])
+    sel, ref_sel = slice(1, 8), slice(0, 7)
+    for q in ("V", "a", "lambda_z"):
+        ref = sw.reference_values("long_cylinder", "current")[q][ref_sel]
+        x1, x2 = (getattr(cylinder("current", n), q)[sel] for n in (32, 64))
+        ratio = _asymptotic_ratio(x1, x2, ref)
+        print(f"\nlong_cylinder {q}: |X_64 − ref| / (|X_64 − X_32|/3) = {np.round(ratio, 3)}")
+        assert np.all((ratio > 0.9) & (ratio < 1.2)), ratio
+    for law in LAWS:
+        ref = sw.reference_values("film_lf1", law)["H"][ref_sel]
+        assert np.max(np.abs(film("lf1", law).H[sel] / ref - 1.0)) < 2e-4
+
+
+@full_only
+def test_embedded_reference_values_full():
+    """As above for the film's mesh pairs (200/400, 100/200) and every law and case."""
+    sel, ref_sel = slice(1, 8), slice(0, 7)
+    for case, fc, (n1, n2) in (("film_lf1", "lf1", (200, 400)),
+                               ("film_lf1.5", "lf1.5", (100, 200))):
+        ref = sw.reference_values(case, "current")["H"][ref_sel]
+        x1, x2 = film(fc, "current", n1, 1e-9).H[sel], film(fc, "current", n2, 1e-9).H[sel]
+        ratio = _asymptotic_ratio(x1, x2, ref)
+        print(f"\n{case}: |H_{n2} − ref| / (|H_{n2} − H_{n1}|/3) = {np.round(ratio, 3)}")
+        assert np.all((ratio > 0.9) & (ratio < 1.1)), ratio
+    for law in LAWS:
+        ref = sw.reference_values("film_lf1.5", law)["H"][ref_sel]
+        assert np.max(np.abs(film("lf1.5", law).H[sel] / ref - 1.0)) < 2e-4
+        ref = sw.reference_values("long_cylinder", law)
+        for q in ("V", "a", "lambda_z"):
+            assert np.max(np.abs(getattr(cylinder(law), q)[sel] / ref[q][ref_sel] - 1)) < 5e-3

@@ -54,7 +54,7 @@ Discretisation (method of lines, cell-centred finite volumes in the dry coordina
     the stationarity of Σ_i A_i [W_el(F_i) − Π_i(det F_i − J_i)] in the node radii
     (A_i = (R_{i+1}² − R_i²)/2): at node j,
         Rc_{j−1} P_rr,j−1 + ΔR_{j−1}/2 P_θθ,j−1 − Rc_j P_rr,j + ΔR_j/2 P_θθ,j = 0,
-    the last node without cell N (traction free) — a finite-volume form of
+    at the outer node only the cell inside it (traction free) — a finite-volume form of
     d(R P_rr)/dR = P_θθ.  It is linear and upper bidiagonal in the cell multipliers Π_i and
     is solved from the surface inwards.  Its stationarity in λz is the discrete zero axial
     force Σ_i A_i P_zz,i = 0, a scalar equation for λz; since r ∝ λz^(−1/2) at fixed J it
@@ -62,10 +62,13 @@ Discretisation (method of lines, cell-centred finite volumes in the dry coordina
     (:meth:`CylinderProblem.scaled_mechanics`), solved by Newton to round-off;
     μ_i = f(J_i) + Π_i.
 * Fluxes: interior faces −M̄ (μ_{i+1} − μ_i)/(centre distance), M̄ the arithmetic mean of the
-  two cells' mobilities; the permeable face uses the half-cell distance to μ̄ and the mean of
-  the last cell's mobility and the surface state's: the surface state is at μ̄ and stress
-  free, i.e. the film equilibrium with μ̄ (film) or, for the cylinder, the λr solving
-  P_rr = 0, μ = μ̄ at the current λθ(1) = r_N and λz.  The impermeable face / the axis carry
+  two cells' mobilities, μ differences evaluated without cancellation
+  (:func:`mixing_potential_difference`: the round-off of μ itself, ~1e-17, divided by the
+  ~1e-6 surface cells would otherwise stall the Newton iteration at tight tolerances); the
+  permeable face uses the half-cell distance to μ̄ and the mean of the last cell's mobility
+  and the surface state's: the surface state is at μ̄ and stress free, i.e. the film
+  equilibrium with μ̄ (film) or, for the cylinder, the λr solving P_rr = 0, μ = μ̄ at the
+  current λθ(1) = r_N and λz.  The impermeable face / the axis carry
   no flux.  The influx is an extra ODE component, so V(t) − V(0) = Q(t) holds to the
   solver's round-off (the scheme is conservative and Runge–Kutta methods keep linear
   invariants).
@@ -76,6 +79,14 @@ Discretisation (method of lines, cell-centred finite volumes in the dry coordina
   exact Jacobians: the film's tridiagonal one by complex step with a 3-colouring (sparse
   LU), the cylinder's dense one by complex step in (J_i, λz) at fixed λz plus the implicit
   derivative of λz(J) from the axial-force equation.
+
+Measured (NΩ = 1e-3, χ = 0.4, μ̄: −0.01 → 0; grading 1e4, fraction 0.5): the observed order
+is 2.000 in n for H, a, λz, V at every time of the transient (film n = 200 … 6400, cylinder
+n = 100 … 1600); errors ≈ C/n² with C ≲ 2 (film H, absolute) and C ≲ 15 (cylinder V), e.g.
+film n = 6400: ≤ 6e-8, cylinder n = 1600: ≤ 7e-6 in V, ≤ 8e-7 in a and λz.  Radau at rtol
+1e-11 (film) / 1e-9 (cylinder) adds < 2e-11.  Richardson extrapolation of the two finest
+meshes: :data:`REFERENCE_VALUES`.  Cost: the film ≈ 4000 steps, seconds; the cylinder's
+dense LU ∝ n³ (n = 800: 2 min, n = 1600: 9 min).
 
 Verified (tests/test_reference_swelling.py; the measured numbers are printed there):
 long-time limits = homogeneous equilibria to 1e-10; second-order self-convergence in the
@@ -336,7 +347,8 @@ class FilmResult:
     H          thickness / dry thickness, ∫ λ3 dZ (discrete: Σ h_i λ3_i)
     V          volume / dry volume, λf² H
     influx     ∫_0^t (solvent influx through Z = 1) dt per dry area (= V(t) − V(0))
-    H0, H_inf  initial and final equilibrium λ3 (μ_before, μ_after); V0, V_inf = λf² H0, λf² H_inf
+    H0, H_inf  initial and final equilibrium λ3 (μ_before, μ_after)
+    V0, V_inf  λf² H0, λf² H_inf
     profiles   λ3 per cell at the output times (n_t, n_cells)
     """
     t: np.ndarray
@@ -719,7 +731,8 @@ def film_similarity_constant(N_Omega, chi, lambda_f, mu_before, mu_after,
 
 
 def film_linear_diffusivity(N_Omega, chi, lambda_f, mu, mobility_law="current"):
-    """D = M m'(λ3)/λf² of the film linearised about its equilibrium with μ (dry coordinate)."""
+    """D = M m'(λ3)/λf² of the film linearised about its equilibrium with μ (dry
+    coordinate)."""
     l = equilibrium_film(N_Omega, chi, lambda_f, mu)
     lf2 = lambda_f ** 2
     return mobility(mobility_law, lf2 * l, l) * film_mu_prime(N_Omega, chi, lambda_f, l) / lf2
@@ -735,7 +748,140 @@ def terzaghi_fraction(D, t, n_terms=2000):
     return 1.0 - s
 
 
+
+# ----------------------------------------------------------------------------------------
+# converged values (for checking the finite-element code)
+# ----------------------------------------------------------------------------------------
+#: Output times of :data:`REFERENCE_VALUES` (dry-size² / D1).
+REFERENCE_TIMES = (1e-3, 1e-2, 0.1, 1.0, 10.0, 100.0, 1e3, 1e4)
+
+#: The cases of :data:`REFERENCE_VALUES`: Hong et al. (2008) gel NΩ = 1e-3, χ = 0.4, bath
+#: μ̄ = mu_before → 0 at t = 0+ (mu_before "free(1.5)" = :func:`free_swelling_mu` at λ = 1.5,
+#: −1.961462209166e-02: the film is bonded in isotropic free swelling, λ3(0) = 1.5).
+REFERENCE_CASES = {
+    "film_lf1": {"problem": "film", "lambda_f": 1.0, "mu_before": -0.01},
+    "film_lf1.5": {"problem": "film", "lambda_f": 1.5, "mu_before": "free(1.5)"},
+    "film_lf1.5_mu-0.01": {"problem": "film", "lambda_f": 1.5, "mu_before": -0.01},
+    "long_cylinder": {"problem": "long_cylinder", "mu_before": -0.01},
+}
+
+#: (case, mobility law) -> {quantity: values at REFERENCE_TIMES}.  Film: H (V/V_dry = λf² H);
+#: cylinder: a = r(1), λz, V/V_dry.  Richardson extrapolation (order 2, observed 2.000) of
+#: the two finest meshes — film n = 3200/6400 at rtol 1e-11, cylinder n = 800/1600 at rtol
+#: 1e-9 (grading 1e4, fraction 0.5); the error estimate is the change of the extrapolated
+#: value from the next coarser pair (time-integration errors are below 2e-11).
+REFERENCE_VALUES = {
+    ("film_lf1", "current"): {  # est. abs. error < 3e-12
+        "H": (
+            3.893319203145, 3.897055800633, 3.908871959393, 3.94623793427,
+            4.064399521872, 4.437973216888, 5.328807160525, 5.588974595452,
+        ),
+    },
+    ("film_lf1", "constant"): {  # est. abs. error < 3e-12
+        "H": (
+            3.893533775443, 3.897734337816, 3.911017682369, 3.953023306101,
+            4.08585675163, 4.505419734264, 5.401592446223, 5.588977639963,
+        ),
+    },
+    ("film_lf1", "reference"): {  # est. abs. error < 3e-12
+        "H": (
+            3.899990562005, 3.918152489719, 3.975585547994, 4.157204825132,
+            4.728931496155, 5.566651362186, 5.588977850671, 5.588977850671,
+        ),
+    },
+    ("film_lf1.5", "current"): {  # est. abs. error < 3e-12
+        "H": (
+            1.503332627707, 1.510538694146, 1.533326277066, 1.605386941462,
+            1.833260335802, 2.503473024904, 3.613499187597, 4.045718661414,
+        ),
+    },
+    ("film_lf1.5", "constant"): {  # est. abs. error < 3e-12
+        "H": (
+            1.50370266029, 1.511708839919, 1.537026602904, 1.617088399194,
+            1.87023593513, 2.584689826998, 3.67480153734, 4.045909610626,
+        ),
+    },
+    ("film_lf1.5", "reference"): {  # est. abs. error < 3e-12
+        "H": (
+            1.50870667552, 1.527532925492, 1.587066755203, 1.775329254922,
+            2.36898872664, 3.67456253118, 4.046018620189, 4.046022122753,
+        ),
+    },
+    ("film_lf1.5_mu-0.01", "current"): {  # est. abs. error < 3e-12
+        "H": (
+            1.905644252341, 1.910603587764, 1.926286383383, 1.975879737618,
+            2.132707693805, 2.623446947791, 3.627225617786, 4.045726037418,
+        ),
+    },
+    ("film_lf1.5_mu-0.01", "constant"): {  # est. abs. error < 3e-12
+        "H": (
+            1.905853068718, 1.911263923129, 1.928374547154, 1.982483091261,
+            2.153589331116, 2.683769173073, 3.68498532979, 4.045912048961,
+        ),
+    },
+    ("film_lf1.5_mu-0.01", "reference"): {  # est. abs. error < 3e-12
+        "H": (
+            1.910130763901, 1.924791183042, 1.971151498982, 2.117755690397,
+            2.581220602002, 3.703791774067, 4.046018872799, 4.046022122753,
+        ),
+    },
+    ("long_cylinder", "current"): {  # est. rel. error < 8e-10
+        "a": (
+            1.62989590244, 1.632895705682, 1.642448635772, 1.673228345514,
+            1.77354845374, 2.056068012319, 2.479837344687, 2.675213962432,
+        ),
+        "lambda_z": (
+            1.630493786245, 1.63476035382, 1.648090137184, 1.688679259002,
+            1.803315722911, 2.078125950293, 2.48316279216, 2.675214056561,
+        ),
+        "V": (
+            4.331505637157, 4.358840630306, 4.445949792304, 4.727783663173,
+            5.672282932567, 8.785102209155, 15.27044116048, 19.14589102084,
+        ),
+    },
+    ("long_cylinder", "constant"): {  # est. rel. error < 8e-10
+        "a": (
+            1.630021575214, 1.633293903399, 1.643714700693, 1.677270863952,
+            1.785911591006, 2.078241653334, 2.493451714066, 2.67548153391,
+        ),
+        "lambda_z": (
+            1.630655057341, 1.635266396455, 1.649651767111, 1.693256202816,
+            1.814958123241, 2.098669002424, 2.496349872293, 2.675481582804,
+        ),
+        "V": (
+            4.332602115056, 4.362316726157, 4.457025873574, 4.763531933326,
+            5.788773017661, 9.064336880115, 15.52055968166, 19.15163611416,
+        ),
+    },
+    ("long_cylinder", "reference"): {  # est. rel. error < 1e-09
+        "a": (
+            1.632036176861, 1.639691860887, 1.664160802954, 1.742597048158,
+            1.973898545968, 2.401957767271, 2.67116749559, 2.67617176423,
+        ),
+        "lambda_z": (
+            1.634055040935, 1.645865686825, 1.681711950642, 1.781965574002,
+            2.013795661721, 2.409332484929, 2.671170067002, 2.67617176423,
+        ),
+        "V": (
+            4.352374366789, 4.425057037212, 4.657385508672, 5.411195910025,
+            7.8463026379, 13.90040552677, 19.0591611449, 19.16646201143,
+        ),
+    },
+}
+
+
+def reference_values(case, mobility_law="current"):
+    """{"t": REFERENCE_TIMES, quantity: values} of :data:`REFERENCE_VALUES` as arrays."""
+    out = {"t": np.array(REFERENCE_TIMES)}
+    for k, v in REFERENCE_VALUES[(case, mobility_law)].items():
+        out[k] = np.array(v)
+    if REFERENCE_CASES[case]["problem"] == "film":
+        out["V"] = REFERENCE_CASES[case]["lambda_f"] ** 2 * out["H"]
+    return out
+
+
 __all__ = ["solve_film", "FilmResult", "solve_long_cylinder", "CylinderResult",
            "equilibrium_film", "equilibrium_free_swelling", "film_mu", "free_swelling_mu",
            "graded_nodes", "mobility", "MOBILITY_LAWS", "film_similarity_constant",
-           "film_linear_diffusivity", "terzaghi_fraction", "Stats"]
+           "film_linear_diffusivity", "terzaghi_fraction", "Stats", "REFERENCE_TIMES",
+           "REFERENCE_CASES", "REFERENCE_VALUES", "reference_values"]
