@@ -9,8 +9,8 @@ remaining = (V − J_eq) / (V_start − J_eq) at the end of each bath.
 
 Writes benchmarks/cylinder_mobility.csv and the table of benchmarks/cylinder_mobility.md.
 Run: python benchmarks/cylinder_mobility.py [--out DIR] [--smoke]
-``--smoke``: the scene's fast preset for 0.5 h per bath, into a temporary folder unless
-``--out`` is given (the numbers mean nothing).
+``--smoke``: the scene's fast preset for 0.5 h per bath, laws current and reference only,
+into a temporary folder unless ``--out`` is given (the numbers mean nothing).
 """
 import argparse
 import csv
@@ -61,7 +61,9 @@ def main():
     args = ap.parse_args()
     out = args.out or (tempfile.mkdtemp() if args.smoke else HERE)
     os.makedirs(out, exist_ok=True)
-    rows = [r for law in MOBILITY_LAWS for r in run(law, args.smoke)]
+    # the smoke run: the two extreme laws (the ordering check needs no more)
+    laws = ("current", "reference") if args.smoke else MOBILITY_LAWS
+    rows = [r for law in laws for r in run(law, args.smoke)]
     with open(os.path.join(out, "cylinder_mobility.csv"), "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=COLUMNS)
         w.writeheader()

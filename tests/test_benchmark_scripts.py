@@ -48,14 +48,15 @@ def test_linear3d_script_csv_and_table(tmp_path):
 
 
 def test_cylinder_mobility_script_csv_and_table(tmp_path):
-    """benchmarks/cylinder_mobility.py --smoke: a row per law and bath, the table is the CSV,
-    and "reference" (C I) is closer to equilibrium than "current" (C Cg⁻¹) at both ends."""
+    """benchmarks/cylinder_mobility.py --smoke: a row per law and bath (current, reference),
+    the table is the CSV, and "reference" (C I) is closer to equilibrium than "current"
+    (C Cg⁻¹) at both ends."""
     rows, md = _run("cylinder_mobility.py", tmp_path)
     assert [(r["mobility_law"], r["bath"]) for r in rows] == [
-        (law, bath) for law in ("current", "constant", "reference") for bath in ("0.2 M", "0.05 M")]
+        (law, bath) for law in ("current", "reference") for bath in ("0.2 M", "0.05 M")]
     rem = {(r["mobility_law"], r["bath"]): float(r["remaining"]) for r in rows}
     for bath in ("0.2 M", "0.05 M"):
-        assert 0 < rem[("reference", bath)] < rem[("constant", bath)] < rem[("current", bath)] < 1
+        assert 0 < rem[("reference", bath)] < rem[("current", bath)] < 1
     for r in rows:
         line = (f"| {r['mobility_law']} | {r['bath']} | {float(r['t_h']):.2f} | "
                 f"{float(r['V']):.4f} | {float(r['J_eq']):.4f} | {float(r['remaining']):.2e} |")

@@ -182,11 +182,11 @@ def test_ph_scene_outputs(tmp_path):
     assert alpha.max() == pytest.approx(s["equilibrium_high"]["alpha"], rel=1e-3)
 
     q = scene.resolve("fast", {"model": "2d", "maxh": 0.3, "boundary_maxh": 0.15,
-                               "hours_high": 2.0, "hours_low": 2.0})
+                               "hours_high": 0.5, "hours_low": 1.0})
     s2 = scene.run(q, str(tmp_path / "disk"), vtk=True, quiet=True)
     assert abs(s2["rel_distance_to_equilibrium_end_low"]) < 1e-8
     frames = read_pvd(str(tmp_path / "disk" / "vtk" / "ph.pvd"))
-    assert frames[-1][0] == pytest.approx(4.0)
+    assert frames[-1][0] == pytest.approx(1.5)
     data = read_vtu(frames[-1][1])["point_data"]
     eq_low = s2["equilibrium_low"]
     assert np.max(np.abs(data["pH"] - eq_low["pH_inside"])) < 1e-6

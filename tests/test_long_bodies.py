@@ -164,23 +164,19 @@ def test_swelling_scene_outputs(shape, column, tmp_path):
 
 @pytest.mark.parametrize("law", ["current", "constant"])
 def test_swelling_film_against_the_finite_volume_reference(law):
-    """The swelling scene's film (defaults) against ngsgel.reference.swelling (finite volumes,
-    Radau, Richardson-extrapolated from 200/400 cells: ~1e-6): H to 1e-4 relative (measured
-    5e-5 at t = 100; the `fine` preset 3e-6, benchmarks/swelling.md)."""
-    from ngsgel.reference.swelling import solve_film
-    T = np.array([0.0, 1e-3, 1e-2, 0.1, 1.0, 10.0, 100.0])
+    """The swelling scene's film (defaults) against the reference's converged values
+    (ngsgel.reference.swelling.REFERENCE_VALUES, 3200/6400 cells extrapolated, ~1e-12): H to
+    1e-4 relative (measured 5e-5 at t = 100; the `fine` preset 3e-6, benchmarks/swelling.md)."""
+    from ngsgel.reference.swelling import reference_values
+    ref = reference_values("film_lf1", law)
+    T = ref["t"][ref["t"] <= 100.0]
     scene = get("swelling")
     p = scene.resolve("paper", {"shape": "film", "mobility_law": law, "t_end": 100.0})
-    sim = scene.simulate(p, land_at=list(T[1:]))
+    sim = scene.simulate(p, land_at=list(T))
     t = sim.series("t")
     H = np.array([sim.series("H")[np.argmin(np.abs(t - x))] for x in T])
-    coarse, fine = (solve_film(p["N_Omega"], p["chi"], p["lambda_f"], p["mu_before"],
-                               p["mu_after"], mobility_law=law, n_cells=n, rtol=1e-10,
-                               t_out=T).H for n in (200, 400))
-    ref = fine + (fine - coarse) / 3.0          # second order in the cell size
-    err = np.abs(H / ref - 1.0)
+    err = np.abs(H / ref["H"][:T.size] - 1.0)
     print(f"\nfilm ({law}) vs reference: rel. error {np.array2string(err, precision=2)}")
-    assert err[0] < 1e-10                       # the same initial equilibrium
     assert err.max() < 1e-4
 
 

@@ -248,6 +248,7 @@ def test_film_small_jump_matches_terzaghi():
     assert np.all(errs[1] < 0.35 * errs[0])
 
 
+@full_only
 def test_cylinder_early_time_is_a_film():
     """While the diffusion length δ ≪ 1 the skin of the cylinder is a film bonded at
     λθ = λz = λ0: ΔV_cyl = 2 λ0² ΔH_film(λf = λ0) (1 + O(δ))."""

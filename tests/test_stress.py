@@ -183,11 +183,9 @@ def test_api_first_step_longer_than_the_run():
 SELECTION = ["c_ion=1", "c_ion=1000", "d=0.0001", "ratio=0.1", "ratio=10", "chi=0.6",
              "N_Omega=0.0001", "dt0=1", "corner 1", "corner 5", "corner 7", "3d corner 1",
              "cylinder low salt", "cylinder slow ions",
-             # issue 21's chemistry (the OH⁻ pH cases, 15–35 s each, run in `ngsgel stress`)
-             "chem pH 3->7", "chem pH 7->3", "chem Ca 0->5 mM", "chem Na2SO4 10->100",
-             "chem La 0->1 mM"]
-SLOW = {"corner 5", "3d corner 1", "cylinder low salt", "cylinder slow ions",
-        "chem pH 7->3"}                                                   # > 3 s each
+             # issue 21's chemistry (pH 7->3 and the OH⁻ pH cases, 10–35 s each, run in `ngsgel stress`)
+             "chem pH 3->7", "chem Ca 0->5 mM", "chem Na2SO4 10->100", "chem La 0->1 mM"]
+SLOW = {"corner 5", "3d corner 1", "cylinder low salt", "cylinder slow ions"}   # > 3 s each
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n
