@@ -32,7 +32,6 @@ def _chemistry_equilibrium(args, out):
     import dataclasses
     from .inputs import Gel, Species, Model, Bath, KNOWN_VALENCES, ph_bath, table1_gel
     from .equilibrium import solve_equilibrium
-    from .material import dissociation_degree
     from .observers import write_json
     gel_kw = _pairs(args.gel, "--gel")
     fields = {f.name for f in dataclasses.fields(Gel)}
@@ -48,7 +47,7 @@ def _chemistry_equilibrium(args, out):
         row = {"J": eq.J, "stretch": eq.free_stretch, "phi": eq.phi, "Pi": eq.Pi}
         row.update({f"c_{n}_mM": v for n, v in eq.true_mM(model).items() if n != "solvent"})
         if model.tau > 0:
-            row["alpha"] = float(dissociation_degree(eq.mu[1 + model.i_H], eq.phi, model))
+            row["alpha"] = eq.alpha(model)
             row["pH_inside"] = float(-np.log10(eq.true_mM(model)["H"] / 1000.0))
         return row
 

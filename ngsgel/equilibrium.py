@@ -35,6 +35,12 @@ class Equilibrium:
     def true_mM(self, model):
         return {n: model.scales.conc_to_mM(c) for n, c in zip(self.names, self.c)}
 
+    def alpha(self, model):
+        """Charged fraction α of the weak groups (docs/theory.md §4b); None without them."""
+        if model.tau == 0:
+            return None
+        return float(material.dissociation_degree(self.mu[1 + model.i_H], self.phi, model))
+
 
 def _mechanical_pressure(J, kin, N_Omega):
     lam = kin.free_stretch(J)

@@ -184,10 +184,19 @@ class GelForms:
         """(u, [μ1, μ_2, …], φ or None, w or None) of a compound trial/test function or a
         GridFunction's components (w: the axial stretch's global unknown, λz = 1 + w)."""
         fields = list(fields)
-        k = 1 + self.n_mu
-        phi = fields[k] if self.has_phi else None
-        w = fields[k + self.has_phi] if self.kin.global_stretch else None
-        return fields[0], fields[1:k], phi, w
+        phi = fields[self._phi_block] if self.has_phi else None
+        w = fields[self._w_block] if self.kin.global_stretch else None
+        return fields[0], fields[1:1 + self.n_mu], phi, w
+
+    @property
+    def _phi_block(self):
+        """Index of φ's block in the compound space (after u and the potentials)."""
+        return 1 + self.n_mu
+
+    @property
+    def _w_block(self):
+        """Index of the axial stretch's block (after φ's, where there is one)."""
+        return 1 + self.n_mu + self.has_phi
 
     def _kin_arg(self, u, w):
         """What the kinematics takes: u, or (u, w) with a free axial stretch."""
@@ -200,14 +209,14 @@ class GelForms:
         if not self.kin.global_stretch:
             return None
         self.a.Apply(self.gf.vec, self._res)
-        r = self.X.Range(1 + self.n_mu + self.has_phi)
+        r = self.X.Range(self._w_block)
         return float(self._res.FV().NumPy()[r.start])
 
     def lambda_z(self):
         """The free axial stretch λz = 1 + w of the unknown state (None without one)."""
         if not self.kin.global_stretch:
             return None
-        r = self.X.Range(1 + self.n_mu + self.has_phi)
+        r = self.X.Range(self._w_block)
         return 1.0 + float(self.gf.vec.FV().NumPy()[r.start])
 
     def state_cf(self, gf=None):
@@ -254,9 +263,9 @@ class GelForms:
             for k, value in enumerate(eq.mu):
                 gf.components[1 + k].Set(value)
             if self.has_phi:
-                gf.components[1 + self.n_mu].Set(eq.phi)
+                gf.components[self._phi_block].Set(eq.phi)
             if self.kin.global_stretch:
-                gf.components[1 + self.n_mu + self.has_phi].Set(eq.stretches[2] - 1.0)
+                gf.components[self._w_block].Set(eq.stretches[2] - 1.0)
             self.set_bath(eq.mu, gf)
 
     def set_step(self, coefficients, extrapolation=(1.0, 0.0)):
@@ -361,7 +370,7 @@ class GelForms:
         r = [self.X.Range(k) for k in range(1 + self.n_mu)]
         blocks = [v[r[k].start:r[k].stop] for k in range(1 + self.n_mu)]
         if self.kin.global_stretch:      # w = λz − 1 is a displacement gradient: u's block
-            p = self.X.Range(1 + self.n_mu + self.has_phi)
+            p = self.X.Range(self._w_block)
             blocks[0] = np.concatenate([blocks[0], v[p.start:p.stop]])
         z = np.array(self.model.z, float)
         zz = float(z @ z)
@@ -372,12 +381,9 @@ class GelForms:
             delta = z @ ions / zz
             ions = ions - np.outer(z, delta)
             blocks[2:] = list(ions)
-            if self.has_phi and with_phi:
-                p = self.X.Range(1 + self.n_mu)
+            if self.has_phi and with_phi:      # a φ field exists only with ions (zz > 0)
+                p = self.X.Range(self._phi_block)
                 blocks.append(v[p.start:p.stop] - float(np.mean(delta)))
-        elif self.has_phi and with_phi:
-            p = self.X.Range(1 + self.n_mu)
-            blocks.append(v[p.start:p.stop])
         return blocks
 
     def block_norms(self, vec):

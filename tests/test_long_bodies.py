@@ -162,22 +162,31 @@ def test_swelling_scene_outputs(shape, column, tmp_path):
         assert s["max_abs_axial_force"] < 1e-8 * p["N_Omega"]
 
 
+def scene_errors(shape, case, law, columns):
+    """Max relative error of the swelling scene's ``columns`` (defaults, steps landing on the
+    reference's times up to t = 100) against ngsgel.reference.swelling's converged values."""
+    from ngsgel.reference.swelling import reference_values
+    ref = reference_values(case, law)
+    T = ref["t"][ref["t"] <= 100.0]
+    scene = get("swelling")
+    p = scene.resolve("paper", {"shape": shape, "mobility_law": law, "t_end": 100.0})
+    sim = scene.simulate(p, land_at=list(T))
+    t = sim.series("t")
+    worst = 0.0
+    for col in columns:
+        fem = np.array([sim.series(col)[np.argmin(np.abs(t - x))] for x in T])
+        err = np.abs(fem / ref[col][:T.size] - 1.0)
+        print(f"\n{shape} ({law}) {col} vs reference: {np.array2string(err, precision=2)}")
+        worst = max(worst, err.max())
+    return worst
+
+
 @pytest.mark.parametrize("law", ["current", "constant"])
 def test_swelling_film_against_the_finite_volume_reference(law):
     """The swelling scene's film (defaults) against the reference's converged values
     (ngsgel.reference.swelling.REFERENCE_VALUES, 3200/6400 cells extrapolated, ~1e-12): H to
     1e-4 relative (measured 5e-5 at t = 100; the `fine` preset 3e-6, benchmarks/swelling.md)."""
-    from ngsgel.reference.swelling import reference_values
-    ref = reference_values("film_lf1", law)
-    T = ref["t"][ref["t"] <= 100.0]
-    scene = get("swelling")
-    p = scene.resolve("paper", {"shape": "film", "mobility_law": law, "t_end": 100.0})
-    sim = scene.simulate(p, land_at=list(T))
-    t = sim.series("t")
-    H = np.array([sim.series("H")[np.argmin(np.abs(t - x))] for x in T])
-    err = np.abs(H / ref["H"][:T.size] - 1.0)
-    print(f"\nfilm ({law}) vs reference: rel. error {np.array2string(err, precision=2)}")
-    assert err.max() < 1e-4
+    assert scene_errors("film", "film_lf1", law, ["H"]) < 1e-4
 
 
 @pytest.mark.parametrize("law", ["current", "constant"])
@@ -185,17 +194,4 @@ def test_swelling_long_cylinder_against_the_converged_reference(law):
     """The swelling scene's long cylinder (defaults) against the reference's converged values
     (ngsgel.reference.swelling.REFERENCE_VALUES, 800/1600 cells extrapolated, ~1e-9): a and
     λz to 2e-4 relative (measured 1.2e-4 at t = 100; the `fine` preset 7e-6)."""
-    from ngsgel.reference.swelling import reference_values
-    ref = reference_values("long_cylinder", law)
-    T = ref["t"][ref["t"] <= 100.0]
-    scene = get("swelling")
-    p = scene.resolve("paper", {"shape": "long_cylinder", "mobility_law": law, "t_end": 100.0})
-    sim = scene.simulate(p, land_at=list(T))
-    t = sim.series("t")
-    worst = 0.0
-    for col, key in (("a", "a"), ("lambda_z", "lambda_z")):
-        fem = np.array([sim.series(col)[np.argmin(np.abs(t - x))] for x in T])
-        err = np.abs(fem / ref[key][:T.size] - 1.0)
-        print(f"\nlong cylinder ({law}) {col} vs reference: {np.array2string(err, precision=2)}")
-        worst = max(worst, err.max())
-    assert worst < 2e-4
+    assert scene_errors("long_cylinder", "long_cylinder", law, ["a", "lambda_z"]) < 2e-4

@@ -20,7 +20,6 @@ from ..inputs import Gel, Species, Model, ph_bath
 from ..protocol import Protocol
 from ..simulation import Simulation
 from ..equilibrium import solve_equilibrium
-from ..material import dissociation_degree
 from ._base import Scene, Setting, Job, jacobian_setting, write_series
 
 SERIES = ("t_h", "stretch", "volume_ratio", "pH_center", "alpha_center")
@@ -120,8 +119,7 @@ class PH(Scene):
     def equilibrium(self, model, p, pH):
         """The homogeneous equilibrium (plane strain) and its α at ``pH``."""
         eq = solve_equilibrium(model, self.bath(p, pH), "plane_strain")
-        alpha = float(dissociation_degree(eq.mu[1 + model.i_H], eq.phi, model))
-        return eq, alpha
+        return eq, eq.alpha(model)
 
     def run(self, p, out, *, vtk=True, quiet=True, control=None):
         with Job(self, out, control, quiet) as job:
