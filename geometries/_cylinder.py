@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -233,7 +234,23 @@ def revolve_section(section: ngsolve.Mesh, sectors: int = 4, angle: float = 0.5 
     mesh = ngsolve.Mesh(m)
     if curve:
         _curve_revolved(mesh, angle / sectors)
+        # how a distributed copy is curved again (ngsgel.distributed.distribute)
+        mesh.recurve = functools.partial(_curve_revolved, dtheta=angle / sectors)
     return mesh
+
+
+def _edge_bubble_at_midpoint():
+    """The value of NGSolve's order-2 H1 edge bubble at its edge's midpoint, found on a
+    one-element mesh of this process: evaluating a GridFunction of a distributed mesh
+    is collective, and ranks hold different edges."""
+    from ngsolve.meshes import MakeStructured3DMesh
+    cube = MakeStructured3DMesh(hexes=True, nx=1, ny=1, nz=1)
+    fes = ngsolve.H1(cube, order=2)
+    probe = ngsolve.GridFunction(fes)
+    edge = next(iter(cube.edges))
+    probe.vec[fes.GetDofNrs(edge)[0]] = 1.0
+    a, b = (np.array(cube[v].point) for v in edge.vertices)
+    return probe(cube(*(0.5 * (a + b))))
 
 
 def _curve_revolved(mesh, dtheta):
@@ -243,10 +260,9 @@ def _curve_revolved(mesh, dtheta):
     interpolant has only the bubbles of the θ edges (chord midpoint X_m → X_m / cos(Δθ/2));
     NGSolve's ``Set`` (a local L2 projection) would move the vertices."""
     fes = ngsolve.H1(mesh, order=2)
-    probe = ngsolve.GridFunction(fes)
     d = ngsolve.GridFunction(ngsolve.VectorH1(mesh, order=2))
     lift = 1.0 / math.cos(0.5 * dtheta) - 1.0
-    bubble = None
+    bubble = _edge_bubble_at_midpoint()
     values = [c.vec.FV().NumPy() for c in d.components]
     for edge in mesh.edges:
         a, b = (np.array(mesh[v].point) for v in edge.vertices)
@@ -255,9 +271,6 @@ def _curve_revolved(mesh, dtheta):
             continue                              # not a θ edge (same r and z, other angle)
         dof = fes.GetDofNrs(edge)[0]
         mid = 0.5 * (a + b)
-        if bubble is None:                        # the order-2 edge bubble at its midpoint
-            probe.vec[dof] = 1.0
-            bubble = probe(mesh(*mid))
         for k in (0, 1):
             values[k][dof] = lift * mid[k] / bubble
     mesh.SetDeformation(d)

@@ -144,13 +144,17 @@ def cmd_run(args):
     import json
     from . import scenes
     from .simulation import RunControl, SimulationInterrupted
+    from .distributed import activate, output
     scene = scenes.get(args.scene)
+    # under mpirun -np N: the scene's 2D/3D meshes distributed over the ranks, rank 0 writes
+    comm = activate()
+    workers = 1 if comm is not None else args.workers
     if args.resume:
         params, out = _resume_params(scene, args)
     else:
         params = scene.resolve(args.preset, _parse_sets(args.set))
         out = _outdir(args.out or os.path.join("results", scene.name))
-        with open(os.path.join(out, "run.json"), "w") as f:
+        with open(output(os.path.join(out, "run.json")), "w") as f:
             json.dump({"scene": scene.name, "preset": params["preset"], "settings": params}, f,
                       indent=2)
     import time
@@ -158,11 +162,11 @@ def cmd_run(args):
     try:
         summary = scene.run(params, out, vtk=not args.no_vtk, quiet=args.quiet,
                             control=RunControl(resume=bool(args.resume),
-                                               workers=args.workers))
+                                               workers=workers, max_steps=args.max_steps))
     except SimulationInterrupted as err:
         print(f"ngsgel run: interrupted: {err}", file=sys.stderr)
         return 128 + err.signum if err.signum else 1
-    if not args.quiet:
+    if not args.quiet and (comm is None or comm.rank == 0):
         # the job (main run, companion runs, figures) in this session; the main run's own
         # numbers over all its sessions are in summary.json
         print(f"{scene.name}: wrote {out}/ in {time.perf_counter() - start:.1f} s (main run: "
@@ -286,6 +290,9 @@ def build_parser():
     r.add_argument("--workers", type=_positive_int, metavar="N", help="processes for the "
                    "figures' companion runs (default: one per core; 1: one after another "
                    "in this process; the results are the same)")
+    r.add_argument("--max-steps", type=_positive_int, metavar="N", help="stop each run after "
+                   "N accepted steps in this session, as interrupted (checkpoint written; "
+                   "continue with --resume)")
     r.set_defaults(func=cmd_run)
     ph = sub.add_parser("phase-diagram", help="paper Fig. 10 (constrained scene): swells "
                         "first or shrinks only, over salt and D_ion/D1 (phase.csv, phase.png)",
@@ -363,19 +370,21 @@ def build_parser():
     return p
 
 
-#: the commands whose runs spread over MPI ranks under ``mpirun -np N`` (ngsgel.parallel)
-MPI_COMMANDS = ("phase-diagram", "stress")
+#: the commands that run under ``mpirun -np N``: a scene on a distributed mesh (run), or
+#: parameter studies whose runs spread over the ranks (ngsgel.parallel)
+MPI_COMMANDS = ("run", "phase-diagram", "stress")
 
 
 def _check_mpi(command):
-    """Under an MPI launcher with several ranks, only the parameter studies run (their runs
-    spread over the ranks); any other command would run N times into one folder."""
+    """Under an MPI launcher with several ranks, only a scene's run (distributed) and the
+    parameter studies (their runs spread over the ranks) run; any other command would run N
+    times into one folder."""
     from .parallel import mpi_comm
     comm = mpi_comm()
     if comm is not None and command not in MPI_COMMANDS:
         raise ValueError(f"'{command}' does not run distributed yet; under mpirun -np "
-                         f"{comm.size} only {', '.join(MPI_COMMANDS)} spread their runs over "
-                         f"the ranks (run '{command}' without mpirun)")
+                         f"{comm.size} only {', '.join(MPI_COMMANDS)} run (run '{command}' "
+                         "without mpirun)")
 
 
 def main(argv=None):

@@ -21,6 +21,7 @@ from ngsolve import BilinearForm, GridFunction, FESpace, H1, VectorH1, Variation
 
 from . import material, boundary
 from ._cores import shares_cores
+from .distributed import Reduction, master_mask
 from .kinematics import make_kinematics
 
 _ELEMENT_TYPES = (ng.ET.SEGM, ng.ET.TRIG, ng.ET.QUAD, ng.ET.TET, ng.ET.PRISM, ng.ET.PYRAMID,
@@ -48,6 +49,11 @@ class GelForms:
             raise ValueError(f"kinematics '{self.kin.name}' needs a {self.kin.mesh_dim}D mesh, "
                              f"got a {mesh.dim}D mesh")
         self.mobility, self._compile = mobility, compile
+        #: reductions over the ranks of a distributed mesh (serially the identity)
+        self.reduce = Reduction(mesh)
+        if self.reduce.parallel and self.kin.global_stretch:
+            raise ValueError(f"kinematics '{self.kin.name}' (a global axial stretch) does not "
+                             "run on a distributed mesh yet: run it without mpirun")
         # NGSolve's TaskManager pays only where an assembly takes far longer than its entry
         # cost (3D P2, large 2D meshes; benchmarks/RESULTS.md), and not in a process that
         # shares the cores with other runs; None: decide so
@@ -99,6 +105,11 @@ class GelForms:
         self._free_idx, self._fixed_idx = np.nonzero(free)[0], np.nonzero(~free)[0]
         self._free_mu_idx = self._free_idx[(self._free_idx >= self.X.Range(1).start)
                                            & (self._free_idx < self.X.Range(self.n_mu).stop)]
+        # Euclidean norms over the ranks count each dof once, at its master rank
+        master = master_mask(self.X)
+        self._free_norm_idx = self._free_idx[master[self._free_idx]]
+        self._free_mu_norm_idx = self._free_mu_idx[master[self._free_mu_idx]]
+        self._cumulated = None
 
     def _c(self, cf):
         return cf.Compile() if self._compile else cf
@@ -155,6 +166,10 @@ class GelForms:
         # no permeable face and ions present: fix the electric gauge (μ_m + z_m δ is a null
         # direction of the closed problem) by pinning the counter-ion potential at one vertex
         if not self.permeable and any(z != 0 for z in self.model.z):
+            if self.reduce.parallel:
+                raise ValueError("a body with ions and no permeable face does not run on a "
+                                 "distributed mesh yet (its electric gauge is pinned at one "
+                                 "dof): run it without mpirun")
             k = 2 + next(m for m, z in enumerate(self.model.z) if z != 0)   # blocks: u, μ1, μ_m
             free = ng.BitArray(free)
             free.Clear(self.X.Range(k).start)
@@ -325,23 +340,45 @@ class GelForms:
         return self.a.mat
 
     def free_norm(self, vec, idx=None):
-        """Euclidean norm over the free rows (``idx``: a subset of them)."""
-        v = vec.FV().NumPy()[self._free_idx if idx is None else idx]
-        return float(np.sqrt(np.dot(v, v)))
+        """Euclidean norm over the free rows (``idx``: a subset of them, e.g. the mass rows);
+        on a distributed mesh over all ranks (the vector made consistent, each dof counted
+        at its master rank)."""
+        if not self.reduce.parallel:
+            v = vec.FV().NumPy()[self._free_idx if idx is None else idx]
+            return float(np.sqrt(np.dot(v, v)))
+        if self._cumulated is None:
+            self._cumulated = vec.CreateVector()
+        c = self._cumulated
+        c.data = vec
+        c.Cumulate()
+        v = c.FV().NumPy()[self._free_norm_idx if idx is None else idx]
+        return float(np.sqrt(self.reduce.sum(float(np.dot(v, v)))))
 
     def balance_norm(self, res):
         """Norm of the residual's mass rows: each unbalanced row is an amount created or lost."""
-        return self.free_norm(res, self._free_mu_idx)
+        return self.free_norm(res, self._free_mu_norm_idx if self.reduce.parallel
+                              else self._free_mu_idx)
 
     def update_norm(self, du):
         """Max-norm of an update (u in L0, μ in kT, φ in kT/e), the electric gauge direction
         removed."""
-        return float(max(np.abs(b).max(initial=0.0)
-                         for b in self._gauge_free_blocks(du, with_phi=True)))
+        return self.reduce.max(float(max(np.abs(b).max(initial=0.0)
+                                         for b in self._gauge_free_blocks(du, with_phi=True))))
+
+    def max_norm(self, vec):
+        """Max-norm of a consistent vector (a state, an update) over every dof and rank."""
+        return self.reduce.max(float(np.abs(vec.FV().NumPy()).max(initial=0.0)))
 
     def where(self, du=None):
         """Where the iterate is worst: the element of smallest J (after subtracting the update
-        ``du``, if given), as text for error messages."""
+        ``du``, if given), as text for error messages (over all ranks)."""
+        value, text = self._worst_element(du)
+        if self.reduce.parallel:
+            value, text = min(self.reduce.allgather((value, text)))
+        return text or "location unavailable"
+
+    def _worst_element(self, du):
+        """(smallest J, its description) on this rank's elements; (inf, "") without any."""
         try:
             if du is not None:
                 self.gf.vec.data -= du
@@ -350,14 +387,18 @@ class GelForms:
             if du is not None:
                 self.gf.vec.data += du
             v = g.vec.FV().NumPy()
+            if v.size == 0:
+                return np.inf, ""
             bad = ~np.isfinite(v)
             i = int(np.argmax(bad)) if bad.any() else int(np.argmin(v))
             el = self.mesh[ng.ElementId(ng.VOL, i)]
             pts = np.array([self.mesh[vert].point for vert in el.vertices])
             centre = ", ".join(f"{c:.4g}" for c in pts.mean(axis=0))
-            return f"smallest J = {v[i]:.4g} in element {i} near ({centre}) of the dry mesh"
+            rank = f" on rank {self.reduce.rank}" if self.reduce.parallel else ""
+            return (-np.inf if bad.any() else float(v[i])), \
+                f"smallest J = {v[i]:.4g} in element {i}{rank} near ({centre}) of the dry mesh"
         except Exception:      # diagnostics must never hide the original failure
-            return "location unavailable"
+            return np.inf, ""
 
     def _gauge_free_blocks(self, vec, with_phi=False):
         """Blocks of a compound vector (u, μ1, μ_2, …, and φ if ``with_phi``) as numpy arrays,
@@ -383,7 +424,10 @@ class GelForms:
             blocks[2:] = list(ions)
             if self.has_phi and with_phi:      # a φ field exists only with ions (zz > 0)
                 p = self.X.Range(self._phi_block)
-                blocks.append(v[p.start:p.stop] - float(np.mean(delta)))
+                mean = (self.reduce.sum(float(delta.sum())) /
+                        max(self.reduce.sum(delta.size), 1)) if self.reduce.parallel \
+                    else float(np.mean(delta))
+                blocks.append(v[p.start:p.stop] - mean)
         return blocks
 
     def block_norms(self, vec):
@@ -391,13 +435,15 @@ class GelForms:
 
         The max norm, not an RMS: errors live in boundary layers a few elements wide, which a
         mesh-wide RMS would dilute."""
-        return [float(np.abs(b).max(initial=0.0)) for b in self._gauge_free_blocks(vec)]
+        return [self.reduce.max(float(np.abs(b).max(initial=0.0)))
+                for b in self._gauge_free_blocks(vec)]
 
     # ---------------------------------------------------------------------- integrals
     def integrate(self, cf):
         """∫_B0 cf w dV on the reference body, in the quadrature of the weak form (so that
         amounts obey the discrete balance exactly)."""
-        return ng.Integrate(cf * self.w * self.dx, self.mesh)
+        # the symbolic form of Integrate gives this rank's part (the plain one sums the ranks)
+        return self.reduce.sum(ng.Integrate(cf * self.w * self.dx, self.mesh))
 
     def boundary_inflow(self):
         """Rate of inflow of each species through the permeable faces, from the flux
@@ -428,4 +474,10 @@ class GelForms:
 
     @property
     def ndof(self):
+        """Dofs of the compound space (of this rank's part on a distributed mesh)."""
         return self.X.ndof
+
+    @property
+    def ndof_global(self):
+        """Dofs of the whole problem (over all ranks of a distributed mesh)."""
+        return self.X.ndofglobal if self.reduce.parallel else self.X.ndof

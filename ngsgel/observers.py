@@ -17,12 +17,14 @@ import glob
 import json
 import math
 import os
+import re
 import sys
 import time as _time
 
 import numpy as np
 
-from .vtk import FrameWriter, write_pvd, atomic_write
+from .distributed import writes_files
+from .vtk import FrameWriter, write_pvd, write_pvtu, atomic_write
 
 
 class Observer:
@@ -104,6 +106,8 @@ class SeriesWriter(Observer):
         self._file = self._csv = None
 
     def start(self, sim, resumed=False):
+        if not sim.forms.reduce.root:       # rank 0 writes a distributed run's files
+            return
         os.makedirs(sim.out, exist_ok=True)
         self._file = open(os.path.join(sim.out, self.filename), "w", newline="")
         self._csv = csv.writer(self._file)
@@ -117,6 +121,8 @@ class SeriesWriter(Observer):
                             for c in columns])
 
     def accepted(self, sim):
+        if self._file is None:
+            return
         self._write(sim.columns, sim.rows[-1])
         self._file.flush()
 
@@ -170,26 +176,51 @@ class VTKWriter(Timed):
             self._due(sim.t)          # the frame of t = 0 serves every time up to it
 
     def act(self, sim):
+        red = sim.forms.reduce
         if self._writer is None:
             fields = self.fields or sim.output_fields()
-            self._writer = FrameWriter(sim.mesh, fields, displacement=sim.forms.state_cf()["u"],
-                                       order=self.order)
-        name = f"{self.name}_{len(self.entries):05d}.vtu"
+            self._spec = [(n, 1 if cf.dim == 1 else 3, "Float64") for n, cf in fields.items()]
+            self._pieces = [r for r, ne in enumerate(red.allgather(sim.mesh.ne)) if ne > 0]
+            if sim.mesh.ne > 0:
+                self._writer = FrameWriter(sim.mesh, fields,
+                                           displacement=sim.forms.state_cf()["u"],
+                                           order=self.order)
+            else:                   # rank 0 of a distributed mesh: no elements, no piece
+                self._writer = False
+        base = f"{self.name}_{len(self.entries):05d}"
         stamp = self.time(sim.t) if self.time else sim.t
-        self._writer.write(os.path.join(self._folder(sim), name), stamp)
+        folder = self._folder(sim)
+        if not red.parallel:
+            name = f"{base}.vtu"
+            self._writer.write(os.path.join(folder, name), stamp)
+        else:                       # a piece per rank with elements, the .pvtu from rank 0
+            name = f"{base}.pvtu"
+            if self._writer:
+                self._writer.write(os.path.join(folder, f"{base}_p{red.rank}.vtu"), stamp)
+            if red.root:
+                write_pvtu(os.path.join(folder, name),
+                           [f"{base}_p{r}.vtu" for r in self._pieces], self._spec,
+                           [("element", 1, "Int64")], stamp)
         self.entries.append((float(stamp), name))
         self._t_last = sim.t
-        write_pvd(os.path.join(self._folder(sim), f"{self.name}.pvd"), self.entries)
+        if red.root:
+            write_pvd(os.path.join(folder, f"{self.name}.pvd"), self.entries)
 
     def finish(self, sim, status):
         if status == "finished" and self._t_last != sim.t:
             self.act(sim)
         # frames of an earlier session written after its last checkpoint (a run killed hard)
-        for path in glob.glob(os.path.join(self._folder(sim), f"{self.name}_*.vtu")):
-            stem = os.path.basename(path)[len(self.name) + 1:-4]
-            if stem.isdigit() and int(stem) >= len(self.entries):
+        red = sim.forms.reduce
+        mine = re.compile(rf"{re.escape(self.name)}_(\d+)" +
+                          (rf"_p{red.rank}\.vtu$" if red.parallel else r"\.vtu$"))
+        for path in glob.glob(os.path.join(self._folder(sim), f"{self.name}_*")):
+            m = mine.match(os.path.basename(path)) or (
+                red.parallel and red.root and
+                re.match(rf"{re.escape(self.name)}_(\d+)\.pvtu$", os.path.basename(path)))
+            if m and int(m.group(1)) >= len(self.entries):
                 os.remove(path)
-        write_pvd(os.path.join(self._folder(sim), f"{self.name}.pvd"), self.entries)
+        if red.root:
+            write_pvd(os.path.join(self._folder(sim), f"{self.name}.pvd"), self.entries)
 
     def state_dict(self):
         return {"next": self._next, "entries": [list(e) for e in self.entries],
@@ -229,8 +260,9 @@ class Checkpointer(Observer):
 
     def step_done(self, sim):
         now = _time.perf_counter()
-        if (self.every and sim.stepper.stats.accepted % self.every == 0) or \
-                (self.seconds and now - self._wall > self.seconds):
+        # the ranks of a distributed run write their parts after the same step: rank 0's clock
+        late = sim.forms.reduce.bcast(bool(self.seconds and now - self._wall > self.seconds))
+        if (self.every and sim.stepper.stats.accepted % self.every == 0) or late:
             sim.write_checkpoint()
             self._wall = now
 
@@ -243,11 +275,15 @@ class SummaryWriter(Observer):
     key = "summary"
 
     def finish(self, sim, status):
-        write_json(os.path.join(sim.out, "summary.json"), sim.summary)
+        if sim.forms.reduce.root:
+            write_json(os.path.join(sim.out, "summary.json"), sim.summary)
 
 
 def write_json(path, data):
-    """JSON (numbers as floats), atomically."""
+    """JSON (numbers as floats), atomically (not on the ranks > 0 of a distributed session,
+    ``ngsgel.distributed.writes_files``)."""
+    if not writes_files():
+        return
     os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
     atomic_write(path, json.dumps(data, indent=2, default=float))
 

@@ -35,30 +35,43 @@ class Section:
 
     def __init__(self, mesh, face=None, axes=(0, 1)):
         import ngsolve as ng
+        from .distributed import Reduction
         self.mesh, self.axes = mesh, tuple(axes)
+        # a distributed mesh: each rank samples its elements, rank 0 gathers them
+        self.red = Reduction(mesh)
         vb = ng.VOL if face is None else ng.BND
         if face is None and mesh.dim != 2:
             raise ValueError("a section of a 3D mesh needs the name of one of its faces")
         elements = [el for el in mesh.Elements(vb) if face is None or el.mat == face]
-        if not elements:
+        if not self.red.max(len(elements)):
             raise ValueError(f"mesh has no boundary named {face!r} for a section")
         rules = {et: ng.IntegrationRule(_LOCAL[str(et).split(".")[-1]][0],
                                         [0.0] * len(_LOCAL[str(et).split(".")[-1]][0]))
                  for et in {el.type for el in mesh.Elements(vb)}}
-        pts = mesh.MapToAllElements(rules, vb)
         counts = [len(rules[el.type].points) for el in mesh.Elements(vb)]
-        start = np.concatenate([[0], np.cumsum(counts)])
+        start = np.concatenate([[0], np.cumsum(counts)]).astype(int)
         keep = [el.nr for el in elements]
-        X = np.asarray(ng.CF((ng.x, ng.y, ng.z)[: mesh.dim])(pts)).reshape(len(pts), -1)
+        if keep:
+            pts = mesh.MapToAllElements(rules, vb)
+            X = np.asarray(ng.CF((ng.x, ng.y, ng.z)[: mesh.dim])(pts)).reshape(len(pts), -1)
+        else:                   # a rank of a distributed mesh without elements of the section
+            pts, X = None, np.zeros((0, mesh.dim))
         idx, tris, centres = [], [], []
         for nr in keep:
             local = _LOCAL[str(mesh[ng.ElementId(vb, nr)].type).split(".")[-1]][1]
             tris += [[len(idx) + a for a in tri] for tri in local]
             idx += list(range(start[nr], start[nr + 1]))
             centres += [X[start[nr]:start[nr + 1]].mean(axis=0)] * counts[nr]
-        self.triangles = np.array(tris, int)
-        self.X = X[idx]
-        if face is None:
+        self.triangles = np.array(tris, int).reshape(-1, 3)
+        self.X = X[idx].reshape(len(idx), mesh.dim)
+        if self.red.parallel:
+            parts = self.red.gather((self.triangles, len(idx)))
+            if self.red.root:
+                shifts = np.cumsum([0] + [n for _, n in parts[:-1]])
+                self.triangles = np.vstack([t + k for (t, _), k in zip(parts, shifts)])
+        if not keep:
+            self.points = None
+        elif face is None:
             self.points = pts[idx]
         else:   # points of the face, each nudged into its own face: one volume element each
             Y = self.X + 1e-9 * (np.array(centres) - self.X)
@@ -67,9 +80,19 @@ class Section:
     def sample(self, u, field):
         """(deformed coordinates (n, 2) in ``axes``, values (n,)) of the CF ``field`` with the
         displacement CF ``u``."""
-        X = self.X + np.asarray(u(self.points)).reshape(len(self.X), -1)
-        vals = np.asarray(field(self.points)).reshape(len(self.X))
-        return X[:, self.axes], vals
+        n = len(self.X)
+        if n:
+            X = self.X + np.asarray(u(self.points)).reshape(n, -1)
+            vals = np.asarray(field(self.points)).reshape(n)
+        else:                   # a rank without elements of the section
+            X, vals = self.X, np.zeros(0)
+        xy = X[:, self.axes]
+        if self.red.parallel:
+            parts = self.red.gather((xy, vals))
+            if self.red.root:
+                xy = np.vstack([a for a, _ in parts])
+                vals = np.concatenate([b for _, b in parts])
+        return xy, vals
 
 
 def draw_section(ax, triangles, xy, values, vmin=None, vmax=None, cmap="viridis"):

@@ -25,6 +25,7 @@ import time as _time
 import numpy as np
 import ngsolve as ng
 
+from .distributed import Point, master_mask
 from .equilibrium import solve_equilibrium
 from .forms import GelForms
 from .kinematics import make_kinematics
@@ -196,6 +197,7 @@ class Simulation:
                         "B0": None}
         self._totals = {"wall_s": 0.0, "cpu_s": 0.0, "segments": 0}
         self._fields = None
+        self._points = {}
         self.summary = None
         self.observers = []
         self.equilibrium_defect = self.check_initial_equilibrium()
@@ -213,6 +215,14 @@ class Simulation:
         if self._fields is None:
             self._fields = self.forms.state_cf()
         return self._fields
+
+    def at(self, *coords):
+        """The dry-body point ``coords`` (a :class:`ngsgel.distributed.Point`, found once):
+        ``sim.at(1.0, 0.0)(sim.u)`` is u there, on every rank of a distributed mesh."""
+        key = tuple(float(c) for c in coords)
+        if key not in self._points:
+            self._points[key] = Point(self.mesh, *key)
+        return self._points[key]
 
     @property
     def dry_volume(self):
@@ -259,7 +269,7 @@ class Simulation:
         check = DirectSolver(self.newton.linear.inverse)   # not one of the run's factorisations
         check.factor(f.linearization(f.gf.vec), f.freedofs)
         check.solve(res, du)
-        defect = float(np.abs(du.FV().NumPy()).max(initial=0.0))
+        defect = f.max_norm(du)
         if not defect < 1e-8:
             raise ValueError(
                 f"the initial homogeneous equilibrium is not a discrete equilibrium (Newton update "
@@ -342,7 +352,7 @@ class Simulation:
         out = []
         if self.out:
             out.append(obs.SeriesWriter())
-            if self.vtk is not None and self.mesh.dim > 1:
+            if self.vtk is not None and self.mesh.dim > 1:     # (a distributed mesh is 2D/3D)
                 out.append(obs.VTKWriter(**self.vtk, time=self.time_unit[1] if self.time_unit
                                          else None))
         out += self._user_observers
@@ -350,7 +360,7 @@ class Simulation:
             out.append(obs.Checkpointer(control.checkpoint_every, control.checkpoint_seconds))
             if self.summary_on:
                 out.append(obs.SummaryWriter())
-        if not self.quiet:
+        if not self.quiet and self.forms.reduce.root:
             out.append(obs.Progress())
         keys = [o.key or type(o).__name__ for o in out]
         if len(set(keys)) != len(keys):
@@ -369,7 +379,7 @@ class Simulation:
         checkpoint."""
         control = _control(control, options)
         resume = control.resume and bool(self.out) and os.path.exists(
-            os.path.join(self.out, CHECKPOINT))
+            os.path.join(self.out, CHECKPOINT))       # rank 0's (all ranks see the same)
         if not resume:
             self.stepper.check_span(0.0, t_end)     # before any output is written
         self.t_end, self.stop_condition = float(t_end), stop_when
@@ -420,11 +430,18 @@ class Simulation:
         if self._stop["signal"] is None and control.stop_flag is not None and \
                 control.stop_flag.value:
             self._stop["signal"] = control.stop_flag.value
+        red = self.forms.reduce
+        if red.parallel:        # every rank stops after the same step (a signal reaches
+            # the ranks at different moments, wall time differs): the first signal, rank 0's clock
+            signals = [s for s in red.allgather(self._stop["signal"]) if s is not None]
+            self._stop["signal"] = signals[0] if signals else None
+        wall_out = control.max_wall is not None and red.bcast(
+            _time.perf_counter() - seg["wall"] > control.max_wall)
         if self._stop["signal"] is not None:
             self._stop["reason"] = f"interrupted by {signal.Signals(self._stop['signal']).name}"
         elif control.max_steps is not None and seg["steps"] >= control.max_steps:
             self._stop["reason"] = f"stopped after {seg['steps']} steps (max_steps)"
-        elif control.max_wall is not None and _time.perf_counter() - seg["wall"] > control.max_wall:
+        elif wall_out:
             self._stop["reason"] = f"stopped at the wall-time cap of {control.max_wall:g} s (max_wall)"
         if self._stop["reason"]:
             return True
@@ -479,6 +496,7 @@ class Simulation:
                 "mu_target": self._transient.mu_target,
                 "continuation_steps": self._transient.continuation_steps,
                 "factorizations": self.newton.linear.factorizations, "totals": self.totals(),
+                "mpi_ranks": self.forms.reduce.size,
                 "observers": observer_states}
         return meta, arrays
 
@@ -487,24 +505,48 @@ class Simulation:
         atomic; skipped (the previous one stays) while a step is being stored."""
         if not self.out or not self.stepper.consistent():
             return False
+        red = self.forms.reduce
+        if not (red.parallel or red.root):     # a serial mesh solved by every rank: rank 0's
+            return False
         meta, arrays = self.checkpoint_state()
         meta["finished"] = bool(finished)
-        path = os.path.join(self.out, CHECKPOINT)
+        path = self.checkpoint_path()
         tmp = f"{path}.tmp{os.getpid()}.npz"
         np.savez(tmp, meta=np.array(json.dumps(meta)), **arrays)
         os.replace(tmp, path)
         return True
 
+    def checkpoint_path(self, rank=None):
+        """``out/checkpoint.npz``; on a distributed mesh rank r > 0 writes its own part,
+        ``out/checkpoint.rank<r>.npz`` (each rank's local vectors)."""
+        red = self.forms.reduce
+        rank = red.rank if rank is None else rank
+        name = CHECKPOINT if rank == 0 else f"checkpoint.rank{rank}.npz"
+        return os.path.join(self.out, name)
+
     def _restore(self, path=None):
-        """Restore ``out/checkpoint.npz`` into every part; returns whether that run finished."""
-        path = path or os.path.join(self.out, CHECKPOINT)
+        """Restore ``out/checkpoint.npz`` (this rank's part) into every part; returns whether
+        that run finished."""
+        red = self.forms.reduce
+        path = path or (self.checkpoint_path() if red.parallel else
+                        os.path.join(self.out, CHECKPOINT))
+        if not os.path.exists(path):
+            raise ValueError(f"checkpoint {path} is missing: a distributed run resumes with "
+                             f"the number of ranks it was started with ({CHECKPOINT} says)")
         with np.load(path) as data:
             meta = json.loads(str(data["meta"]))
             arrays = {k: np.array(data[k]) for k in data.files if k != "meta"}
-        if meta.get("version") != CHECKPOINT_VERSION or meta["ndof"] != self.forms.ndof:
+        ranks = meta.get("mpi_ranks", 1)
+        if meta.get("version") != CHECKPOINT_VERSION or meta["ndof"] != self.forms.ndof or \
+                ranks != red.size:
             raise ValueError(f"checkpoint {path} does not fit this run (version "
-                             f"{meta.get('version')}, {meta['ndof']} dofs, this run "
-                             f"{self.forms.ndof}): resume with the settings it was made with")
+                             f"{meta.get('version')}, {meta['ndof']} dofs, {ranks} MPI ranks; "
+                             f"this run {self.forms.ndof} dofs, {red.size} ranks): resume "
+                             "with the settings and ranks it was made with")
+        if len(set(red.allgather((meta["t"], meta["stepper"]["stats"]["accepted"])))) > 1:
+            raise ValueError(f"the ranks' checkpoints in {self.out} are of different steps (a "
+                             "run killed while they were written): no consistent state to "
+                             "resume from")
         vectors = {k[4:]: v for k, v in arrays.items() if k.startswith("vec_")}
         self.stepper.load_state(dict(meta["stepper"], vectors=vectors))
         self.t, self.columns = meta["t"], meta["columns"]
@@ -527,6 +569,12 @@ class Simulation:
         return bool(meta.get("finished"))
 
     # ------------------------------------------------------------------------ summary
+    def _vertices_global(self):
+        """Vertices of the whole mesh (a distributed mesh's shared vertices counted once)."""
+        if not self.forms.reduce.parallel:
+            return self.mesh.nv
+        return self.forms.reduce.sum(int(master_mask(ng.H1(self.mesh, order=1)).sum()))
+
     def make_summary(self, status, message=""):
         st, m, tot = self.stepper.stats, self.model, self.totals()
         return {
@@ -541,8 +589,9 @@ class Simulation:
                        if m.tau > 0 else {})},
             **({"electroneutrality": "field"} if self.forms.has_phi else {}),
             "L0_m": m.scales.L0, "time_scale_s": m.scales.time_scale_s,
-            "mesh": {"dim": self.mesh.dim, "elements": self.mesh.ne, "vertices": self.mesh.nv},
-            "ndof": self.forms.ndof,
+            "mesh": {"dim": self.mesh.dim, "elements": self.forms.reduce.sum(self.mesh.ne),
+                     "vertices": self._vertices_global()},
+            "ndof": self.forms.ndof_global, "mpi_ranks": self.forms.reduce.size,
             "steps_accepted": st.accepted, "steps_rejected_error": st.rejected_error,
             "steps_rejected_newton": st.rejected_newton, "newton_iterations": st.newton_iterations,
             "factorizations": self.newton.factorizations,

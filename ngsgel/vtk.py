@@ -186,6 +186,25 @@ def write_pvd(path, entries):
                        '</VTKFile>\n')
 
 
+def write_pvtu(path, pieces, point_data, cell_data=(), time=None):
+    """A parallel .pvtu over the ``pieces`` (.vtu file names relative to it) of a distributed
+    mesh, one per rank with elements; ``point_data`` / ``cell_data``: (name, components, VTK
+    type) of their arrays. Atomically."""
+    def arrays(spec):
+        return "".join(f'<PDataArray type="{t}" Name="{n}" NumberOfComponents="{k}"/>'
+                       for n, k, t in spec)
+    fd = ("" if time is None else
+          f'<FieldData>{_array("TimeValue", np.array([float(time)]))}</FieldData>')
+    text = ('<?xml version="1.0"?>\n<VTKFile type="PUnstructuredGrid" version="1.0" '
+            'byte_order="LittleEndian" header_type="UInt64">\n<PUnstructuredGrid GhostLevel="0">'
+            + fd + '<PPoints><PDataArray type="Float64" NumberOfComponents="3"/></PPoints>'
+            f'<PPointData>{arrays(point_data)}</PPointData>'
+            f'<PCellData>{arrays(cell_data)}</PCellData>'
+            + "".join(f'<Piece Source="{f}"/>' for f in pieces) +
+            '</PUnstructuredGrid>\n</VTKFile>\n')
+    atomic_write(path, text)
+
+
 def atomic_write(path, text):
     """Write ``text`` to ``path`` through a temporary file and a rename: a reader (or a run
     killed mid-write) sees the old file or the new one, never a part."""
@@ -231,6 +250,32 @@ def read_vtu(path):
             if el.get("Name") == "TimeValue":
                 out["time"] = float(_decode(el, header)[0])
     return out
+
+
+def read_pvtu(path):
+    """A .pvtu's pieces read (:func:`read_vtu`) and joined into one grid of the same form
+    (points, cells and data in piece order; ``pieces``: the number of pieces)."""
+    root = ET_xml.parse(path).getroot()
+    base = os.path.dirname(path)
+    parts = [read_vtu(os.path.join(base, el.get("Source"))) for el in root.iter("Piece")]
+    if not parts:
+        raise ValueError(f"{path} lists no pieces")
+    shift = np.cumsum([0] + [len(p["points"]) for p in parts[:-1]])
+    ends = np.cumsum([0] + [p["offsets"][-1] if len(p["offsets"]) else 0 for p in parts[:-1]])
+    out = {"points": np.vstack([p["points"] for p in parts]),
+           "connectivity": np.concatenate([p["connectivity"] + s
+                                           for p, s in zip(parts, shift)]),
+           "offsets": np.concatenate([p["offsets"] + e for p, e in zip(parts, ends)]),
+           "types": np.concatenate([p["types"] for p in parts]),
+           "time": parts[0]["time"], "pieces": len(parts)}
+    for key in ("point_data", "cell_data"):
+        out[key] = {n: np.concatenate([p[key][n] for p in parts]) for n in parts[0][key]}
+    return out
+
+
+def read_frame(path):
+    """A frame of a .pvd: a .vtu (:func:`read_vtu`) or a distributed run's .pvtu."""
+    return read_pvtu(path) if path.endswith(".pvtu") else read_vtu(path)
 
 
 def read_pvd(path):

@@ -1,6 +1,7 @@
 """Parameter studies over MPI ranks (issue 20, item 2): ``mpiexec -np N ngsgel phase-diagram``
 spreads its runs over the ranks with rows identical to the serial run, rank 0 writes the files
-and records the ranks; a command that does not run distributed is refused with a clear error.
+and records the ranks; a command that does not run distributed is refused with a clear error
+(``ngsgel run`` on a distributed mesh: tests/test_distributed.py).
 mpiexec is the one of the MPI from PyPI (the test extra), next to this Python."""
 import csv
 import json
@@ -39,14 +40,14 @@ def test_phase_diagram_over_ranks_equals_serial(tmp_path):
 
 
 @pytest.mark.skipif(MPIEXEC is None, reason="no mpiexec (pip install 'ngsgel[mpi]')")
-def test_run_under_mpi_is_refused(tmp_path):
-    r = subprocess.run([MPIEXEC, "-np", "2", sys.executable, "-m", "ngsgel", "run",
-                        "constrained", "--preset", "fast", "--out", str(tmp_path / "o")],
+def test_command_that_does_not_run_distributed_is_refused(tmp_path):
+    r = subprocess.run([MPIEXEC, "-np", "2", sys.executable, "-m", "ngsgel", "equilibrium",
+                        "--n", "3", "--out", str(tmp_path / "o")],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 2
-    assert ("ngsgel run: error: 'run' does not run distributed yet; under mpirun -np 2 only "
-            "phase-diagram, stress spread their runs over the ranks") in r.stderr
-    assert not (tmp_path / "o" / "series.csv").exists()
+    assert ("ngsgel equilibrium: error: 'equilibrium' does not run distributed yet; under "
+            "mpirun -np 2 only run, phase-diagram, stress run") in r.stderr
+    assert not (tmp_path / "o").exists()
 
 
 def test_mpi_launch_without_mpi4py_is_a_clear_error(monkeypatch):

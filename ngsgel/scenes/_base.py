@@ -4,6 +4,7 @@ from dataclasses import dataclass
 import csv
 import os
 
+from ..distributed import output
 from ..observers import write_json
 from ..solvers import JACOBIANS
 from ..simulation import RunControl, SimulationError, SimulationInterrupted
@@ -53,7 +54,7 @@ class Setting:
 def write_series(sim, out, first):
     """series.csv of a run: the scene's columns ``first``, then the simulation's own."""
     cols = list(first) + [c for c in sim.columns if c not in first]
-    with open(os.path.join(out, "series.csv"), "w", newline="") as f:
+    with open(output(os.path.join(out, "series.csv")), "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(cols)
         for r in sim.rows:

@@ -25,6 +25,7 @@ from ..simulation import Simulation
 from ..equilibrium import solve_equilibrium
 from ..curves import extremum
 from ..stopping import Near
+from ..distributed import distribute, output
 from ._base import Scene, Setting, Job, jacobian_setting
 from ..parallel import scene_run
 from .._blas import single_blas_thread   # also for the scipy reference solver
@@ -110,10 +111,10 @@ class Axon(Scene):
             mesh = geo.quarter_disk(1.0, p["maxh"], p["boundary_maxh"],
                                     boundary_layer=layer_thicknesses(p) if p["layers"] else None)
             bcs = {"outer": "permeable", "xsym": "fix_y", "ysym": "fix_x"}
-            return mesh, "plane_strain", bcs, mesh(0.0, 0.0), mesh(1.0, 0.0)
+            return distribute(mesh), "plane_strain", bcs, (0.0, 0.0), (1.0, 0.0)
         from ..reference.confined1d import graded_nodes   # the FD reference's own nodes
         mesh = geo.line(graded_nodes(int(p["n_radial"]), p["grading_radial"]))
-        return mesh, "radial", {"bottom": "fix", "top": "permeable"}, mesh(0.0), mesh(1.0)
+        return mesh, "radial", {"bottom": "fix", "top": "permeable"}, (0.0,), (1.0,)
 
     def simulate(self, p, out=None, vtk=False, quiet=True, land_at=None, control=None,
                  summary=True, name="axon"):
@@ -128,10 +129,11 @@ class Axon(Scene):
         radial = p["model"] == "radial"
 
         def stretch(sim):
-            return 1.0 + (sim.u(edge) if radial else sim.u(edge)[0])
+            u = sim.at(*edge)(sim.u)
+            return 1.0 + (u if radial else u[0])
 
         def centre_conc(k):
-            return lambda sim: mM(sim.fields["C"][k](centre))
+            return lambda sim: mM(sim.at(*centre)(sim.fields["C"][k]))
 
         probes = {"stretch": stretch}
         for k, n in enumerate(model.names):
@@ -244,7 +246,7 @@ class Axon(Scene):
         cols = list(SERIES) + list(extra) + [c for c in sim.columns if c not in SERIES]
         data = {c: sim.series(c) for c in sim.columns}
         data.update(extra)
-        with open(os.path.join(out, "series.csv"), "w", newline="") as f:
+        with open(output(os.path.join(out, "series.csv")), "w", newline="") as f:
             w = csv.writer(f)
             w.writerow(cols)
             for i in range(len(data["t"])):
@@ -292,7 +294,7 @@ class Axon(Scene):
         fig.tight_layout()
         fig.savefig(os.path.join(out, "fig4.png"), dpi=130)
         plt.close(fig)
-        with open(os.path.join(out, "fig4.csv"), "w", newline="") as f:
+        with open(output(os.path.join(out, "fig4.csv")), "w", newline="") as f:
             w = csv.writer(f)
             w.writerow(["case", "solver", "t", "C_Na_center_mM", "C_Cl_center_mM"])
             for k in styles:

@@ -29,6 +29,7 @@ from ..curves import extremum
 from ..observers import Observer
 from ..plotting import Section
 from ..stopping import log_progress
+from ..distributed import distribute, output
 from ._base import Scene, Setting, Job, jacobian_setting, write_series
 from ..parallel import scene_run
 
@@ -169,10 +170,10 @@ class Beam(Scene):
         if p["model"] == "plane_strain":
             mesh = beam_section_structured(1.0, L, p["ny"], p["nz"], p["grading"])
             bcs = {"bottom": "fix_y", "right": "permeable", "support": "fix_x"}
-            return mesh, "plane_strain", bcs, (0.0, L)
+            return distribute(mesh), "plane_strain", bcs, (0.0, L)
         mesh = beam3d_structured(1.0, p["depth"], L, p["nx"], p["ny"], p["nz"], p["grading"])
         bcs = {"bottom": "fix_z", "right": "permeable", "support": "fix_y", "xsym": "fix_x"}
-        return mesh, "3d", bcs, (0.5 * p["depth"], 0.0, L)
+        return distribute(mesh), "3d", bcs, (0.5 * p["depth"], 0.0, L)
 
     def simulate(self, p, out=None, vtk=False, quiet=True, control=None, summary=True,
                  name="beam"):
@@ -181,12 +182,11 @@ class Beam(Scene):
         model = table1_model(p["d"], p["cross_diffusion"], p["W_mm"] * 1e-3)
         before, after = salt_bath(p["c_ion"]), salt_bath(p["ratio"] * p["c_ion"])
         mesh, kin, bcs, tip = self.mesh(p)
-        tip_point = mesh(*tip)
         axis = 0 if mesh.dim == 2 else 1
         # the left face stays at Y = 0 in the homogeneous states: u2 is u_Y itself
 
         def u2(sim):
-            return sim.u(tip_point)[axis]
+            return sim.at(*tip)(sim.u)[axis]
 
         extremes = Extremes(None if mesh.dim == 2 else "xsym")
         sim = Simulation(mesh, model, kin, bcs, Protocol.step(before, after),
@@ -296,7 +296,7 @@ class Beam(Scene):
         fig.suptitle(f"Beam ({MODEL_WORDS[p['model']]}) at its extreme bends", fontsize=10)
         fig.savefig(os.path.join(out, "deformed.png"), dpi=130)
         plt.close(fig)
-        with open(os.path.join(out, "deformed.csv"), "w", newline="") as fh:
+        with open(output(os.path.join(out, "deformed.csv")), "w", newline="") as fh:
             w = csv.writer(fh)
             w.writerow(["moment", "t", "u2_over_W", "y_over_W", "z_over_W", "J"])
             for k in keys:

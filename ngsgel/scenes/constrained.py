@@ -33,6 +33,7 @@ from .. import geometries as geo
 from ._base import Scene, Setting, Job, jacobian_setting
 from ..parallel import RunSeries
 from ..observers import write_json
+from ..distributed import distribute, output
 
 #: Fig. 9 of the paper: (panel, salt before the jump in mM, d = D_ion/D1) of each case
 SWELL_THRESHOLD = 1e-3      # L0: "swells first" when max u_top exceeds this
@@ -109,7 +110,7 @@ class Constrained(Scene):
             mesh = geo.column(width=w, height=1.0, maxh=p["maxh"], top_maxh=p["top_maxh"])
             bcs = {"bottom": "fix_z", "top": "permeable", "left": "fix_x", "right": "fix_x",
                    "front": "fix_y", "back": "fix_y"}
-        return mesh, "3d", bcs, (0.5 * w, 0.5 * w, 1.0), 2
+        return distribute(mesh), "3d", bcs, (0.5 * w, 0.5 * w, 1.0), 2
 
     def simulate(self, p, out=None, vtk=False, quiet=True, land_at=None, stop_when="auto",
                  control=None, summary=True, name="constrained"):
@@ -130,10 +131,8 @@ class Constrained(Scene):
         u0 = eq0.stretches[2] - 1.0     # initial displacement of the top (dry length 1)
         use_rel = p["atol_u_rel"] > 0 and abs(u_inf) > 1e-12
         atol_u = p["atol_u_rel"] * abs(u_inf) if use_rel else p["atol_u"]
-        top_point = mesh(*top)
-
         def u_top(sim):
-            val = sim.u(top_point)
+            val = sim.at(*top)(sim.u)
             return (val if axis is None else val[axis]) - u0
 
         settled = Near({"u_top": (u_inf, max(1e-4 * abs(u_inf), 1e-12), False)}, still=0.1)
@@ -238,7 +237,7 @@ class Constrained(Scene):
         fig.tight_layout()
         fig.savefig(os.path.join(job.out, "fig9.png"), dpi=130)
         plt.close(fig)
-        with open(os.path.join(job.out, "fig9.csv"), "w", newline="") as f:
+        with open(output(os.path.join(job.out, "fig9.csv")), "w", newline="") as f:
             w = csv.writer(f)
             w.writerow(["panel", "c_ion_mM", "d", "cross_diffusion", "t", "u_top"])
             for panel, c_ion, d, cross, ti, ui in rows:
@@ -390,7 +389,7 @@ def phase_diagram(out, preset=None, overrides=None, n_salt=8, n_d=6, workers=2, 
     if out is None or not is_root():       # under MPI, rank 0 writes the files
         return rows, summary
     os.makedirs(out, exist_ok=True)
-    with open(os.path.join(out, "phase.csv"), "w", newline="") as f:
+    with open(output(os.path.join(out, "phase.csv")), "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=PHASE_COLUMNS)
         w.writeheader()
         for r in rows:

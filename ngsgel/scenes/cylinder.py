@@ -24,6 +24,7 @@ from ..simulation import Simulation
 from ..equilibrium import solve_equilibrium, write_fig5
 from ..observers import Timed, write_json
 from ..plotting import Section
+from ..distributed import distribute, output
 from ._base import Scene, Setting, Job, jacobian_setting
 
 SNAPSHOTS_H = (0.0, 3.97, 23.85, 24.25, 47.7)
@@ -53,7 +54,7 @@ class Snapshots(Timed):
         J = sim.fields["J"]
         xy, vals = self.section.sample(sim.u, J)
         frame = {"xy": xy, "J": vals}
-        frame.update({k: float(J(mp)) for k, mp in self.points.items()})
+        frame.update({k: float(sim.at(*X)(J)) for k, X in self.points.items()})
         self.frames[round(self.scales.time_to_h(sim.t), 6)] = frame
 
     def state_dict(self):
@@ -154,21 +155,22 @@ class Cylinder(Scene):
         """Mesh, boundary conditions, the section's centre and corner points of one model."""
         from .. import geometries as geo
         R, H2 = self.dry_size(p)
-        layers = _layers(p)
+        section = geo.cylinder_section(R, H2, maxh=p["maxh"], boundary_maxh=p["boundary_maxh"],
+                                       boundary_layer=_layers(p)) \
+            if kind == "axisymmetric" or p["mesh_3d"] == "revolved" else None
         if kind == "axisymmetric":
-            mesh = geo.cylinder_section(R, H2, maxh=p["maxh"], boundary_maxh=p["boundary_maxh"],
-                                        boundary_layer=layers)
+            mesh = section
             bcs = {"axis": "fix_x", "midplane": "fix_y", "side": "permeable", "end": "permeable"}
-            return mesh, bcs, (0.0, 0.0), (R, H2)
+            return distribute(mesh), bcs, (0.0, 0.0), (R, H2)
         if p["mesh_3d"] == "revolved":      # the same section, so the models differ only in 3D
-            mesh = geo.revolve_section(self.mesh(p, "axisymmetric")[0], p["sectors_3d"])
+            mesh = geo.revolve_section(section, p["sectors_3d"])
         else:
             mesh = geo.cylinder_eighth(R, H2, maxh=p["maxh_3d"],
                                        boundary_maxh=p["boundary_maxh_3d"],
                                        boundary_layer=_layers(p, p["layers_3d"]))
         bcs = {"x0": "fix_x", "y0": "fix_y", "z0": "fix_z", "side": "permeable",
                "end": "permeable"}
-        return mesh, bcs, (0.0, 0.0, 0.0), (R, 0.0, H2)
+        return distribute(mesh), bcs, (0.0, 0.0, 0.0), (R, 0.0, H2)
 
     def protocol(self, p, sc):
         low, high = salt_bath(p["c_low"]), salt_bath(p["c_high"])
@@ -187,7 +189,7 @@ class Cylinder(Scene):
         t_end = prot.jump_times[-1] + sc.time_from_h(p["hours_low"])
         t_snap = [sc.time_from_h(h) for h in SNAPSHOTS_H if sc.time_from_h(h) < t_end]
         snaps = Snapshots([h for h in SNAPSHOTS_H if sc.time_from_h(h) < t_end], sc,
-                          {"centre": mesh(*centre), "corner": mesh(*corner)}) \
+                          {"centre": centre, "corner": corner}) \
             if snapshots else None
         sim = Simulation(mesh, model, kind, bcs, prot, out=out, vtk=vtk, quiet=quiet,
                          vtk_times=[0.0] + t_snap + prot.jump_times[1:], vtk_land=True,
@@ -318,7 +320,7 @@ class Cylinder(Scene):
                      f"({MODEL_WORDS[sim.forms.kin.name]} model)", fontsize=10)
         fig.savefig(os.path.join(out, "fig6.png"), dpi=130)
         plt.close(fig)
-        with open(os.path.join(out, "fig6.csv"), "w", newline="") as fh:
+        with open(output(os.path.join(out, "fig6.csv")), "w", newline="") as fh:
             w = csv.writer(fh)
             w.writerow(["t_h", "r_mm", "z_mm", "J"])
             for h, f in frames:

@@ -19,6 +19,7 @@ import numpy as np
 from ..inputs import Gel, Species, Model, ph_bath
 from ..protocol import Protocol
 from ..simulation import Simulation
+from ..distributed import distribute
 from ..equilibrium import solve_equilibrium
 from ._base import Scene, Setting, Job, jacobian_setting, write_series
 
@@ -91,21 +92,21 @@ class PH(Scene):
         t1 = sc.time_from_h(p["hours_high"])
         prot = Protocol(low, [(0.0, high), (t1, low)])
         if p["model"] == "2d":
-            mesh = geo.quarter_disk(1.0, p["maxh"], p["boundary_maxh"])
+            mesh = distribute(geo.quarter_disk(1.0, p["maxh"], p["boundary_maxh"]))
             kin, bcs = "plane_strain", {"outer": "permeable", "xsym": "fix_y", "ysym": "fix_x"}
-            centre, edge = mesh(0.0, 0.0), mesh(1.0, 0.0)
+            centre, edge = (0.0, 0.0), (1.0, 0.0)
         else:
             mesh = geo.interval(1.0, p["cells"], p["grading"])
             kin, bcs = "radial", {"bottom": "fix", "top": "permeable"}
-            centre, edge = mesh(0.0), mesh(1.0)
+            centre, edge = (0.0,), (1.0,)
         radial = p["model"] == "radial"
         t_end = t1 + sc.time_from_h(p["hours_low"])
         hours = [h for h in (0.5, 1, 2, 4, 8, 16, 32) if h < p["hours_high"]]
         vtk_times = [0.0] + [sc.time_from_h(h) for h in hours] + [t1, t_end]
         probes = {
-            "stretch": lambda s: 1.0 + (s.u(edge) if radial else s.u(edge)[0]),
-            "pH_center": lambda s: s.fields["pH"](centre),
-            "alpha_center": lambda s: s.fields["alpha"](centre)}
+            "stretch": lambda s: 1.0 + (s.at(*edge)(s.u) if radial else s.at(*edge)(s.u)[0]),
+            "pH_center": lambda s: s.at(*centre)(s.fields["pH"]),
+            "alpha_center": lambda s: s.at(*centre)(s.fields["alpha"])}
         sim = Simulation(mesh, model, kin, bcs, prot, probes=probes, out=out, vtk=vtk,
                          vtk_times=vtk_times, vtk_land=True, quiet=quiet,
                          time_unit=("t_h", sc.time_to_h), rtol=p["rtol"], atol_u=p["atol_u"],
