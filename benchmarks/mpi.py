@@ -1,5 +1,5 @@
 """Strong scaling and memory of a distributed run (issue 20, item 5): the 3D beam's Newton
-system at its first step after the salt jump, on 1 … 4 MPI ranks (`mpiexec -np N`).
+system at its first step after the salt jump, on 1, 2 and 3 MPI ranks (`mpiexec -np N`).
 
 Per size and rank count, medians of 3 (rank 0's wall clock after a barrier): the assembly of
 the Newton matrix (every rank its elements), a residual, the direct solve (NGSolve's
@@ -24,7 +24,7 @@ import time
 import numpy as np
 
 SIZES = [(1, 10, 3), (2, 20, 5), (2, 40, 8), (3, 60, 10)]   # (nx, ny, nz) as linear3d.py
-RANKS = [1, 2, 3, 4]            # 3 and 4 oversubscribe this machine's 2 cores
+RANKS = [1, 2, 3]               # 3 oversubscribes this machine's 2 cores (4: see mpi.md)
 MAX_ITS = 200
 MACHINE_GIB = 24.0
 
@@ -34,6 +34,7 @@ def worker(nx, ny, nz, path, repeats=3):
     import ngsolve as ng
     from ngsolve.krylovspace import GMRes
     from ngsgel.distributed import Reduction, activate
+    from ngsgel.solvers import DirectSolver
     activate()
     sys.path.insert(0, os.path.dirname(__file__))
     from linear3d import forms_at_first_step
@@ -59,9 +60,11 @@ def worker(nx, ny, nz, path, repeats=3):
     row["residual_s"], _ = timed(lambda: f.residual(x, rhs))
     row["assemble_s"], mat = timed(lambda: f.linearization(x))
 
+    solver = DirectSolver("umfpack")          # as the runs use it (one BLAS thread)
+
     def direct():
-        inv = mat.Inverse(f.freedofs, inverse="umfpack")
-        du.data = inv * rhs
+        solver.factor(mat, f.freedofs)
+        solver.solve(rhs, du)
     row["direct_s"], _ = timed(direct)
     reference = du.CreateVector()
     reference.data = du
@@ -119,12 +122,43 @@ def memory_model(rows):
     return base, float(np.exp(logb)), float(p)
 
 
+def power_law(rows, key):
+    """c · dofs^p fitted on the 1-rank rows of ``key`` (seconds): (c, p)."""
+    single = [r for r in rows if r["ranks"] == 1]
+    p, logc = np.polyfit(np.log([r["dofs"] for r in single]),
+                         np.log([r[key] for r in single]), 1)
+    return float(np.exp(logc)), float(p)
+
+
+def projection_lines(rows, base, b, p):
+    """The cost model and what it projects for 10⁶ and 10⁷ dofs (not measured)."""
+    ca, pa = power_law(rows, "assemble_s")
+    cd, pd = power_law(rows, "direct_s")
+    lines = [f"Cost model, fitted on the 1-rank rows: assembly {ca:.3g} s · dofs^{pa:.2f} "
+             f"(split over the ranks with elements: ideal strong scaling), direct solve "
+             f"{cd:.3g} s · dofs^{pd:.2f} (on rank 0 whatever the ranks), peak memory of "
+             f"rank 0 {base:.0f} MiB + {b:.3g} MiB · dofs^{p:.2f}.", "",
+             "| dofs (projected) | assembly, 1 rank [s] | assembly, 64 ranks [s] | "
+             "direct solve [s] | rank-0 memory [GiB] |", "|---|---|---|---|---|"]
+    for n in (1e6, 1e7):
+        lines.append(f"| {n:.0e} | {ca * n ** pa:.3g} | {ca * n ** pa / 64:.3g} | "
+                     f"{cd * n ** pd:.3g} | {(base + b * n ** p) / 1024:.3g} |")
+    lines += ["", "These are extrapolations far beyond the measured sizes (≤ 61k dofs); sparse "
+              "direct factorisation of 3D meshes grows faster than any fit over this range "
+              "suggests (fill ~ n^(4/3), work ~ n²), so they are lower bounds for the direct "
+              "solver. A scalable run needs an iterative solver that converges on these "
+              "systems; NGSolve's BDDC with GMRES does not (the GMRES column).", ""]
+    return lines
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--worker", nargs=4, metavar=("NX", "NY", "NZ", "JSON"))
     ap.add_argument("--out", help="folder for the csv and table (default benchmarks/)")
     ap.add_argument("--smoke", action="store_true", help="the smallest size at 1 and 3 "
                     "ranks, into a temporary folder")
+    ap.add_argument("--report-only", action="store_true", help="the table and plot from the "
+                    "folder's mpi.csv, without measuring")
     args = ap.parse_args()
     if args.worker:
         nx, ny, nz, path = args.worker
@@ -134,8 +168,14 @@ def main():
     here = os.path.dirname(os.path.abspath(__file__))
     out = study_folder(args, here)
     sizes, ranks = (SIZES[:1], [1, 3]) if args.smoke else (SIZES, RANKS)
-    rows = run_all(out, sizes, ranks)
-    write_csv(os.path.join(out, "mpi.csv"), rows)
+    if args.report_only:
+        import csv
+        with open(os.path.join(out, "mpi.csv")) as fh:
+            rows = [{k: (float(v) if k not in ("nx", "ny", "nz", "dofs", "ranks", "gmres_its")
+                         else int(v)) for k, v in r.items()} for r in csv.DictReader(fh)]
+    else:
+        rows = run_all(out, sizes, ranks)
+        write_csv(os.path.join(out, "mpi.csv"), rows)
     base, b, p = memory_model(rows)
     limit = ((MACHINE_GIB * 1024 - base) / b) ** (1.0 / p)
     table = [[r["dofs"], r["ranks"], f"{r['assemble_s']:.3f}", f"{r['residual_s']:.3f}",
@@ -145,7 +185,8 @@ def main():
               f"{r['rss_rank0_mib']:.0f}", f"{r['rss_other_max_mib']:.0f}"] for r in rows]
     lines = ["# Distributed runs: strong scaling and memory (benchmarks/mpi.py)", "",
              "The 3D beam's Newton system at its first step after the salt jump (β Δt = 1e-2), "
-             "medians of 3 on rank 0's clock; 3 and 4 ranks oversubscribe this machine's 2 cores. "
+             "medians of 3 on rank 0's clock; 3 ranks oversubscribe this machine's 2 cores (4 ranks crash "
+             "inside NGSolve, see docs/mpi.md). "
              "Rank 0 keeps no elements, so 2 ranks run the mesh on one rank (measured here: the "
              "cost of the MPI layer alone).", "",
              *markdown_table(["dofs", "ranks", "assembly [s]", "residual [s]",
@@ -156,7 +197,7 @@ def main():
              f"{base:.0f} MiB + {b:.3g} MiB · dofs^{p:.2f}. Projected (not measured): the "
              f"direct solver on rank 0 reaches this machine's {MACHINE_GIB:.0f} GiB at about "
              f"{limit:.3g} dofs, whatever the number of ranks, since the factors live on rank 0.",
-             ""]
+             "", *(projection_lines(rows, base, b, p) if len(sizes) > 2 else [])]
     with open(os.path.join(out, "mpi.md"), "w") as fh:
         fh.write("\n".join(lines))
     print("\n".join(lines))

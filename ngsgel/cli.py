@@ -391,14 +391,34 @@ def main(argv=None):
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        _check_mpi(args.command)
-        return args.func(args)
-    except (ValueError, FileNotFoundError) as err:   # bad input: one line, exit code 2
-        print(f"ngsgel {args.command}: error: {err}", file=sys.stderr)
-        return 2
-    except RuntimeError as err:     # a run that stopped (outputs so far are kept)
-        print(f"ngsgel {args.command}: failed: {err}", file=sys.stderr)
-        return 1
+        try:
+            _check_mpi(args.command)
+            return args.func(args)
+        except (ValueError, FileNotFoundError) as err:   # bad input: one line, exit code 2
+            _stop(args, f"ngsgel {args.command}: error: {err}", 2)
+            return 2
+        except RuntimeError as err:     # a run that stopped (outputs so far are kept)
+            _stop(args, f"ngsgel {args.command}: failed: {err}", 1)
+            return 1
+    except BaseException:
+        _stop(args, None, 1)
+        raise
+
+
+def _stop(args, message, code):
+    """Report an error; in a distributed run, end every rank (MPI_Abort with ``code``): the
+    error may have reached only some of them, and the others would wait in a collective."""
+    from .distributed import active
+    comm = active()
+    if message is not None:
+        prefix = f"[rank {comm.rank}] " if comm is not None and comm.rank > 0 else ""
+        print(prefix + message, file=sys.stderr, flush=True)
+    if comm is not None:
+        if message is None:
+            import traceback
+            traceback.print_exc()
+        sys.stderr.flush()
+        comm.Abort(code)
 
 
 if __name__ == "__main__":

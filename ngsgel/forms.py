@@ -227,6 +227,27 @@ class GelForms:
         r = self.X.Range(self._w_block)
         return float(self._res.FV().NumPy()[r.start])
 
+    def polish(self, sweeps=3):
+        """Zero net axial force to round-off (a converged Newton solve leaves it at ~ the
+        tolerance): scalar Newton steps on the w row alone, w -= R_w / K_ww with K_ww from the
+        last assembled matrix, while |R_w| decreases. The other rows move by K_iw δw, δw of
+        the order of the solve's tolerance: far inside it. Nothing without a free stretch."""
+        if not self.kin.global_stretch:
+            return
+        r = self.X.Range(self._w_block).start
+        k_ww = self.a.mat[r, r]
+        x = self.gf.vec
+        force = self.axial_force()
+        for _ in range(sweeps):
+            if force == 0.0 or not k_ww:
+                return
+            x[r] = x[r] - force / k_ww
+            new = self.axial_force()
+            if not abs(new) < abs(force):      # at round-off: keep the better value
+                x[r] = x[r] + force / k_ww
+                return
+            force = new
+
     def lambda_z(self):
         """The free axial stretch λz = 1 + w of the unknown state (None without one)."""
         if not self.kin.global_stretch:

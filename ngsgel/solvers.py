@@ -8,7 +8,9 @@ A linear solver factorises a matrix on a set of free dofs and solves with it:
 - ``begin_solve()`` -> the size of the residual's terms (its round-off scale),
 - ``residual(x, out)``, ``linearization(x)`` -> the assembled matrix, ``freedofs``,
 - ``free_norm(r)``, ``balance_norm(r)`` (the rows that must balance, e.g. mass rows),
-- ``update_norm(du)`` (max norm in the units of the tolerance), ``where(du=None)`` (text).
+- ``update_norm(du)`` (max norm in the units of the tolerance), ``where(du=None)`` (text),
+- optionally ``polish()``: after convergence, satisfy to round-off the rows that must hold
+  exactly (a global constraint of one dof, e.g. zero net axial force).
 """
 import math
 
@@ -129,12 +131,12 @@ class NewtonSolver:
                 raise NewtonFailure(f"Newton update is not finite (iteration {it})")
             alpha, new, noise = self._damped_update(system, du, dmax, rnorm, floor, it)
             if noise:
-                return it
+                return self._polished(system, it)
             rnorm = new
             theta = dmax / dprev if (alpha == 1.0 and dprev) else 1.0
             if alpha == 1.0 and self.converged(system, res, dmax, theta, rscale, floor,
                                                trusted=own):
-                return it
+                return self._polished(system, it)
             dprev = dmax if alpha == 1.0 else None
             # the matrix is kept while chord iterations contract fast; a damped update or a
             # slow contraction (θ > 1/4: more iterations than a fresh factorisation costs)
@@ -146,6 +148,13 @@ class NewtonSolver:
         raise NewtonFailure(f"Newton did not converge in {self.maxit} iterations "
                             f"(last update {dmax:.3g}, tolerance {self.tol:g}; "
                             f"{system.where()})")
+
+    @staticmethod
+    def _polished(system, its):
+        polish = getattr(system, "polish", None)
+        if polish is not None:
+            polish()
+        return its
 
     def _damped_update(self, system, du, dmax, rnorm, floor, it):
         """x -= α du with the first α = 1, 1/2, … that gives an admissible state and a

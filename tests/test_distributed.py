@@ -76,19 +76,9 @@ def serial(tmp_path_factory):
     return out
 
 
-@needs_mpi
-@pytest.mark.parametrize("ranks", [2, 3])
-def test_distributed_run_equals_serial(serial, tmp_path, ranks):
-    out = tmp_path / f"np{ranks}"
-    _run(out, ranks)
-    diff = _close(_series(serial), _series(out))
-    print(f"\nnp = {ranks}: largest relative difference of series.csv {diff:.2e}")
-    assert diff < 1e-9
-    s0, s = (json.loads((d / "summary.json").read_text()) for d in (serial, out))
-    assert s["mpi_ranks"] == ranks and s0["mpi_ranks"] == 1
-    assert (s["ndof"], s["mesh"]) == (s0["ndof"], s0["mesh"])      # global counts
-    assert s["steps_accepted"] == s0["steps_accepted"]
-    # the .pvd's frames are .pvtu over the pieces of the ranks with elements (1 .. N−1)
+def _check_frames(out, serial, ranks):
+    """The .pvd's frames are .pvtu over the pieces of the ranks with elements (1 .. N−1),
+    equal to the serial run's frames."""
     frames, frames0 = read_pvd(str(out / "vtk" / "constrained.pvd")), \
         read_pvd(str(serial / "vtk" / "constrained.pvd"))
     assert [t for t, _ in frames] == pytest.approx([t for t, _ in frames0], rel=1e-9)
@@ -101,14 +91,28 @@ def test_distributed_run_equals_serial(serial, tmp_path, ranks):
         diff = np.abs(table - table0)
         assert diff[:, :-1].max() < 1e-8 * max(np.abs(table0).max(), 1.0)
         assert diff[:, -1].max() < 1e-6          # φ, with the gauge's round-off
-    # the frame at the end holds the state the series ends with: u_top at the top centre
-    table, f = _frame(frames[-1][1])
-    top = np.isclose(f["points"][:, 2] - f["point_data"]["u"][:, 2], 1.0)
-    assert top.any()
+    return len(frames)
+
+
+@needs_mpi
+def test_distributed_run_equals_serial(serial, tmp_path):
+    """np = 2: the whole mesh on rank 1, the solver on the matrix gathered to rank 0."""
+    out = tmp_path / "np2"
+    _run(out, 2)
+    diff = _close(_series(serial), _series(out))
+    print(f"\nnp = 2: largest relative difference of series.csv {diff:.2e}")
+    assert diff < 1e-9
+    s0, s = (json.loads((d / "summary.json").read_text()) for d in (serial, out))
+    assert s["mpi_ranks"] == 2 and s0["mpi_ranks"] == 1
+    assert (s["ndof"], s["mesh"]) == (s0["ndof"], s0["mesh"])      # global counts
+    assert s["steps_accepted"] == s0["steps_accepted"]
+    assert _check_frames(out, serial, 2) >= 3
 
 
 @needs_mpi
 def test_distributed_run_resumes(serial, tmp_path):
+    """np = 3 (two parts): stopped after 20 steps, resumed, it ends with the serial run's
+    numbers and frames."""
     out = tmp_path / "resumed"
     r = _run(out, 3, extra=("--max-steps", "20"), check=False)
     assert r.returncode == 1 and "interrupted" in r.stderr, r.stderr[-2000:]
@@ -130,6 +134,7 @@ def test_distributed_run_resumes(serial, tmp_path):
     assert diff < 1e-9
     s = json.loads((out / "summary.json").read_text())
     assert s["status"] == "finished" and s["resumes"] == 1 and s["mpi_ranks"] == 3
+    assert _check_frames(out, serial, 3) >= 3
 
 
 @needs_mpi

@@ -58,7 +58,9 @@ def test_long_cylinder_axial_stretch_and_force():
     assert eq1.stretches == pytest.approx((eq1.free_stretch,) * 3, rel=1e-14)
     assert abs(lz[-1] - eq1.free_stretch) < 1e-10
     assert abs(sim.series("a")[-1] - eq1.free_stretch) < 1e-10
-    assert np.abs(N).max() < 1e-10 * scale
+    # zero to round-off at every step (the w row polished after each solve: 1.7e-14 measured;
+    # the Newton tolerance alone leaves 2e-12)
+    assert np.abs(N).max() < 1e-13 * scale
     # the swollen shell pulls the core along: λz leads the radius while the gel swells
     i = int(np.argmin(np.abs(sim.series("t") - 1.0)))
     assert lz[i] > sim.series("a")[i]
