@@ -66,28 +66,49 @@ def test_long_cylinder_axial_stretch_and_force():
     assert lz[i] > sim.series("a")[i]
 
 
+#: a and λz of the long cylinder at NΩ = 0.01 (neutral(N_Omega=1e-2), bath −0.01 -> 0 kT) at
+#: t = 0.1, 1, 10: ngsgel.reference.swelling.solve_long_cylinder, Richardson extrapolation of
+#: 800/1600 cells at rtol 1e-10 (errors ~1e-10; 1600 cells alone are within 1.3e-7)
+LONG_CYLINDER_NO_0_01 = {"t": (0.1, 1.0, 10.0),
+                         "a": (1.5808611316, 1.6032749013, 1.6761941274),
+                         "lambda_z": (1.5821197679, 1.6064810038, 1.6799905651)}
+
+
 def test_generalized_plane_strain_section_follows_the_1d_long_cylinder():
-    """The quarter disk in generalized plane strain against the 1D long cylinder (NΩ = 0.01,
-    where the section stays axisymmetric): a and λz to 2e-4 on this mesh (1.1e-4 at 9.7k
-    dofs; with the softer Hong gel the 2D section drifts from axisymmetry by ~1e-4 and the
-    difference is 3e-4)."""
+    """The quarter disk in generalized plane strain against the 1D long cylinder and the
+    converged finite-volume reference (NΩ = 0.01, where the section stays axisymmetric).
+
+    Both errors are the discretisation's (benchmarks/swelling.md): the time error is set by
+    the absolute tolerances (the default atol_mu = 1e-4 is 1 % of this bath step; rtol then
+    does not matter), the 2D space error converges at order 2 under uniform refinement, and
+    it lives in the interior where the swelling front is at t = 1–10, so the quad layers
+    must stop growing at the arc's element size. Measured on this mesh (5.3k dofs): 2D vs
+    reference ≤ 6.3e-5, 2D vs 1D ≤ 5.5e-5, 1D vs reference ≤ 8.9e-6."""
     model = neutral(N_Omega=1e-2)
-    ref = long_cylinder(model, 10.0, cells=200, rtol=1e-5)
-    mesh = quarter_disk(1.0, maxh=0.15, boundary_maxh=0.05,
-                        boundary_layer=[0.002 * 1.6 ** k for k in range(10)])
+    tol = dict(rtol=1e-5, atol_u=1e-6, atol_mu=1e-6)
+    ref = long_cylinder(model, 10.0, cells=200, **tol)
+    mesh = quarter_disk(1.0, maxh=0.1, boundary_maxh=0.05,
+                        boundary_layer=[0.001 * 1.26 ** k for k in range(17)])
     edge = mesh(1.0, 0.0)
     sim = Simulation(mesh, model, "generalized_plane_strain",
                      {"outer": "permeable", "xsym": "fix_y", "ysym": "fix_x"},
-                     Protocol.step(*baths(model)), dt0=1e-6, rtol=1e-5, jacobian="reuse",
-                     probes={"a": lambda s: 1.0 + s.u(edge)[0]})
+                     Protocol.step(*baths(model)), dt0=1e-6, jacobian="reuse",
+                     probes={"a": lambda s: 1.0 + s.u(edge)[0]}, **tol)
     sim.run(10.0, land_at=[0.1, 1.0, 10.0])
-    worst = 0.0
-    for t in (0.1, 1.0, 10.0):
-        i, j = (int(np.argmin(np.abs(s.series("t") - t))) for s in (sim, ref))
+    assert sim.rows[0]["lambda_z"] == pytest.approx(ref.rows[0]["lambda_z"], rel=1e-13)
+    worst = {"2d-1d": 0.0, "2d-ref": 0.0, "1d-ref": 0.0}
+    for k, t in enumerate(LONG_CYLINDER_NO_0_01["t"]):
+        # the steps land on t: equal times, not the nearest rows
+        i, j = (int(np.flatnonzero(np.isclose(s.series("t"), t, rtol=1e-12, atol=0.0))[0])
+                for s in (sim, ref))
         for col in ("a", "lambda_z"):
-            worst = max(worst, abs(sim.series(col)[i] / ref.series(col)[j] - 1.0))
-    print(f"\ngeneralized plane strain vs 1D long cylinder: max rel. difference {worst:.2e}")
-    assert worst < 2e-4
+            v2, v1, v = sim.series(col)[i], ref.series(col)[j], LONG_CYLINDER_NO_0_01[col][k]
+            for key, d in (("2d-1d", v2 / v1), ("2d-ref", v2 / v), ("1d-ref", v1 / v)):
+                worst[key] = max(worst[key], abs(d - 1.0))
+    print("\ngeneralized plane strain: max rel. differences "
+          + ", ".join(f"{k} {v:.2e}" for k, v in worst.items()))
+    assert worst["2d-1d"] < 7e-5 and worst["2d-ref"] < 7e-5
+    assert worst["1d-ref"] < 1.2e-5
     assert np.abs(sim.series("axial_force")).max() < 1e-9 * model.N_Omega
 
 
