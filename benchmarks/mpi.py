@@ -188,7 +188,10 @@ def main():
              "medians of 3 on rank 0's clock; 3 ranks oversubscribe this machine's 2 cores (4 ranks crash "
              "inside NGSolve, see docs/mpi.md). "
              "Rank 0 keeps no elements, so 2 ranks run the mesh on one rank (measured here: the "
-             "cost of the MPI layer alone).", "",
+             "cost of the MPI layer alone), and MPICH's rank 0 spins on a core while it waits: "
+             "on this 2-core machine 3 ranks are 3 busy processes, so the table shows the "
+             "overheads, not the speed-up a machine with a core per rank would give. One "
+             "assembly thread per rank.", "",
              *markdown_table(["dofs", "ranks", "assembly [s]", "residual [s]",
                               "direct (rank-0 UMFPACK) [s]", "GMRES+BDDC its",
                               "GMRES [s]", "GMRES rel. diff", "rank 0 peak [MiB]",
