@@ -49,7 +49,8 @@ before, after = axon_baths()
 print(mesh.ne, "elements; boundaries", set(mesh.GetBoundaries()))
 
 # %% [markdown]
-# The simulation, with a probe (the stretch r(R0)/R0, a callable of the simulation) and an
+# The simulation, with a probe (the stretch r(R0)/R0, a callable of the simulation;
+# `s.at(*edge)` is the dry-body point (R0, 0), also on a mesh distributed over MPI ranks) and an
 # observer, `ngsgel.webgui.Snapshots`: at the given times (the steps land on them) it keeps
 # a copy of the displacement and of the true Na⁺ concentration (mM, P1) for webgui.
 
@@ -58,7 +59,7 @@ from ngsgel.webgui import Snapshots, standalone_html
 
 times = [0.0, 1e-3, 1e-2, 0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0, 300.0]
 sim = Simulation(mesh, model, kinematics, bcs, Protocol.step(before, after), rtol=p["rtol"],
-                 dt0=p["dt0"], probes={"stretch": lambda s: 1 + s.u(edge)[0]},
+                 dt0=p["dt0"], probes={"stretch": lambda s: 1 + s.at(*edge)(s.u)[0]},
                  out=OUT, vtk=True, vtk_times=times, name="axon")
 na_mM = model.scales.conc_to_mM(sim.fields["c"][1])             # true Na⁺ concentration
 snapshot = sim.add_observer(Snapshots(times, na_mM))

@@ -6,7 +6,8 @@ checkpoint needs), and when the run ends. Each observer's state is part of the c
 (:meth:`Observer.state_dict`), so a resumed run continues every output where it stopped.
 
 - :class:`SeriesWriter`: ``series.csv``, one row per accepted step.
-- :class:`VTKWriter`: ``vtk/NAME_NNNNN.vtu`` frames and ``vtk/NAME.pvd``.
+- :class:`VTKWriter`: ``vtk/NAME_NNNNN.vtu`` frames (on a distributed mesh ``.pvtu`` over a
+  piece per rank) and ``vtk/NAME.pvd``.
 - :class:`Checkpointer`: ``checkpoint.npz``.
 - :class:`SummaryWriter`: ``summary.json``.
 - :class:`Progress`: one updating line on a terminal, a line every few seconds in a log.
@@ -192,7 +193,8 @@ class VTKWriter(Timed):
         folder = self._folder(sim)
         if not red.parallel:
             name = f"{base}.vtu"
-            self._writer.write(os.path.join(folder, name), stamp)
+            if red.root:            # (a serial mesh in a distributed session: rank 0 writes)
+                self._writer.write(os.path.join(folder, name), stamp)
         else:                       # a piece per rank with elements, the .pvtu from rank 0
             name = f"{base}.pvtu"
             if self._writer:

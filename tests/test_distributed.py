@@ -2,7 +2,7 @@
 gives the serial run's numbers (every series column to 1e-9 relative, the acceptance is 1e-6),
 rank 0 writes series.csv / summary.json (``mpi_ranks``) and a .pvtu per frame over the ranks'
 pieces, which read back to the serial frame's points and fields; a run stopped after some
-steps resumes under MPI to the uninterrupted result. np = 3 is oversubscribed on 2 cores
+steps resumes under MPI with the serial run's rows and frames. np = 3 is oversubscribed on 2 cores
 (rank 0 keeps no elements: 3 ranks are the first real split)."""
 import csv
 import json
@@ -81,7 +81,9 @@ def _check_frames(out, serial, ranks):
     equal to the serial run's frames."""
     frames, frames0 = read_pvd(str(out / "vtk" / "constrained.pvd")), \
         read_pvd(str(serial / "vtk" / "constrained.pvd"))
-    assert [t for t, _ in frames] == pytest.approx([t for t, _ in frames0], rel=1e-9)
+    assert [t for t, _ in frames] == pytest.approx([t for t, _ in frames0[:len(frames)]],
+                                                   rel=1e-9)
+    assert len(frames) <= len(frames0)
     for (_, p), (_, p0) in zip(frames, frames0):
         assert p.endswith(".pvtu")
         (table, f), (table0, f0) = _frame(p), _frame(p0)
@@ -111,8 +113,9 @@ def test_distributed_run_equals_serial(serial, tmp_path):
 
 @needs_mpi
 def test_distributed_run_resumes(serial, tmp_path):
-    """np = 3 (two parts): stopped after 20 steps, resumed, it ends with the serial run's
-    numbers and frames."""
+    """np = 3 (two parts): stopped after 20 steps, resumed for 40 more (stopped again), its
+    61 rows and its frames are the serial run's first ones (the whole run at np = 3 would
+    cost 2x the serial one on 2 cores)."""
     out = tmp_path / "resumed"
     r = _run(out, 3, extra=("--max-steps", "20"), check=False)
     assert r.returncode == 1 and "interrupted" in r.stderr, r.stderr[-2000:]
@@ -126,14 +129,17 @@ def test_distributed_run_resumes(serial, tmp_path):
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 2 and "MPI ranks" in r.stderr, r.stderr[-2000:]
     r = subprocess.run([MPIEXEC, "-np", "3", sys.executable, "-m", "ngsgel", "run",
-                        "constrained", "--resume", str(out), "--quiet"],
+                        "constrained", "--resume", str(out), "--quiet", "--max-steps", "40"],
                        capture_output=True, text=True, timeout=900)
-    assert r.returncode == 0, r.stderr[-3000:]
-    diff = _close(_series(serial), _series(out))
+    assert r.returncode == 1 and "interrupted" in r.stderr, r.stderr[-3000:]
+    mine, full = _series(out), _series(serial)
+    assert len(mine["t"]) == 61
+    diff = _close({c: v[:61] for c, v in full.items()}, mine)
     print(f"\nresumed at np = 3: largest relative difference of series.csv {diff:.2e}")
     assert diff < 1e-9
     s = json.loads((out / "summary.json").read_text())
-    assert s["status"] == "finished" and s["resumes"] == 1 and s["mpi_ranks"] == 3
+    assert s["status"] == "interrupted" and s["resumes"] == 1 and s["mpi_ranks"] == 3
+    assert s["steps_accepted"] == 60
     assert _check_frames(out, serial, 3) >= 3
 
 
