@@ -150,5 +150,8 @@ def to_ngsolve(geo, maxh: float, curve: int | None = None, grading: float | None
             outside=False, disable_curving=False)]
     mesh = ngsolve.Mesh(geo.GenerateMesh(**kwargs))
     if curve:
-        mesh.Curve(int(curve))
+        from ..distributed import active
+        mesh.curve_order = int(curve)
+        if active() is None:     # to be distributed: curved after (ngsgel.distributed)
+            mesh.Curve(int(curve))
     return mesh

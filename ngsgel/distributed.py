@@ -58,7 +58,8 @@ def output(path):
 
 
 def distribute(mesh, comm=None):
-    """``mesh`` (an ngsolve.Mesh built on rank 0) distributed over ``comm`` (default: the
+    """``mesh`` (an ngsolve.Mesh built on rank 0; for a curved mesh every rank passes its own
+    copy, whose geometry the curving projects onto) distributed over ``comm`` (default: the
     active one), its curved geometry kept (the order of ``Curve``, or the mesh's own
     ``recurve(mesh)`` for a deformation-curved one). Serially, and for 1D meshes (a few
     hundred dofs: every rank solves them whole), ``mesh`` itself."""
@@ -66,13 +67,21 @@ def distribute(mesh, comm=None):
     if comm is None or comm.size == 1 or mesh.dim == 1:
         return mesh
     from netgen.meshing import Mesh as NetgenMesh
-    order = comm.bcast(mesh.GetCurveOrder() if comm.rank == 0 else None, root=0)
+    # a mesh curved before its distribution hangs NGSolve on rank 0: builders leave it
+    # straight in a distributed session and say the order in ``curve_order``
+    order = comm.bcast(getattr(mesh, "curve_order", None) or mesh.GetCurveOrder()
+                       if comm.rank == 0 else None, root=0)
     if not isinstance(order, int):      # GetCurveOrder's type differs between versions
         order = int(order or 0)
     if comm.rank == 0:
         ngmesh = mesh.ngmesh.Distribute(comm)
     else:
         ngmesh = NetgenMesh.Receive(comm)
+        if mesh is not None:    # curving projects onto the geometry, which is not sent
+            ngmesh.SetGeometry(mesh.ngmesh.GetGeometry())
+        elif order > 1:
+            raise ValueError("a curved mesh is distributed from every rank's own copy (built "
+                             "the same way): pass it on every rank, not None")
     out = ng.Mesh(ngmesh)
     # a picklable callable (e.g. functools.partial of a module function)
     recurve = comm.bcast(getattr(mesh, "recurve", None) if comm.rank == 0 else None, root=0)

@@ -157,7 +157,10 @@ def test_distributed_parts_equal_serial(tmp_path):
         results.append(json.loads(path.read_text()))
     serial, dist = results
     assert (serial["ranks"], dist["ranks"]) == (1, 3) and serial["ndof"] == dist["ndof"]
-    for key in ("dry_volume", "residual_norm", "balance_norm"):
+    # a curved 2D mesh is curved again after distribution, onto the geometry (π/4 to 3e-5,
+    # where straight edges would lose 2e-3)
+    assert dist["disk_area"] == pytest.approx(np.pi / 4, rel=1e-4)
+    for key in ("dry_volume", "disk_area", "residual_norm", "balance_norm"):
         assert dist[key] == pytest.approx(serial[key], rel=1e-10), key
     assert dist["point_u"] == pytest.approx(serial["point_u"], rel=1e-12, abs=1e-14)
     assert dist["block_norms"] == pytest.approx(serial["block_norms"], rel=1e-12)
