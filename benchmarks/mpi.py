@@ -37,7 +37,7 @@ def worker(nx, ny, nz, path, repeats=3):
     from ngsgel.solvers import DirectSolver
     activate()
     sys.path.insert(0, os.path.dirname(__file__))
-    from linear3d import forms_at_first_step
+    from linear3d import forms_at_first_step, median_time
     f = forms_at_first_step(nx, ny, nz)          # the scene's mesh, distributed when active
     red = Reduction(f.mesh)
     x = f.gf.vec
@@ -45,16 +45,15 @@ def worker(nx, ny, nz, path, repeats=3):
     f.begin_solve()
 
     def timed(fn):
-        ts = []
-        for _ in range(repeats):
+        """median_time of ``fn`` between barriers (rank 0's clock covers every rank)."""
+        def synced():
             if red.parallel:
                 red.comm.Barrier()
-            t0 = time.perf_counter()
             out = fn()
             if red.parallel:
                 red.comm.Barrier()
-            ts.append(time.perf_counter() - t0)
-        return float(np.median(ts)), out
+            return out
+        return median_time(synced, repeats)
 
     row = {"nx": nx, "ny": ny, "nz": nz, "dofs": f.ndof_global, "ranks": red.size}
     row["residual_s"], _ = timed(lambda: f.residual(x, rhs))
@@ -167,6 +166,7 @@ def main():
     from _report import markdown_table, study_folder, write_csv
     here = os.path.dirname(os.path.abspath(__file__))
     out = study_folder(args, here)
+    os.makedirs(out, exist_ok=True)
     sizes, ranks = (SIZES[:1], [1, 3]) if args.smoke else (SIZES, RANKS)
     if args.report_only:
         import csv

@@ -35,11 +35,6 @@ def activate(comm=None):
     return _ACTIVE
 
 
-def deactivate():
-    global _ACTIVE
-    _ACTIVE = None
-
-
 def active():
     """The communicator of distributed runs, or None."""
     return _ACTIVE
@@ -92,11 +87,6 @@ def distribute(mesh, comm=None):
     return out
 
 
-def builds_mesh():
-    """True in the process that meshes: rank 0 of a distributed run, or the only process."""
-    return _ACTIVE is None or _ACTIVE.rank == 0
-
-
 class Reduction:
     """Reductions over the ranks that share a mesh (the identity on a serial one)."""
 
@@ -116,15 +106,8 @@ class Reduction:
     def max(self, value):
         return value if not self.parallel else self.comm.allreduce(value, op=_mpi().MAX)
 
-    def min(self, value):
-        return value if not self.parallel else self.comm.allreduce(value, op=_mpi().MIN)
-
     def sum(self, value):
         return value if not self.parallel else self.comm.allreduce(value, op=_mpi().SUM)
-
-    def any(self, flag):
-        return bool(flag) if not self.parallel else bool(self.comm.allreduce(bool(flag),
-                                                                            op=_mpi().LOR))
 
     def bcast(self, obj):
         """Rank 0's ``obj`` on every rank (decisions that must agree, e.g. a wall-time cap)."""

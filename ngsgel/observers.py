@@ -213,12 +213,12 @@ class VTKWriter(Timed):
             self.act(sim)
         # frames of an earlier session written after its last checkpoint (a run killed hard)
         red = sim.forms.reduce
-        mine = re.compile(rf"{re.escape(self.name)}_(\d+)" +
-                          (rf"_p{red.rank}\.vtu$" if red.parallel else r"\.vtu$"))
+        # this rank's files: its pieces (or serial frames), and rank 0's .pvtu
+        ends = [rf"_p{red.rank}\.vtu"] if red.parallel else [r"\.vtu"]
+        ends += [r"\.pvtu"] if red.parallel and red.root else []
+        mine = re.compile(rf"{re.escape(self.name)}_(\d+)({'|'.join(ends)})$")
         for path in glob.glob(os.path.join(self._folder(sim), f"{self.name}_*")):
-            m = mine.match(os.path.basename(path)) or (
-                red.parallel and red.root and
-                re.match(rf"{re.escape(self.name)}_(\d+)\.pvtu$", os.path.basename(path)))
+            m = mine.match(os.path.basename(path))
             if m and int(m.group(1)) >= len(self.entries):
                 os.remove(path)
         if red.root:

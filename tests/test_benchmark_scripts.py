@@ -1,9 +1,10 @@
-"""The issue-19 benchmark scripts (benchmarks/jacobian.py, benchmarks/linear3d.py) in their
-smoke mode: the CSV they write holds the rows of the table they write, and the numbers obey
+"""The benchmark scripts (benchmarks/jacobian.py, linear3d.py, cylinder_mobility.py, mpi.py)
+in their smoke mode: the CSV they write holds the rows of the table they write, and the numbers obey
 what the scripts measure (chord iterations: the same answer in fewer factorisations; the
 direct and the iterative solver: the same Newton update where GMRES converges)."""
 import csv
 import os
+import shutil
 import subprocess
 import sys
 
@@ -61,3 +62,23 @@ def test_cylinder_mobility_script_csv_and_table(tmp_path):
         line = (f"| {r['mobility_law']} | {r['bath']} | {float(r['t_h']):.2f} | "
                 f"{float(r['V']):.4f} | {float(r['J_eq']):.4f} | {float(r['remaining']):.2e} |")
         assert line in md, line
+
+
+MPIEXEC = shutil.which("mpiexec", path=os.path.dirname(sys.executable)) or shutil.which("mpiexec")
+
+
+@pytest.mark.skipif(MPIEXEC is None, reason="no mpiexec (pip install 'ngsgel[mpi]')")
+def test_mpi_script_csv_and_table(tmp_path):
+    """benchmarks/mpi.py --smoke: the smallest beam at 1 and 3 ranks; the same system (dofs,
+    GMRES's answer) on both, and the table is the CSV."""
+    rows, md = _run("mpi.py", tmp_path)
+    assert [int(r["ranks"]) for r in rows] == [1, 3]
+    assert len({r["dofs"] for r in rows}) == 1 and int(rows[0]["dofs"]) > 1000
+    for r in rows:
+        assert int(r["gmres_its"]) < 200 and float(r["gmres_rel_diff"]) < 1e-6
+        line = (f"| {r['dofs']} | {r['ranks']} | {float(r['assemble_s']):.3f} | "
+                f"{float(r['residual_s']):.3f} | {float(r['direct_s']):.3f} | "
+                f"{r['gmres_its']} | {float(r['gmres_s']):.2f} |")
+        assert line in md, line
+    assert float(rows[1]["rss_other_max_mib"]) > 0.0       # the other ranks' memory measured
+    assert (tmp_path / "plots" / "mpi.png").stat().st_size > 0
