@@ -19,7 +19,7 @@ import numpy as np
 
 from ngsgel import geometries as geo, material
 from ngsgel.equilibrium import solve_equilibrium
-from ngsgel.forms import GelForms
+from ngsgel.forms import GelForms, _symbolic_derivatives
 from ngsgel.inputs import salt_bath, table1_model
 from _report import markdown_table, study_folder, write_csv
 
@@ -39,7 +39,9 @@ def median_ms(f, repeats=7):
 
 
 def variants(forms, model):
-    """name -> list of integrators: the parts of the step form and their variants."""
+    """name -> list of integrators: the parts of the step form and their variants (built as
+    NGSolve builds them by default; GelForms builds its own with symbolic derivatives, the
+    rows "... symbolic derivatives")."""
     kin, w, dx = forms.kin, forms.w, forms.dx
     trial, test = forms.X.TrialFunction(), forms.X.TestFunction()
     u, mu = trial[0], list(trial[1:])
@@ -68,17 +70,30 @@ def measure(maxh):
     x.FV().NumPy()[:] += 1e-4 * np.random.default_rng(0).standard_normal(len(x))
     forms.set_step((1.0, 0.0, 1e-3))
     res = x.CreateVector()
-    rows = []
-    for name, parts in variants(forms, model).items():
+    def form(parts):
         a = ng.BilinearForm(forms.X, symmetric=False)
         for p in parts:
-            a += p
+            a += p              # the integrators are built here
+        return a
+
+    rows = []
+    built = [(name, form(parts)) for name, parts in variants(forms, model).items()]
+    with _symbolic_derivatives():
+        sd = variants(forms, model)
+        built += [(f"{name}, symbolic derivatives", form(sd[name]))
+                  for name in ("step form (energy + flux)", "energy (Variation)", "flux term")]
+    for name, a in built:
         rows.append({"maxh": maxh, "ndof": forms.X.ndof, "elements": forms.mesh.ne,
                      "form": name,
                      "jacobian_ms": median_ms(lambda: a.AssembleLinearization(x)),
                      "residual_ms": median_ms(lambda: a.Apply(x, res))})
         print(f"{forms.X.ndof:6d} dofs  {name:28s} jacobian {rows[-1]['jacobian_ms']:7.1f} ms"
               f"  residual {rows[-1]['residual_ms']:6.1f} ms", flush=True)
+    # what GelForms assembles: its step form's linearisation, its residual load vector
+    rows.append({"maxh": maxh, "ndof": forms.X.ndof, "elements": forms.mesh.ne,
+                 "form": "GelForms (matrix; residual as a load vector)",
+                 "jacobian_ms": median_ms(lambda: forms.linearization(x)),
+                 "residual_ms": median_ms(lambda: forms.residual(x, res))})
     return rows
 
 
@@ -105,7 +120,7 @@ def write(rows, out):
                            [(r["ndof"], r["form"], f"{r['jacobian_ms']:.1f}",
                              f"{r['residual_ms']:.1f}") for r in rows])
     share = {r["ndof"]: r["jacobian_ms"] for r in rows if r["form"] == "flux term"}
-    whole = {r["ndof"]: r["jacobian_ms"] for r in rows if r["form"].startswith("step form")}
+    whole = {r["ndof"]: r["jacobian_ms"] for r in rows if r["form"] == "step form (energy + flux)"}
     reading = ", ".join(f"{100 * share[n] / whole[n]:.0f} % at {n} dofs" for n in sorted(whole))
     with open(os.path.join(out, "assembly.md"), "w") as f:
         f.write("# Where the step's assembly time goes (benchmarks/assembly.py)\n\n"
@@ -114,7 +129,12 @@ def write(rows, out):
                 + "\n".join(lines) + "\n\n![assembly](plots/assembly.png)\n\n"
                 f"The implicit flux term's linearisation (automatic differentiation of a "
                 f"first-order form) takes {reading} of the step form's Jacobian; the energy's "
-                f"Hessian (Variation) the rest. Compile() is worth 2x (energy) to 4x (flux).\n")
+                f"Hessian (Variation) the rest. Compile() is worth 2x (energy) to 4x (flux). "
+                "Built with NGSolve's symbolic_integrator_uses_diff (\"symbolic derivatives\", "
+                "as GelForms builds its forms) the energy's Hessian takes one evaluation of its "
+                "gradient per component instead of the energy per pair of components; the flux "
+                "term's AD linearisation does not change. GelForms' residual is a load vector "
+                "of the energy differentiated by Diff at the state (docs/theory.md §6).\n")
 
 
 def main():

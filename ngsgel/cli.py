@@ -146,6 +146,8 @@ def cmd_run(args):
     from .simulation import RunControl, SimulationInterrupted
     from .distributed import activate, output
     scene = scenes.get(args.scene)
+    if args.compile is not None:      # the environment carries it to the worker processes
+        os.environ["NGSGEL_COMPILE"] = args.compile
     # under mpirun -np N: the scene's 2D/3D meshes distributed over the ranks, rank 0 writes
     comm = activate()
     workers = 1 if comm is not None else args.workers
@@ -293,6 +295,11 @@ def build_parser():
     r.add_argument("--max-steps", type=_positive_int, metavar="N", help="stop each run after "
                    "N accepted steps in this session, as interrupted (checkpoint written; "
                    "continue with --resume)")
+    r.add_argument("--compile", choices=("1", "0", "real"), help="how the forms' integrands "
+                   "are compiled: 1 Compile() (default), 0 not at all, real C++ code via "
+                   "NGSolve's ngscxx (1.5-2x faster assembly for 10-40 s of compiling per "
+                   "form, a third of it reused by ccache where installed; pays in long 2D/3D "
+                   "runs); the environment's NGSGEL_COMPILE sets the default")
     r.set_defaults(func=cmd_run)
     ph = sub.add_parser("phase-diagram", help="paper Fig. 10 (constrained scene): swells "
                         "first or shrinks only, over salt and D_ion/D1 (phase.csv, phase.png)",

@@ -15,6 +15,12 @@ The time-discretisation coefficients (c_old, c_older, β Δt) come from the step
 :class:`GelForms` is the nonlinear system a :class:`ngsgel.solvers.NewtonSolver` solves
 (residual, linearisation, norms) and knows nothing of time stepping or linear solvers.
 """
+import contextlib
+import os
+import shutil
+import sys
+import warnings
+
 import numpy as np
 import ngsolve as ng
 from ngsolve import BilinearForm, GridFunction, FESpace, H1, VectorH1, Variation, dx
@@ -28,6 +34,58 @@ _ELEMENT_TYPES = (ng.ET.SEGM, ng.ET.TRIG, ng.ET.QUAD, ng.ET.TET, ng.ET.PRISM, ng
                   ng.ET.HEX)
 
 
+COMPILE_MODES = (True, False, "real")
+
+
+def compile_mode(value=None):
+    """The compile mode of :class:`GelForms` (``compile``): None reads ``NGSGEL_COMPILE``;
+    "real" needs NGSolve's compiler wrapper ``ngscxx`` (looked for on PATH and beside the
+    Python interpreter, whose folder is then put on PATH) and becomes True without it."""
+    if value is None:
+        env = os.environ.get("NGSGEL_COMPILE", "1").strip().lower()
+        choices = {"real": "real", "1": True, "true": True, "0": False, "false": False}
+        if env not in choices:
+            raise ValueError(f"NGSGEL_COMPILE must be 'real', '1' or '0', got {env!r}")
+        value = choices[env]
+    if value not in COMPILE_MODES:
+        raise ValueError(f"compile must be True, False or 'real', got {value!r}")
+    if value == "real" and not _find_compiler():
+        warnings.warn("compile='real' needs NGSolve's compiler wrapper ngscxx (and a C++ "
+                      "compiler), found neither on PATH nor beside the Python interpreter: "
+                      "compiling with Compile() instead", RuntimeWarning, stacklevel=3)
+        return True
+    return value
+
+
+def _find_compiler():
+    """ngscxx on PATH, or in the interpreter's folder (a venv's bin, not always on PATH)."""
+    if shutil.which("ngscxx") and shutil.which("ngsld"):
+        return True
+    here = os.path.dirname(os.path.abspath(sys.executable))
+    if os.path.exists(os.path.join(here, "ngscxx")) and shutil.which("c++"):
+        os.environ["PATH"] = here + os.pathsep + os.environ.get("PATH", "")
+        return True
+    return False
+
+
+@contextlib.contextmanager
+def _symbolic_derivatives():
+    """Integrators built in this context keep the symbolic derivatives of their integrand by
+    each proxy (NGSolve's ``symbolic_integrator_uses_diff``): a Variation's Hessian then takes
+    one evaluation of the gradient per component instead of the energy's per pair of
+    components (2.5x faster, the same matrix; benchmarks/assembly.md). Only the construction
+    is switched: the energy, nonlinear and linear-form integrators of GelForms do not read
+    the flag when they are assembled (linear BilinearForm integrators would, and GelForms
+    assembles none), and the user's own forms keep NGSolve's default."""
+    flags = ng.ngsglobals
+    before = flags.symbolic_integrator_uses_diff
+    flags.symbolic_integrator_uses_diff = True
+    try:
+        yield
+    finally:
+        flags.symbolic_integrator_uses_diff = before
+
+
 class GelForms:
     """Fields and forms of one gel body.
 
@@ -36,7 +94,12 @@ class GelForms:
     Kinematics. bcs: boundary name -> condition (``ngsgel.boundary``). intorder: quadrature
     order of every integral (default 2·order_u; one explicit rule per element type, shared by
     the forms and every reported integral, so that the discrete balances hold exactly).
-    compile: compile the CoefficientFunctions (``Compile()``).
+    compile: how the integrands are compiled: True (``Compile()``), False (not at all) or
+    "real" (``Compile(realcompile=True)``: C++ code built by NGSolve's ``ngscxx``, 1.5-2x faster
+    assembly for 10-40 s of compiling per form; ccache, where installed, reuses about a third
+    of the compiled files in a later run). None: the environment's ``NGSGEL_COMPILE``
+    ("real", "1" or "0"), else True. "real" falls back to ``Compile()``, with a warning, where
+    no compiler is found.
     """
 
     def __init__(self, mesh, model, kinematics, bcs, *, order_u=2, order_mu=1,
@@ -48,7 +111,7 @@ class GelForms:
         if self.kin.mesh_dim != mesh.dim:
             raise ValueError(f"kinematics '{self.kin.name}' needs a {self.kin.mesh_dim}D mesh, "
                              f"got a {mesh.dim}D mesh")
-        self.mobility, self._compile = mobility, compile
+        self.mobility, self._compile = mobility, compile_mode(compile)
         #: reductions over the ranks of a distributed mesh (serially the identity)
         self.reduce = Reduction(mesh)
         if self.reduce.parallel and self.kin.global_stretch:
@@ -76,9 +139,17 @@ class GelForms:
         self.w = self.kin.weight(mesh)
         q = self.intorder = 2 * order_u if intorder is None else int(intorder)
         self.dx = dx(intrules={et: ng.IntegrationRule(et, q) for et in _ELEMENT_TYPES})
-        self.a = self._step_form()
-        self.history = self._history_form()
-        self.flux_form = self._flux_form()
+        self._arg = GridFunction(self.X)      # the state the residual form is assembled at
+        self._zero = ng.Parameter(0.0)
+        with _symbolic_derivatives():
+            self.a = self._step_form()
+            # the residual as a load vector pays where the Variation holds Φ(Grad μ) (lagged
+            # mobility) on a 2D/3D mesh: 1.8-3.3x faster than Apply there; Apply is faster
+            # for the implicit forms and in 1D (docs/theory.md §6)
+            self.res_form = (self._residual_form() if mobility == "lagged" and mesh.dim > 1
+                             else None)
+            self.history = self._history_form()
+            self.flux_form = self._flux_form()
         self._masks = self._boundary_masks()
         self._diag_mu = [ng.Parameter(0.0) for _ in range(self.n_mu)]
         self._diag_cf = None
@@ -112,12 +183,16 @@ class GelForms:
         self._cumulated = None
 
     def _c(self, cf):
+        if self._compile == "real":
+            return cf.Compile(realcompile=True, wait=True)
         return cf.Compile() if self._compile else cf
 
-    def _step_form(self):
-        """Π_n without its history term: Ŵ − β Δt Φ (lagged), or Ŵ and the flux residual."""
+    def _integrands(self, fields, tests):
+        """The step's integrands at ``fields`` (the trial functions, or a state's components),
+        weighted by w: the energy Ŵ − β Δt Φ (lagged) or Ŵ, and the implicit flux term
+        −β Δt B(Grad μ, Grad s) in the test functions ``tests`` (None when lagged)."""
         model, kin = self.model, self.kin
-        u, mu, phi, w = self._split(self.X.TrialFunction())
+        u, mu, phi, w = self._split(fields)
         I1, J = kin.invariants(self._kin_arg(u, w))
         grads = [kin.grad(m) for m in mu]
         energy = material.grand_energy(I1, J, mu, model, phi)
@@ -125,17 +200,41 @@ class GelForms:
             st = self.state_cf(self.gf_mob)
             energy = energy - self.beta_dt * material.dissipation_potential(
                 grads, st["C_mob_weights"], st["Minv"], model, C_tied=st["C_tied"])
+            return energy * self.w, None
+        s = [kin.grad(si) for si in self._split(tests)[1]]
+        C = material.mobility_weights(J, material.mobile_concentrations(J, mu, model, phi), model)
+        C_tied = material.tied_concentrations(J, mu, model, phi) if model.tied else None
+        Minv = material.mobility_metric(kin.metric_inv(self._kin_arg(u, w)), model)
+        flux = material.mobility_form(grads, s, C, Minv, model, C_tied=C_tied)
+        return energy * self.w, -self.beta_dt * flux * self.w
+
+    def _step_form(self):
+        """Π_n without its history term: Ŵ − β Δt Φ (lagged), or Ŵ and the flux residual; its
+        linearisation is Newton's matrix (``Energy`` the incremental potential)."""
+        energy, flux = self._integrands(self.X.TrialFunction(), self.X.TestFunction())
         a = BilinearForm(self.X, symmetric=False)
-        a += Variation(self._c(energy * self.w) * self.dx)
-        if self.mobility == "implicit":
-            tests = [kin.grad(s) for s in self._split(self.X.TestFunction())[1]]
-            C = material.mobility_weights(J, material.mobile_concentrations(J, mu, model, phi),
-                                          model)
-            C_tied = material.tied_concentrations(J, mu, model, phi) if model.tied else None
-            Minv = material.mobility_metric(kin.metric_inv(self._kin_arg(u, w)), model)
-            flux = material.mobility_form(grads, tests, C, Minv, model, C_tied=C_tied)
-            a += self._c(-self.beta_dt * flux * self.w) * self.dx
+        a += Variation(self._c(energy) * self.dx)
+        if flux is not None:
+            a += self._c(flux) * self.dx
         return a
+
+    def _residual_form(self):
+        """The gradient of the step form at the state ``self._arg`` as a load vector: the
+        energy's derivative taken symbolically (``Diff`` in the direction of each test
+        function), the flux term as it is. The same integrands as :meth:`_step_form`;
+        ``Apply`` of the ``Variation`` differentiates the energy by AD once per proxy
+        component, which costs most where Φ(Grad μ) is part of it (benchmarks/peer.md)."""
+        fields, tests = list(self._arg.components), list(self.X.TestFunction())
+        energy, flux = self._integrands(fields, tests)
+        gradient = sum(energy.Diff(f, t) for f, t in zip(fields, tests))
+        # the derivative alone is finite where the energy is not (an inverted element: ln J
+        # differentiates to 1/J), and Newton's damping rejects a state by a non-finite
+        # residual: 0·Ŵ s1 adds Ŵ's NaN to the solvent rows (the zero a Parameter, which
+        # NGSolve does not fold away; on the whole integrand it would double the cost)
+        guard = self._zero * energy * self._split(tests)[1][0]
+        f = ng.LinearForm(self.X)
+        f += self._c(gradient + guard + (0.0 if flux is None else flux)) * self.dx
+        return f
 
     def _history_form(self):
         """The history term Σ μ_k (c_old C_k^n + c_older C_k^{n−1}) of Π_n is linear in μ: its
@@ -223,9 +322,8 @@ class GelForms:
         ∫ NΩ λz w dV). None without a free axial stretch."""
         if not self.kin.global_stretch:
             return None
-        self.a.Apply(self.gf.vec, self._res)
         r = self.X.Range(self._w_block)
-        return float(self._res.FV().NumPy()[r.start])
+        return float(self._gradient(self.gf.vec).FV().NumPy()[r.start])
 
     def polish(self, sweeps=3):
         """Zero net axial force to round-off (a converged Newton solve leaves it at ~ the
@@ -352,8 +450,16 @@ class GelForms:
         flux terms), the history load included (assembled by :meth:`begin_solve`)."""
         if assemble_history:
             self.history.Assemble()
-        self.a.Apply(vec, out)
-        out.data += self.history.vec
+        out.data = self._gradient(vec) + self.history.vec
+
+    def _gradient(self, vec):
+        """The step form's gradient at ``vec`` (the residual without the history load)."""
+        if self.res_form is None:
+            self.a.Apply(vec, self._res)
+            return self._res
+        self._arg.vec.data = vec
+        self.res_form.Assemble()
+        return self.res_form.vec
 
     def linearization(self, vec):
         """Newton's matrix at ``vec`` (assembled; factorise it on :attr:`freedofs`)."""

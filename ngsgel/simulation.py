@@ -157,6 +157,8 @@ class Simulation:
     grand potential by more than this fraction of |G| is redone with backward Euler (None: off).
     observers: further :class:`ngsgel.observers.Observer` (e.g. snapshots for figures).
     summary: write summary.json when a run ends (a scene that adds to it writes its own).
+    compile: how the forms are compiled (:class:`ngsgel.forms.GelForms`: True, False, "real";
+    None: the environment's NGSGEL_COMPILE).
     """
 
     def __init__(self, mesh, model, kinematics, bcs, protocol, *, probes=None, out=None,
@@ -165,11 +167,13 @@ class Simulation:
                  atol_u=1e-5, atol_mu=1e-4, dt0=1e-8, dt_min=1e-14, dt_max=math.inf,
                  growth=4.0, fixed_dt=None, quiet=True, newton_tol=1e-9, newton_maxit=25,
                  kinematics_kw=None, equilibrium=None, name="run", intorder=None, max_order=2,
-                 energy_rtol=1e-12, jacobian="fresh", observers=(), summary=True):
+                 energy_rtol=1e-12, jacobian="fresh", observers=(), summary=True,
+                 compile=None):
         self.name, self.out, self.quiet = name, out, quiet
         self.model, self.protocol, self.mesh = model, protocol, mesh
         kin = make_kinematics(kinematics, **(kinematics_kw or {}))
-        self.forms = GelForms(mesh, model, kin, bcs, mobility=mobility, intorder=intorder)
+        self.forms = GelForms(mesh, model, kin, bcs, mobility=mobility, intorder=intorder,
+                              compile=compile)
         self.newton = NewtonSolver(linear_solver or DirectSolver(inverse), tol=newton_tol,
                                    maxit=newton_maxit, jacobian=jacobian)
         self._baths = [model.bath_state(b) for b in protocol.baths()]   # validates all

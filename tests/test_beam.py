@@ -129,12 +129,15 @@ def test_structured_meshes():
 def test_3d_holds_the_initial_equilibrium():
     """3D half beam, no bath change: the homogeneous swollen state stays (u2 = 0, J = 31.62,
     docs/theory.md §8) — the support edge and the symmetry plane X = 0 do not fight free
-    swelling."""
+    swelling. A fight would bend the beam by ~ the swelling strain (u2 ~ 1e-2 W or more);
+    what u2 shows is round-off: at Δt ~ 1e-6 the ion modes are nearly singular and Newton
+    turns residual round-off (~1e-17 in the mass rows) into μ updates of 1e-9 to 2e-8, below
+    its tolerance (1e-9) in the displacement they bend."""
     p = SCENE.resolve("fast", {"model": "3d", "ratio": 1.0, "ny": 4, "nz": 2, "n_vtk": 0,
                                "t_end": 1e-2})
     sim = SCENE.simulate(p)
     u = sim.series("u2_over_W")
-    assert np.abs(u).max() < 1e-10
+    assert np.abs(u).max() < 1e-9
     J0 = sim.summary["initial_J"]                            # the homogeneous initial state
     assert J0 == pytest.approx(31.63, rel=1e-3)              # docs/theory.md §8: J(200 mM)
     assert sim.series("volume")[-1] / 5.0 == pytest.approx(J0, rel=1e-10)

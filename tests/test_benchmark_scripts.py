@@ -1,7 +1,8 @@
-"""The benchmark scripts (benchmarks/jacobian.py, linear3d.py, cylinder_mobility.py, mpi.py)
-in their smoke mode: the CSV they write holds the rows of the table they write, and the numbers obey
-what the scripts measure (chord iterations: the same answer in fewer factorisations; the
-direct and the iterative solver: the same Newton update where GMRES converges)."""
+"""The benchmark scripts (benchmarks/jacobian.py, linear3d.py, cylinder_mobility.py, mpi.py,
+peer.py) in their smoke mode: the CSV they write holds the rows of the table they write, and the
+numbers obey what the scripts measure (chord iterations: the same answer in fewer
+factorisations; the direct and the iterative solver: the same Newton update where GMRES
+converges; ngsgel and FEniCS: the same run)."""
 import csv
 import os
 import shutil
@@ -82,3 +83,48 @@ def test_mpi_script_csv_and_table(tmp_path):
         assert line in md, line
     assert float(rows[1]["rss_other_max_mib"]) > 0.0       # the other ranks' memory measured
     assert (tmp_path / "plots" / "mpi.png").stat().st_size > 0
+
+
+def test_peer_script_csv_and_table(tmp_path):
+    """benchmarks/peer.py: ngsgel on one thread and with the TaskManager give the same run; where
+    dolfin is importable (the system Python), FEniCS's run of the same problem agrees to 1e-8
+    at every step; every table row is its CSV row."""
+    rows, md = _run("peer.py", tmp_path)
+    by = {r["code"]: r for r in rows}
+    one, tm = by["ngsgel, one thread"], by["ngsgel, TaskManager"]
+    assert one["ndof"] == tm["ndof"] and one["newton_iterations"] == tm["newton_iterations"]
+    v1, v0 = float(one["final_volume"]), float(one["lambda0"]) ** 2
+    assert v1 > 1.001 * v0                      # the bath's solvent swells the gel
+    assert abs(float(tm["final_volume"]) / v1 - 1) < 1e-12
+    fe = by.get("FEniCS, one thread")
+    if fe is None:
+        assert "FEniCS (dolfin) was not importable" in md
+    else:
+        assert abs(float(fe["lambda0"]) / float(one["lambda0"]) - 1) < 1e-12
+        for r in (one, tm):
+            assert float(r["max_rel_diff_u_corner"]) < 1e-8
+            assert float(r["max_rel_diff_volume"]) < 1e-8
+        ratio = (f"| {one['ndof']} | ngsgel, one thread | "
+                 f"{float(one['jacobian_ms']) / float(fe['jacobian_ms']):.2f} |")
+        assert ratio in md, ratio
+    for r in rows:
+        line = (f"| {r['ndof']} | {r['code']} | {float(r['jacobian_ms']):.1f} | "
+                f"{float(r['residual_ms']):.1f} | {float(r['lu_ms']):.1f} | "
+                f"{float(r['run_s']):.2f} | {r['newton_iterations']} |")
+        assert line in md, line
+    assert (tmp_path / "plots" / "peer.png").stat().st_size > 1000
+
+
+def test_assembly_script_csv_and_table(tmp_path):
+    """benchmarks/assembly.py: every table row is its CSV row; every variant was timed, and
+    GelForms' own row (its matrix and residual) is among them."""
+    rows, md = _run("assembly.py", tmp_path)
+    forms = [r["form"] for r in rows]
+    assert "GelForms (matrix; residual as a load vector)" in forms
+    assert "energy (Variation), symbolic derivatives" in forms
+    for r in rows:
+        assert float(r["jacobian_ms"]) > 0 and float(r["residual_ms"]) > 0
+        line = (f"| {r['ndof']} | {r['form']} | {float(r['jacobian_ms']):.1f} | "
+                f"{float(r['residual_ms']):.1f} |")
+        assert line in md, line
+    assert (tmp_path / "plots" / "assembly.png").stat().st_size > 1000

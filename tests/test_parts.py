@@ -322,6 +322,102 @@ def test_lagged_step_is_the_derivative_of_its_potential(kinematics):
     _directional_check(forms, forms.a.Energy, 0.3)
 
 
+def _state_forms(case, mobility="implicit"):
+    """GelForms at a perturbed homogeneous state: the charged gel (plane strain, axisymmetric,
+    3D), weak acid groups with OH⁻ (φ a field), a free axial stretch (w) on a 2D section and
+    on the 1D long cylinder."""
+    import ngsgel as g
+    from ngsgel.equilibrium import solve_equilibrium
+    from ngsgel.forms import GelForms
+    from ngsgel.inputs import salt_bath, table1_model
+    model, bath = table1_model(1e-2), salt_bath(50.0)
+    disk = {"outer": "permeable", "xsym": "fix_y", "ysym": "fix_x"}
+    kin, bcs = case, disk
+    if case in ("plane_strain", "axisymmetric"):
+        mesh = geo.quarter_disk(1.0, maxh=0.5)
+    elif case == "3d":
+        mesh = geo.column(0.25, 1.0, maxh=0.5)
+        bcs = {"top": "permeable", "bottom": "fix_z", "left": "fix_x", "front": "fix_y"}
+    elif case == "ph":
+        gel = g.Gel(N_Omega=0.01, chi=0.3, ionizable_mM=500.0, pKa=4.5, z_f=-1, D1=1e-9)
+        model = g.Model(gel, (g.Species("H", 1, 1e-9), g.Species("Na", 1, 1e-10),
+                              g.Species("Cl", -1, 1e-10), g.Species("OH", -1, 5e-10)))
+        bath = g.ph_bath(6.0, 10.0, hydroxide=True)
+        mesh, kin = geo.quarter_disk(1.0, maxh=0.5), "plane_strain"
+    else:                                     # a free axial stretch: neutral gel
+        model = g.Model(g.Gel(N_Omega=1e-3, chi=0.4, D1=1e-9), ())
+        bath = g.Bath({}, {"IS": 5.0})
+        if case == "long_cylinder":
+            mesh, bcs = geo.interval(1.0, 6), {"bottom": "fix", "top": "permeable"}
+        else:
+            mesh = geo.quarter_disk(1.0, maxh=0.5)
+    forms = GelForms(mesh, model, kin, bcs, mobility=mobility)
+    forms.set_homogeneous(solve_equilibrium(model, model.bath_state(bath), forms.kin))
+    forms.set_step((1.0, 0.0, 0.3))
+    x = forms.x
+    free = np.array([forms.freedofs[i] for i in range(len(x))])
+    x.FV().NumPy()[:] += 1e-3 * np.random.default_rng(5).standard_normal(len(x)) * free
+    forms.begin_solve()
+    return forms, free
+
+
+#: the cases whose residual is a load vector (lagged mobility on a 2D/3D mesh)
+LOAD_CASES = ["plane_strain", "axisymmetric", "3d", "ph", "generalized_plane_strain"]
+
+
+@pytest.mark.parametrize("case", LOAD_CASES)
+def test_residual_form_is_the_step_forms_gradient(case):
+    """The residual load vector (the energy differentiated by Diff at a state) equals Apply of
+    the step form's Variation to round-off (of the terms' size, the history load's), every
+    block included."""
+    forms, _ = _state_forms(case, "lagged")
+    assert forms.res_form is not None
+    x = forms.x
+    res, ref = x.CreateVector(), x.CreateVector()
+    forms.residual(x, res)
+    forms.a.Apply(x, ref)
+    ref.data += forms.history.vec
+    r, q = res.FV().NumPy(), ref.FV().NumPy()
+    terms = np.abs(forms.history.vec.FV().NumPy()).max()
+    assert np.abs(q).max() > 1e-6 * terms
+    assert np.abs(r - q).max() < 1e-13 * terms
+
+
+@pytest.mark.parametrize("case,mobility", [(c, "implicit") for c in LOAD_CASES]
+                         + [("long_cylinder", "implicit"), ("plane_strain", "lagged"),
+                            ("3d", "lagged")])
+def test_newton_matrix_is_the_residuals_derivative(case, mobility):
+    """K d = (R(x + h d) − R(x − h d)) / 2h on the free rows (the matrix of the symbolic
+    derivatives GelForms builds its integrators with)."""
+    forms, free = _state_forms(case, mobility)
+    x = forms.x
+    K = forms.linearization(x)
+    d = x.CreateVector()
+    d.FV().NumPy()[:] = np.random.default_rng(6).standard_normal(len(x)) * free
+    Kd, rp, rm = x.CreateVector(), x.CreateVector(), x.CreateVector()
+    Kd.data = K * d
+    h = 1e-6
+    x.data += h * d
+    forms.residual(x, rp)
+    x.data -= 2 * h * d
+    forms.residual(x, rm)
+    x.data += h * d
+    fd = (rp.FV().NumPy() - rm.FV().NumPy()) / (2 * h)
+    kd = Kd.FV().NumPy()
+    assert np.abs(fd - kd)[free].max() < 1e-6 * np.abs(kd)[free].max()
+
+
+@pytest.mark.parametrize("stretches", [(0.5, 0.5), (-1.0, 1.0)])
+def test_residual_is_not_finite_outside_the_admissible_states(stretches):
+    """J <= 1 (J = 0.25, and J = −1: an inverted body) has no energy: the residual is not
+    finite there, as Newton's damping needs, though the energy's derivative alone would be."""
+    forms, _ = _state_forms("plane_strain", "lagged")
+    forms.gf.components[0].Set(ng.CF(((stretches[0] - 1) * ng.x, (stretches[1] - 1) * ng.y)))
+    res = forms.x.CreateVector()
+    forms.residual(forms.x, res)
+    assert not np.isfinite(res.FV().NumPy()).all()
+
+
 # -------------------------------------------------------------------------- observers
 class Recorder:
     """Every hook call, in order (an Observer by duck typing: the hooks are the interface)."""
@@ -394,3 +490,21 @@ def test_observer_state_is_part_of_the_checkpoint(tmp_path):
     assert rec.accepted_t == [r["t"] for r in full.rows[1:]]
     assert [r["t"] for r in again.rows] == [r["t"] for r in full.rows]
     assert again.rows[-1]["grand_potential"] == full.rows[-1]["grand_potential"]
+
+
+def test_compile_mode_from_the_environment_and_without_a_compiler(monkeypatch):
+    """NGSGEL_COMPILE sets the default; a bad value names the variable and its values; "real"
+    without NGSolve's compiler wrapper falls back to Compile() with a warning."""
+    from ngsgel import forms
+    monkeypatch.delenv("NGSGEL_COMPILE", raising=False)
+    assert forms.compile_mode() is True
+    monkeypatch.setenv("NGSGEL_COMPILE", "0")
+    assert forms.compile_mode() is False
+    monkeypatch.setenv("NGSGEL_COMPILE", "fast")
+    with pytest.raises(ValueError, match="NGSGEL_COMPILE must be 'real', '1' or '0'"):
+        forms.compile_mode()
+    with pytest.raises(ValueError, match="compile must be True, False or 'real'"):
+        forms.compile_mode("yes")
+    monkeypatch.setattr(forms, "_find_compiler", lambda: False)
+    with pytest.warns(RuntimeWarning, match="needs NGSolve's compiler wrapper ngscxx"):
+        assert forms.compile_mode("real") is True
