@@ -73,7 +73,8 @@ def _symbolic_derivatives():
     """Integrators built in this context keep the symbolic derivatives of their integrand by
     each proxy (NGSolve's ``symbolic_integrator_uses_diff``): a Variation's Hessian then takes
     one evaluation of the gradient per component instead of the energy's per pair of
-    components (2.5x faster, the same matrix; benchmarks/assembly.md). Only the construction
+    components (the same matrix; 2.2x faster for the lagged neutral gel, benchmarks/peer.md,
+    1.3x for the charged gel's energy, assembly.md). Only the construction
     is switched: the energy, nonlinear and linear-form integrators of GelForms do not read
     the flag when they are assembled (linear BilinearForm integrators would, and GelForms
     assembles none), and the user's own forms keep NGSolve's default."""
