@@ -140,8 +140,6 @@ class GelForms:
         self.w = self.kin.weight(mesh)
         q = self.intorder = 2 * order_u if intorder is None else int(intorder)
         self.dx = dx(intrules={et: ng.IntegrationRule(et, q) for et in _ELEMENT_TYPES})
-        self._arg = GridFunction(self.X)      # the state the residual form is assembled at
-        self._zero = ng.Parameter(0.0)
         with _symbolic_derivatives():
             self.a = self._step_form()
             # the residual as a load vector pays where the Variation holds Φ(Grad μ) (lagged
@@ -225,6 +223,7 @@ class GelForms:
         function), the flux term as it is. The same integrands as :meth:`_step_form`;
         ``Apply`` of the ``Variation`` differentiates the energy by AD once per proxy
         component, which costs most where Φ(Grad μ) is part of it (benchmarks/peer.md)."""
+        self._arg = GridFunction(self.X)      # the state the form is assembled at
         fields, tests = list(self._arg.components), list(self.X.TestFunction())
         energy, flux = self._integrands(fields, tests)
         gradient = sum(energy.Diff(f, t) for f, t in zip(fields, tests))
@@ -232,7 +231,7 @@ class GelForms:
         # differentiates to 1/J), and Newton's damping rejects a state by a non-finite
         # residual: 0·Ŵ s1 adds Ŵ's NaN to the solvent rows (the zero a Parameter, which
         # NGSolve does not fold away; on the whole integrand it would double the cost)
-        guard = self._zero * energy * self._split(tests)[1][0]
+        guard = ng.Parameter(0.0) * energy * self._split(tests)[1][0]
         f = ng.LinearForm(self.X)
         f += self._c(gradient + guard + (0.0 if flux is None else flux)) * self.dx
         return f
