@@ -19,6 +19,7 @@ revolve_section        3     x0, y0, z0, side, end (from cylinder_section)
 beam3d (half=True)     3     bottom, top, left, right, xfree, xsym [support, tip]
 beam3d (half=False)    3     bottom, top, left, right, front, back [support, tip]
 beam_section           2     left, right, bottom, top           [support, tip]
+square_structured      2     left, right, bottom, top (quadrilaterals)
 =====================  ====  ==================================================
 
 Codim-1 names: ``mesh.GetBoundaries()`` / ``mesh.Boundaries("name")``; codim-2
@@ -27,7 +28,8 @@ names (points of a 2D mesh, edges of a 3D mesh): ``mesh.GetBBoundaries()`` /
 """
 
 from ._axon import quarter_disk
-from ._beam import beam3d, beam3d_structured, beam_section, beam_section_structured
+from ._beam import (beam3d, beam3d_structured, beam_section, beam_section_structured,
+                    square_structured)
 from ._column import column, column_structured
 from ._common import MATERIAL, boundary_names, require_boundaries
 from ._cylinder import cylinder_eighth, cylinder_section, revolve_section
@@ -48,6 +50,7 @@ __all__ = [
     "interval_nodes",
     "line",
     "quarter_disk",
+    "square_structured",
     "require_boundaries",
     "revolve_section",
 ]

@@ -133,6 +133,22 @@ def beam_section_structured(width: float = 1.0, length: float = 10.0, ny: int = 
     return ngsolve.Mesh(mesh.ngmesh)
 
 
+def square_structured(n: int = 8, grading: float = 20.0, side: float = 1.0) -> ngsolve.Mesh:
+    """The square [0, side]² as n x n quadrilaterals graded geometrically toward X = side
+    and Y = side (``grading`` = largest / smallest cell, as :func:`interval_nodes`): the
+    quarter section of a free body whose permeable faces are "right" and "top" (symmetry
+    planes "left", X = 0, and "bottom", Y = 0). Domain "gel"."""
+    from ngsolve.meshes import MakeStructured2DMesh
+    check_positive(side=side, grading=grading)
+    if int(n) < 1:
+        raise ValueError(f"n (cells a side) must be >= 1, got {n!r}")
+    f = _graded(int(n), grading, float(side))
+    mesh = MakeStructured2DMesh(quads=True, nx=int(n), ny=int(n),
+                                mapping=lambda s, t: (f(s), f(t)))
+    mesh.ngmesh.SetMaterial(1, MATERIAL)
+    return ngsolve.Mesh(mesh.ngmesh)
+
+
 def beam3d_structured(width: float = 1.0, depth: float = 1.0, length: float = 10.0,
                       nx: int = 1, ny: int = 16, nz: int = 10, grading: float = 50.0,
                       half: bool = True) -> ngsolve.Mesh:

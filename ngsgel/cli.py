@@ -220,9 +220,12 @@ def cmd_stress(args):
     from .studies.stress import stress
     if not (args.cap > 0):
         raise ValueError(f"--cap must be > 0 s, got {args.cap!r}")
+    if args.case is not None and args.sample is None:
+        raise ValueError("--case I needs --sample N (the sample that case I belongs to)")
     out = _outdir(args.out or os.path.join("results", "stress"))
     rows, summary = stress(out, quick=args.quick, workers=args.workers, cap=args.cap,
-                           cap_cylinder=4 * args.cap, quiet=args.quiet)
+                           cap_cylinder=4 * args.cap, quiet=args.quiet,
+                           sample_n=args.sample, seed=args.seed, case=args.case)
     from .parallel import is_root
     if not args.quiet and is_root():
         counts = ", ".join(f"{k}: {v}" for k, v in sorted(summary["counts"].items()))
@@ -343,6 +346,13 @@ def build_parser():
     so.add_argument("--workers", type=int, default=1, help="parallel processes (default 1)")
     so.add_argument("--cap", type=float, default=60.0,
                     help="wall-time cap per 1D case in s (cylinder: 4x; default 60)")
+    so.add_argument("--sample", type=int, default=None, metavar="N",
+                    help="instead of the grid: N cases of a Latin hypercube over salt, d, "
+                    "jump, chi, N_Omega, fixed charge, first step, mesh, kinematics, ions and "
+                    "mobility law")
+    so.add_argument("--seed", type=int, default=1, help="the sample's seed (default 1)")
+    so.add_argument("--case", type=int, default=None, metavar="I",
+                    help="with --sample: run only case I of that sample")
     so.add_argument("--quiet", action="store_true", help="no progress output")
     so.set_defaults(func=cmd_stress)
     fp = sub.add_parser("fit", help="fit gel parameters to swelling data (paper Sec. 5.2)")

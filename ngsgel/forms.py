@@ -179,6 +179,11 @@ class GelForms:
         master = master_mask(self.X)
         self._free_norm_idx = self._free_idx[master[self._free_idx]]
         self._free_mu_norm_idx = self._free_mu_idx[master[self._free_mu_idx]]
+        # each species' mass rows (at their master ranks when distributed): balanced apart
+        idx = self._free_mu_norm_idx if self.reduce.parallel else self._free_mu_idx
+        self._species_rows = [idx[(idx >= self.X.Range(1 + k).start)
+                                  & (idx < self.X.Range(1 + k).stop)] for k in range(self.n_mu)]
+        self._species_loads = None
         self._cumulated = None
 
     def _c(self, cf):
@@ -443,7 +448,9 @@ class GelForms:
         storage load ∫ C_k s_i): rows are differences of terms of that size, so ||R|| below
         ~1e-12 of it is round-off."""
         self.history.Assemble()
-        return self.free_norm(self.history.vec)
+        h = self.history.vec
+        self._species_loads = [self.free_norm(h, rows) for rows in self._species_rows]
+        return self.free_norm(h)
 
     def residual(self, vec, out, assemble_history=False):
         """out = R(vec): the gradient of the step's incremental potential (with the implicit
@@ -482,9 +489,13 @@ class GelForms:
         return float(np.sqrt(self.reduce.sum(float(np.dot(v, v)))))
 
     def balance_norm(self, res):
-        """Norm of the residual's mass rows: each unbalanced row is an amount created or lost."""
-        return self.free_norm(res, self._free_mu_norm_idx if self.reduce.parallel
-                              else self._free_mu_idx)
+        """Imbalance of the residual's mass rows, each species relative to its own storage
+        load (:meth:`begin_solve`): every unbalanced row is an amount of that species created
+        or lost, and a trace species (H⁺ at high pH: 1e-6 of the solvent's load) would
+        otherwise pass on the solvent's scale."""
+        return max((self.free_norm(res, rows) / load
+                    for rows, load in zip(self._species_rows, self._species_loads) if load > 0),
+                   default=0.0)
 
     def update_norm(self, du):
         """Max-norm of an update (u in L0, μ in kT, φ in kT/e), the electric gauge direction

@@ -19,12 +19,13 @@ from ._cores import is_root, mark_shared, mpi_comm        # noqa: F401 (the API 
 from .simulation import SimulationInterrupted
 
 _STOP = None        # the stop flag, in a worker
-def map_runs(fn, jobs, workers=1):
+def map_runs(fn, jobs, workers=1, on_result=None):
     """``[fn(job) for job in jobs]``, in order, for the independent runs of a study: over the
     MPI ranks when started by ``mpirun -np N`` (job i on rank i mod N; every rank gets the
     whole list), else in a pool of ``workers`` spawned processes (1: in this process).
     ``fn`` must be importable (a module-level function); the results are the same in all
-    three (each run is deterministic)."""
+    three (each run is deterministic). ``on_result(i, result)``: told of each result as it
+    is in (in order; not under MPI), e.g. to write it before the study ends."""
     jobs = list(jobs)
     comm = mpi_comm()
     if comm is not None:
@@ -34,10 +35,18 @@ def map_runs(fn, jobs, workers=1):
             for i, r in part:
                 out[i] = r
         return out
+    tell = on_result or (lambda i, r: None)
+    out = []
     if workers > 1:
         with multiprocessing.get_context("spawn").Pool(workers, initializer=mark_shared) as pool:
-            return pool.map(fn, jobs, chunksize=1)
-    return [fn(j) for j in jobs]
+            for r in pool.imap(fn, jobs, chunksize=1):
+                tell(len(out), r)
+                out.append(r)
+        return out
+    for j in jobs:
+        out.append(fn(j))
+        tell(len(out) - 1, out[-1])
+    return out
 
 
 def worker_processes(workers, n_runs):

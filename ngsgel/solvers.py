@@ -7,7 +7,8 @@ A linear solver factorises a matrix on a set of free dofs and solves with it:
 - ``x``: the iterate (an NGSolve BaseVector, updated in place; the initial guess on entry),
 - ``begin_solve()`` -> the size of the residual's terms (its round-off scale),
 - ``residual(x, out)``, ``linearization(x)`` -> the assembled matrix, ``freedofs``,
-- ``free_norm(r)``, ``balance_norm(r)`` (the rows that must balance, e.g. mass rows),
+- ``free_norm(r)``, ``balance_norm(r)`` (the relative imbalance of the rows that must
+  balance, e.g. mass rows, each group relative to its own size),
 - ``update_norm(du)`` (max norm in the units of the tolerance), ``where(du=None)`` (text),
 - optionally ``polish()``: after convergence, satisfy to round-off the rows that must hold
   exactly (a global constraint of one dof, e.g. zero net axial force).
@@ -134,8 +135,7 @@ class NewtonSolver:
                 return self._polished(system, it)
             rnorm = new
             theta = dmax / dprev if (alpha == 1.0 and dprev) else 1.0
-            if alpha == 1.0 and self.converged(system, res, dmax, theta, rscale, floor,
-                                               trusted=own):
+            if alpha == 1.0 and self.converged(system, res, dmax, theta, trusted=own):
                 return self._polished(system, it)
             dprev = dmax if alpha == 1.0 else None
             # the matrix is kept while chord iterations contract fast; a damped update or a
@@ -161,6 +161,7 @@ class NewtonSolver:
         decreasing ||R||. Returns (α, new ||R||, noise): ``noise`` when the full update only
         adds round-off at the residual's floor (then the state is kept, not the update)."""
         x, res = system.x, self._res
+        imbalance = system.balance_norm(res)                 # before the update
         alpha = 1.0
         for _ in range(16):
             x.data -= alpha * du
@@ -168,6 +169,10 @@ class NewtonSolver:
             new = system.free_norm(res)
             if alpha == 1.0 and math.isfinite(new) and new > (1 - 1e-4) * rnorm and (
                     rnorm <= floor or (dmax < 1e3 * self.tol and new < 10 * rnorm)):
+                if imbalance > self.tol and system.balance_norm(res) < 0.5 * imbalance:
+                    # ||R|| is the large rows' round-off, yet the update balances a trace
+                    # species' rows, which ||R|| cannot see
+                    return alpha, new, False
                 # at the round-off floor ||R|| cannot decrease any more: the update is noise
                 # along a nearly singular direction (seen at tiny Δt on coarse meshes)
                 x.data += du
@@ -182,7 +187,7 @@ class NewtonSolver:
                             f"negative concentration for every damping factor; "
                             f"{system.where(du)})")
 
-    def converged(self, system, res, dmax, theta, scale, floor, trusted=True):
+    def converged(self, system, res, dmax, theta, trusted=True):
         """The update dmax, or the error left after it, is below ``tol``, and the balance rows
         are below ``tol`` × scale. ``trusted=False`` (a matrix factorised in an earlier solve):
         only the error left counts, since a small update on a stale matrix may leave an error
@@ -192,11 +197,12 @@ class NewtonSolver:
         K = |du_k|/|du_{k−1}|², so the error left is ≈ θ²|du_k|, θ = |du_k|/|du_{k−1}|; once
         θ < 0.1 shows that regime, the bound is θ²|du_k| (or the linear θ/(1 − θ)|du_k|, if
         smaller). Chord iterations converge linearly: θ/(1 − θ)|du_k| once θ < 1/2.
-        The mass rows must also balance: at large Δt their residual is ~ Δt L/h² times the μ
-        error left, and every unbalanced row is an amount created or lost."""
+        The mass rows must also balance to ``tol`` of their size (``balance_norm``, relative):
+        at large Δt their residual is ~ Δt L/h² times the μ error left, and every unbalanced
+        row is an amount created or lost."""
         if self.jacobian != "fresh":
             left = dmax * theta / (1 - theta) if theta < 0.5 else math.inf
         else:
             left = dmax * min(theta / (1 - theta), theta * theta) if theta < 0.1 else math.inf
         return ((dmax < self.tol and trusted) or left < self.tol) and \
-            system.balance_norm(res) <= max(self.tol * scale, floor)
+            system.balance_norm(res) <= max(self.tol, 1e-12)

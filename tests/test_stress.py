@@ -136,6 +136,9 @@ def test_solver_failure_leaves_a_checkpoint_to_resume_from(tmp_path):
      "the first step dt0 = 0.1 exceeds the run length"),
     (["run", "constrained", "--resume", "nowhere"], "no run.json there"),
     (["stress", "--cap", "0"], "--cap must be > 0 s"),
+    (["stress", "--case", "3"], "--case I needs --sample N"),
+    (["stress", "--sample", "0"], "--sample (number of cases) must be an integer >= 1"),
+    (["stress", "--sample", "5", "--case", "5"], "--case must be an integer in [0, 4]"),
 ])
 def test_bad_input_is_one_line_exit_2(tmp_path, args, message):
     r = ngsgel(*args, cwd=tmp_path)
@@ -233,3 +236,61 @@ def test_stress_outputs_read_back(tmp_path):
     assert json.loads((tmp_path / "stress_summary.json").read_text()) == \
         json.loads(json.dumps(summary))
     assert (tmp_path / "stress.png").stat().st_size > 5_000
+
+
+# ----------------------------------------------------------------------------------------
+# the randomised sample (issue 23; the full run of 300 cases: benchmarks/stress.md)
+def test_sample_is_a_latin_hypercube():
+    """Every continuous factor has one case in each of the n strata of its (log) range, up to
+    the 4-digit rounding at a stratum's edge; every option of a discrete factor has an equal
+    share (±1); the same seed gives the same cases, another seed others."""
+    n = 40
+    cases = stress.sample(n, 3)
+    assert len(cases) == n and cases == stress.sample(n, 3) and cases != stress.sample(n, 4)
+    for k, (lo, hi, log) in stress.SAMPLE_FACTORS.items():
+        v = np.array([c[4][k] for c in cases])
+        assert lo * (1 - 5e-3) <= v.min() and v.max() <= hi * (1 + 5e-3), k
+        x = np.log(v / lo) / np.log(hi / lo) if log else (v - lo) / (hi - lo)
+        counts = np.bincount(np.clip((x * n).astype(int), 0, n - 1), minlength=n)
+        assert counts.max() <= 2 and np.count_nonzero(counts == 0) <= 1, (k, counts)
+    for k, options in stress.SAMPLE_CHOICES.items():
+        shares = [sum(c[4][k] == o for c in cases) for o in options]
+        assert max(shares) - min(shares) <= 1, (k, shares)
+    assert {c[2] for c in cases} == set(stress.SAMPLE_CHOICES["kinematics"])
+
+
+def test_sample_case_command_and_its_files(tmp_path):
+    """``ngsgel stress --sample 300 --seed 1 --case 9`` (a radial case, ~1 s) runs that case
+    alone; stress.csv, stress_summary.json and stress_report.md hold its row: its factors as
+    sampled, the outcome, the per-factor counts and the command that reproduces it."""
+    import csv
+    r = ngsgel("stress", "--sample", "300", "--seed", "1", "--case", "9", "--out", "s",
+               "--quiet", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    q = stress.sample(300, 1)[9][4]
+    with open(tmp_path / "s" / "stress.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 1 and list(rows[0]) == stress.COLUMNS + stress.SAMPLE_COLUMNS
+    row = rows[0]
+    assert row["case"] == "sample 9" and row["outcome"] == "ok", row["message"]
+    for k in stress.SAMPLE_COLUMNS:
+        if k == "pH" and q["ions"] != "weak acid":
+            assert row[k] == ""                 # pH acts on weak groups only
+        else:
+            assert (float(row[k]) == pytest.approx(q[k], rel=1e-6) if isinstance(q[k], float)
+                    else row[k] == q[k]), k
+    assert float(row["conservation"]) < stress.CONS_TOL
+    assert float(row["eq_volume"]) < stress.EQ_TOL and float(row["eq_mu"]) < stress.EQ_TOL
+    summary = json.loads((tmp_path / "s" / "stress_summary.json").read_text())
+    assert summary["counts"] == {"ok": 1} and summary["seed"] == 1 and summary["sample"] == 300
+    for factor, bins in summary["by_factor"].items():
+        assert sum(sum(c.values()) for _, c in bins) == (0 if factor == "pH" and
+                                                         q["ions"] != "weak acid" else 1)
+    command = "ngsgel stress --sample 300 --seed 1 --case 9"
+    assert {w["command"] for w in summary["worst_cases"]} == {command}
+    cons = next(w for w in summary["worst_cases"] if w["why"] == "conservation")
+    assert cons["value"] == pytest.approx(float(row["conservation"]), rel=1e-5)
+    report = (tmp_path / "s" / "stress_report.md").read_text()
+    assert "| ok | 1 |" in report and f"`{command}`" in report
+    assert f"| kinematics | {q['kinematics']} | 1 | 0 | 0 | 0 | 0 |" in report
+    assert (tmp_path / "s" / "stress.png").stat().st_size > 5_000

@@ -60,6 +60,7 @@ QUICK = ["base", "c_ion=1", "d=0.0001", "ratio=10", "chi=0.6", "N_Omega=0.1", "d
 COLUMNS = ["case", "scene", "factor", "value", "outcome", "message", "t_reached", "steps",
            "rejected_error", "rejected_newton", "newton_iterations", "conservation",
            "dissipation", "eq_volume", "eq_mu", "J_eq", "nonfinite", "wall_s"]
+ONE_D = ("confined1d", "radial", "spherical", "long_cylinder")
 
 
 def design(quick=False):
@@ -80,6 +81,124 @@ def design(quick=False):
     if quick:
         cases = [c for c in cases if c[0] in QUICK]
     return cases
+
+
+# ------------------------------------------------------------------ randomised sample (issue 23)
+# continuous factors: name -> (low, high, log-uniform)
+SAMPLE_FACTORS = {"c_ion": (1.0, 1000.0, True), "d": (1e-4, 1.0, True),
+                  "ratio": (0.05, 20.0, True), "chi": (0.0, 0.6, False),
+                  "N_Omega": (1e-4, 0.1, True), "C_f_mM": (0.0, 2000.0, False),
+                  "dt0": (1e-8, 1.0, True), "resolution": (0.0, 1.0, False),
+                  "pH": (3.0, 10.0, False)}
+# discrete factors: each option takes an equal share of the hypercube's strata
+SAMPLE_CHOICES = {"kinematics": ("confined1d", "radial", "spherical", "long_cylinder",
+                                 "plane_strain", "axisymmetric", "3d"),
+                  "ions": ("NaCl", "CaCl2", "Na2SO4", "weak acid"),
+                  "mobility_law": ("current", "constant", "reference")}
+SAMPLE_COLUMNS = list(SAMPLE_FACTORS) + list(SAMPLE_CHOICES)
+
+
+def sample(n, seed):
+    """``n`` cases of a Latin hypercube (scipy.stats.qmc, ``seed``) over
+    :data:`SAMPLE_FACTORS` and :data:`SAMPLE_CHOICES`; values rounded to 4 digits (the
+    case's row shows them exactly; pH acts on weak-acid cases only). Case i of (n, seed) is reproducible alone:
+    ``ngsgel stress --sample n --seed seed --case i``."""
+    from scipy.stats import qmc
+    if not (isinstance(n, int) and n >= 1):
+        raise ValueError(f"--sample (number of cases) must be an integer >= 1, got {n!r}")
+    names = list(SAMPLE_FACTORS) + list(SAMPLE_CHOICES)
+    u = qmc.LatinHypercube(d=len(names), seed=seed).random(n)
+    cases = []
+    for i, row in enumerate(u):
+        q = {}
+        for (k, (lo, hi, log)), x in zip(SAMPLE_FACTORS.items(), row):
+            v = math.exp(math.log(lo) + x * math.log(hi / lo)) if log else lo + x * (hi - lo)
+            q[k] = float(f"{v:.4g}")
+        for (k, opts), x in zip(SAMPLE_CHOICES.items(), row[len(SAMPLE_FACTORS):]):
+            q[k] = opts[min(int(x * len(opts)), len(opts) - 1)]
+        label = " ".join(f"{k}={q[k]:g}" if isinstance(q[k], float) else f"{k}={q[k]}"
+                         for k in names if k != "pH" or q["ions"] == "weak acid")
+        cases.append((f"sample {i}", "sample", q["kinematics"], label, q))
+    return cases
+
+
+def _sample_problem(q):
+    """(model, bath before, bath after) of a sample case: a gel of (NΩ, χ, fixed charge)
+    with the case's ions (NaCl or Na2SO4 with a positive gel, CaCl2 with a negative one,
+    weak acid groups of τ = C_f, pKa 4.5, with H⁺ and NaCl at the case's pH), the salt
+    multiplied by ``ratio`` at t = 0, diffusivities d·D1 (H⁺ 0.2 D1), the case's mobility law."""
+    from ..inputs import Gel, Species, Model, Bath, ph_bath, salt_bath, TABLE1_D1
+    D1, d, c = TABLE1_D1, q["d"], q["c_ion"]
+    net = dict(N_Omega=q["N_Omega"], chi=q["chi"], D1=D1)
+    ions = q["ions"]
+    if ions == "weak acid":
+        gel = Gel(**net, z_f=-1, ionizable_mM=q["C_f_mM"], pKa=4.5)
+        species = [Species("H", 1, 0.2 * D1), Species("Na", 1, d * D1),
+                   Species("Cl", -1, d * D1)]
+        baths = [ph_bath(q["pH"], s) for s in (c, q["ratio"] * c)]
+    elif ions == "CaCl2":
+        gel = Gel(**net, C_f_mM=q["C_f_mM"], z_f=-1)
+        species = [Species("Ca", 2, d * D1), Species("Cl", -1, d * D1)]
+        baths = [Bath({"Ca": s, "Cl": 2 * s}) for s in (c, q["ratio"] * c)]
+    elif ions == "Na2SO4":
+        gel = Gel(**net, C_f_mM=q["C_f_mM"], z_f=+1)
+        species = [Species("Na", 1, d * D1), Species("SO4", -2, d * D1)]
+        baths = [Bath({"Na": 2 * s, "SO4": s}) for s in (c, q["ratio"] * c)]
+    else:
+        gel = Gel(**net, C_f_mM=q["C_f_mM"], z_f=+1)
+        species = [Species("Na", 1, d * D1), Species("Cl", -1, d * D1)]
+        baths = [salt_bath(s) for s in (c, q["ratio"] * c)]
+    return Model(gel, species, L0=1e-3, mobility_law=q["mobility_law"]), baths[0], baths[1]
+
+
+def _sample_body(q):
+    """(mesh, kinematics, boundary conditions, equilibrium kinematics) of a sample case, from
+    its coarsest (``resolution`` 0) to the scenes' default meshes (1): the confined column
+    (λf = 2) in 1D or as hexahedra with roller walls (λf = 2 keeps it laterally stretched:
+    held at its dry width, a column swollen to J ≈ 3 wrinkles, the confined gel's surface
+    instability), a free disk (radial, plane strain), a
+    free sphere, a free long cylinder (axial stretch), or the quarter section [0, 1]² of a
+    free long body (plane strain) or a short cylinder (axisymmetric) with symmetry rollers at
+    X = 0 and Y = 0; cells graded toward the bath."""
+    from .. import geometries as geo
+    from ..kinematics import Confined1D
+    kin, res = q["kinematics"], q["resolution"]
+    n1 = int(round(10 + 50 * res))          # 1D and the column: 10 .. 60 cells
+    if kin == "confined1d":
+        return (geo.interval(1.0, n1, 100.0), Confined1D(2.0),
+                {"bottom": "fix", "top": "permeable"}, Confined1D(2.0))
+    if kin == "3d":         # 10 .. 30 cells: the constrained scene's fast mesh at most
+        n3 = int(round(10 + 20 * res))
+        mesh = geo.column_structured(0.25, geo.interval_nodes(1.0, n3, 100.0), 1)
+        bcs = {"bottom": "fix_z", "top": "permeable", "back": "fix_x", "front": "fix_x",
+               "left": "fix_y", "right": "fix_y"}
+        return mesh, "3d", bcs, Confined1D(2.0)     # the walls hold the initial λf = 2
+    if kin in ("radial", "spherical", "long_cylinder"):
+        return (geo.interval(1.0, n1, 100.0), kin, {"bottom": "fix", "top": "permeable"}, kin)
+    n2 = int(round(3 + 7 * res))            # 2D: 3 .. 10 cells a side
+    mesh = geo.square_structured(n2, 20.0)
+    return mesh, kin, {"left": "fix_x", "bottom": "fix_y", "right": "permeable",
+                       "top": "permeable"}, kin
+
+
+def _sample_run(q, cap):
+    """A sample case to :func:`stationary` after an ion diffusion time; the target: the
+    final equilibrium (homogeneous in every body of :func:`_sample_body`). Time tolerance
+    rtol 1e-4 (the scenes' own are 1e-4 – 1e-3; the checks do not depend on it), Newton to
+    1e-9 (conservation to 1e-8 needs it)."""
+    from ..protocol import Protocol
+    from ..simulation import Simulation
+    from ..equilibrium import solve_equilibrium
+    model, before, after = _sample_problem(q)
+    mesh, kin, bcs, eq_kin = _sample_body(q)
+    eq0, eq1 = solve_equilibrium(model, before, eq_kin), solve_equilibrium(model, after, eq_kin)
+    u_inf = max(abs(a - b) for a, b in zip(eq1.stretches, eq0.stretches))
+    sim = Simulation(mesh, model, kin, bcs, Protocol.step(before, after), rtol=1e-4,
+                     atol_u=3e-4 * u_inf if u_inf > 1e-12 else 1e-5, atol_mu=1e-2,
+                     dt0=q["dt0"], newton_tol=1e-9, equilibrium=eq_kin, name="stress")
+    sim.run(1e8, stop_when=lambda s: s.t > max(1.0, 1.0 / q["d"]) and stationary(s),
+            control=_control(cap))
+    return sim, [(sim.t, eq1)]
 
 
 # ----------------------------------------------------------------------------------------
@@ -172,16 +291,25 @@ def _chemistry(case, cap):
 
 
 def stationary(sim):
-    """Stop once the state no longer changes: the volume moved less than 1e-8 of itself
-    over a step at least t/4 long, twice in a row, after one ion diffusion time over the dry
-    length (t > max(1, 1/d): earlier, small steps change little; decided without the
-    equilibrium solver, which then judges the final state). Integrating on to t = 1e8
-    instead accumulates a conservation drift that grows with Δt (benchmarks/stress.md)."""
+    """Stop once the state no longer changes: the volume moved less than 1e-7 of itself (at
+    Δt ≫ the relaxation times its steps scatter by ~1e-8, the Newton tolerance's share) and
+    the amount of every species less than 1e-5 of itself (its potential by ~1e-5 kT, a tenth
+    of what the equilibrium check allows) over a
+    step at least t/4 long, twice in a row, after
+    one ion diffusion time over the dry length (t > max(1, 1/d): earlier, small steps change
+    little; decided without the equilibrium solver, which then judges the final state). The
+    amounts count: H⁺ bound to weak groups at high pH relaxes long after the volume has
+    settled (its effective diffusivity is D_H over the groups' buffer capacity). Integrating
+    on to t = 1e8 instead accumulates a conservation drift that grows with Δt
+    (benchmarks/stress.md): the flux rows' round-off, ~ε |μ| Δt L/h² of the storage, passes
+    1e-8 at Δt ~ 1e6 on the graded meshes."""
     rows = sim.rows
     if len(rows) < 4:
         return False
-    return all(abs(rows[i]["volume"] - rows[i - 1]["volume"]) < 1e-8 * rows[i]["volume"]
-               and rows[i]["dt"] >= 0.25 * rows[i]["t"] for i in (-1, -2))
+    tol = {k: 1e-5 for k in rows[-1] if k.startswith("amount_")}
+    tol["volume"] = 1e-7
+    return all(abs(rows[i][k] - rows[i - 1][k]) < eps * abs(rows[i][k]) and
+               rows[i]["dt"] >= 0.25 * rows[i]["t"] for k, eps in tol.items() for i in (-1, -2))
 
 
 def _cylinder(case, cap):
@@ -272,6 +400,9 @@ def run_case(case, cap=60.0):
     from ..simulation import SimulationError, SimulationInterrupted
     name, scene, factor, value, overrides = case
     row = {"case": name, "scene": scene, "factor": factor, "value": value, "message": ""}
+    if scene == "sample":
+        row.update({k: overrides[k] for k in SAMPLE_COLUMNS
+                    if k != "pH" or overrides["ions"] == "weak acid"})
     w0 = time.perf_counter()
     sim = None
     try:
@@ -279,7 +410,7 @@ def run_case(case, cap=60.0):
             sim, targets = _confined(overrides, cap, dim=3)
         else:
             runner = {"constrained": _confined, "cylinder": _cylinder,
-                      "chemistry": _chemistry}[scene]
+                      "chemistry": _chemistry, "sample": _sample_run}[scene]
             sim, targets = runner(overrides, cap)
         outcome = "finished"
     except SimulationInterrupted as err:
@@ -299,39 +430,85 @@ def _run_case(args):
     return run_case(*args)
 
 
-def stress(out=None, quick=False, workers=1, cap=60.0, cap_cylinder=240.0, quiet=True):
-    """Run the design; write stress.csv, stress.png and stress_summary.json into ``out``."""
-    cases = design(quick)
-    jobs = [(c, cap if c[1] in ("constrained", "chemistry") else cap_cylinder) for c in cases]
-    from ..parallel import is_root, map_runs, mpi_comm
-    t0 = time.perf_counter()
-    if workers > 1 or mpi_comm() is not None:        # processes, or the MPI ranks
-        rows = map_runs(_run_case, jobs, workers)
+def stress(out=None, quick=False, workers=1, cap=60.0, cap_cylinder=240.0, quiet=True,
+           sample_n=None, seed=1, case=None):
+    """Run the design (or ``sample_n`` cases of :func:`sample` with ``seed``; ``case``: only
+    that one); write stress.csv, stress.png and stress_summary.json into ``out`` (a sample
+    also stress_report.md). Caps: ``cap`` per 1D case, ``cap_cylinder`` per 2D/3D one."""
+    if sample_n is not None:
+        cases = sample(sample_n, seed)
+        if case is not None:
+            if not (isinstance(case, int) and 0 <= case < sample_n):
+                raise ValueError(f"--case must be an integer in [0, {sample_n - 1}] (a case "
+                                 f"of the sample), got {case!r}")
+            cases = [cases[case]]
+        jobs = [(c, cap if c[2] in ONE_D else cap_cylinder) for c in cases]
     else:
-        rows = []
-        for j in jobs:
-            rows.append(run_case(*j))
-            if not quiet:
-                r = rows[-1]
-                print(f"{r['case']:>24}: {r['outcome']:<10} {r.get('steps', '')} steps, "
-                      f"{r['wall_s']:.1f} s {r['message'][:100]}", flush=True)
+        cases = design(quick)
+        jobs = [(c, cap if c[1] in ("constrained", "chemistry") else cap_cylinder)
+                for c in cases]
+    from ..parallel import is_root, map_runs
+    t0 = time.perf_counter()
+    partial = _RowWriter(out if is_root() else None, sample_n is not None)
+
+    def tell(i, r):
+        partial.write(r)
+        if not quiet:
+            print(f"{r['case']:>24}: {r['outcome']:<10} {r.get('steps', '')} steps, "
+                  f"{r['wall_s']:.1f} s {r['message'][:100]}", flush=True)
+    rows = map_runs(_run_case, jobs, workers, on_result=tell)   # processes, or the MPI ranks
     summary = summarize(rows, time.perf_counter() - t0)
+    if sample_n is not None:
+        summary.update(seed=seed, sample=sample_n, by_factor=by_factor(rows),
+                       worst_cases=worst_cases(rows, sample_n, seed))
     if out and is_root():                            # under MPI, rank 0 writes the files
         write_outputs(rows, summary, out)
     return rows, summary
 
 
+class _RowWriter:
+    """stress.csv written row by row as the cases finish, so that a study stopped early keeps
+    every case done (the finished study rewrites it with the summary's files)."""
+
+    def __init__(self, out, sampled):
+        self.path, self.columns = None, _columns(sampled)
+        if out:
+            os.makedirs(out, exist_ok=True)
+            self.path = os.path.join(out, "stress.csv")
+            with open(self.path, "w", newline="") as f:
+                csv.writer(f).writerow(self.columns)
+
+    def write(self, row):
+        if self.path:
+            with open(self.path, "a", newline="") as f:
+                csv.DictWriter(f, fieldnames=self.columns).writerow(_csv_row(row, self.columns))
+
+
+def _columns(sampled):
+    return COLUMNS + (SAMPLE_COLUMNS if sampled else [])
+
+
+def _csv_row(r, columns):
+    return {k: (f"{r[k]:.6g}" if isinstance(r.get(k), float) else r.get(k, "")) for k in columns}
+
+
 def write_outputs(rows, summary, out):
-    """stress.csv (a row per case, floats to 6 digits), stress.png, stress_summary.json."""
+    """stress.csv (a row per case, floats to 6 digits; a sample's factors too), stress.png,
+    stress_summary.json; a sample's stress_report.md."""
     from ..observers import write_json
     os.makedirs(out, exist_ok=True)
+    sampled = "by_factor" in summary
+    columns = _columns(sampled)
     with open(os.path.join(out, "stress.csv"), "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=COLUMNS)
+        w = csv.DictWriter(f, fieldnames=columns)
         w.writeheader()
         for r in rows:
-            w.writerow({k: (f"{r[k]:.6g}" if isinstance(r.get(k), float) else r.get(k, ""))
-                        for k in COLUMNS})
-    plot(rows, os.path.join(out, "stress.png"))
+            w.writerow(_csv_row(r, columns))
+    if sampled:
+        plot_sample(rows, summary, os.path.join(out, "stress.png"))
+        write_report(rows, summary, os.path.join(out, "stress_report.md"))
+    else:
+        plot(rows, os.path.join(out, "stress.png"))
     write_json(os.path.join(out, "stress_summary.json"), summary)
 
 
@@ -350,6 +527,101 @@ def summarize(rows, wall):
             "slowest": {"case": slow["case"], "wall_s": slow["wall_s"]},
             "not_ok": [{"case": r["case"], "outcome": r["outcome"], "message": r["message"]}
                        for r in rows if r["outcome"] != "ok"]}
+
+
+def _bins(factor):
+    """Four equal bins of a continuous factor's range (in log where it is sampled so), or the
+    options of a discrete one: [(label, test(value))]."""
+    if factor in SAMPLE_CHOICES:
+        return [(o, lambda v, o=o: v == o) for o in SAMPLE_CHOICES[factor]]
+    lo, hi, log = SAMPLE_FACTORS[factor]
+    f = (lambda v: math.log(v / lo) / math.log(hi / lo)) if log else \
+        (lambda v: (v - lo) / (hi - lo))
+    edges = [lo * (hi / lo) ** (i / 4) if log else lo + (hi - lo) * i / 4 for i in range(5)]
+    return [(f"{edges[i]:.3g}-{edges[i + 1]:.3g}",
+             lambda v, i=i: min(int(f(v) * 4), 3) == i) for i in range(4)]
+
+
+def by_factor(rows):
+    """{factor: [(bin label, {outcome: count})]} of the sample's rows (pH: weak-acid cases)."""
+    out = {}
+    for factor in list(SAMPLE_FACTORS) + list(SAMPLE_CHOICES):
+        have = [r for r in rows if factor in r]      # pH: in weak-acid rows only
+        out[factor] = []
+        for label, test in _bins(factor):
+            counts = {}
+            for r in have:
+                if test(r[factor]):
+                    counts[r["outcome"]] = counts.get(r["outcome"], 0) + 1
+            out[factor].append([label, counts])
+    return out
+
+
+def reproduce(case_name, n, seed):
+    """The one-line command that runs one case of a sample alone."""
+    return f"ngsgel stress --sample {n} --seed {seed} --case {case_name.split()[-1]}"
+
+
+def worst_cases(rows, n, seed, k=3):
+    """Every case not ok, and the ``k`` worst of each check among the others, each with
+    the command that reproduces it."""
+    listed = [dict(case=r["case"], why=r["outcome"], value=r["message"]) for r in rows
+              if r["outcome"] != "ok"]
+    done = [r for r in rows if r["outcome"] in ("ok", "inaccurate")]
+    for key in ("conservation", "dissipation", "eq_volume", "eq_mu", "wall_s"):
+        for r in sorted(done, key=lambda r: -r[key])[:k]:
+            listed.append(dict(case=r["case"], why=key, value=r[key]))
+    for w in listed:
+        w["command"] = reproduce(w["case"], n, seed)
+    return listed
+
+
+def write_report(rows, summary, path):
+    """stress_report.md of a sample: the counts, the outcomes per factor, the worst cases."""
+    lines = [f"# Stress sample: {summary['cases']} cases, seed {summary['seed']}", "",
+             "| outcome | cases |", "|---|---|"]
+    lines += [f"| {k} | {v} |" for k, v in sorted(summary["counts"].items())]
+    lines += ["", "| factor | bin | ok | error | inaccurate | nan | timeout |",
+              "|---|---|---|---|---|---|---|"]
+    for factor, bins in summary["by_factor"].items():
+        for label, counts in bins:
+            lines.append(f"| {factor} | {label} | " + " | ".join(
+                str(counts.get(o, 0)) for o in COLOURS) + " |")
+    lines += ["", "| case | why | value | command |", "|---|---|---|---|"]
+    for w in summary["worst_cases"]:
+        v = f"{w['value']:.3g}" if isinstance(w["value"], float) else \
+            str(w["value"]).replace("|", "/")[:160]
+        lines.append(f"| {w['case']} | {w['why']} | {v} | `{w['command']}` |")
+    with open(path, "w") as f:
+        f.write("\n".join(lines) + "\n")
+
+
+def plot_sample(rows, summary, path):
+    """Heat map of the sample: one row per factor, one cell per bin, coloured by the share of
+    cases that are ok (text: ok / cases)."""
+    from ..plotting import plt
+    factors = summary["by_factor"]
+    width = max(len(b) for b in factors.values())
+    fig, ax = plt.subplots(figsize=(1.5 * width + 2.0, 0.5 * len(factors) + 1.4))
+    cmap = plt.get_cmap("RdYlGn")
+    for i, (factor, bins) in enumerate(factors.items()):
+        for j, (label, counts) in enumerate(bins):
+            n = sum(counts.values())
+            ok = counts.get("ok", 0)
+            ax.add_patch(plt.Rectangle((j, i), 0.96, 0.92,
+                                       color=cmap(ok / n) if n else "#dddddd"))
+            ax.text(j + 0.48, i + 0.46, f"{label}\n{ok}/{n}", ha="center", va="center",
+                    fontsize=6)
+    ax.set_xlim(0, width)
+    ax.set_ylim(len(factors), 0)
+    ax.set_yticks([i + 0.46 for i in range(len(factors))], list(factors))
+    ax.set_xticks([])
+    counts = ", ".join(f"{k} {v}" for k, v in sorted(summary["counts"].items()))
+    ax.set_title(f"stress sample ({summary['cases']} cases, seed {summary['seed']}): "
+                 f"ok / cases per factor bin ({counts})", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
 
 
 COLOURS = {"ok": "#4daf4a", "error": "#ff7f00", "inaccurate": "#e41a1c", "nan": "#000000",
