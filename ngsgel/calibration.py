@@ -477,9 +477,11 @@ def parse_gel_sets(sets):
         if k not in GEL_FIELDS:
             raise ValueError(f"unknown gel parameter '{k}' in --set; allowed: {list(GEL_FIELDS)}")
         try:
-            out[k] = int(v) if k == "z_f" else float(v)
+            out[k] = float(v)
         except ValueError:
             raise ValueError(f"--set {k} must be a number, got {v!r}") from None
+        if k == "z_f" and out[k].is_integer():      # else Gel names z_f's range
+            out[k] = int(out[k])
     return out
 
 

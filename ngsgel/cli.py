@@ -26,6 +26,18 @@ def _pairs(text, what):
     return out
 
 
+def _ph_sweep(text):
+    """'LO:HI:N' -> (LO, HI, N): N pH values from LO to HI (the bath checks their range)."""
+    parts = text.split(":")
+    try:
+        lo, hi, n = (float(v) for v in parts)
+    except ValueError:
+        raise ValueError(f"--ph expects LO:HI:N (three numbers), got {text!r}") from None
+    if not (n.is_integer() and n >= 1):
+        raise ValueError(f"--ph LO:HI:N needs N an integer >= 1, got {text!r}")
+    return lo, hi, int(n)
+
+
 def _chemistry_equilibrium(args, out):
     """``--gel`` / ``--bath`` / ``--ph``: one bath (equilibrium.json) or a pH sweep in NaCl
     (equilibrium_ph.csv) of a gel given by its constants (Table 1's where not given)."""
@@ -38,7 +50,7 @@ def _chemistry_equilibrium(args, out):
     bad = sorted(set(gel_kw) - fields)
     if bad:
         raise ValueError(f"--gel: unknown gel constant(s) {bad}; they are {sorted(fields)}")
-    if "z_f" in gel_kw:
+    if "z_f" in gel_kw and gel_kw["z_f"].is_integer():     # else Gel names z_f's range
         gel_kw["z_f"] = int(gel_kw["z_f"])
     gel = dataclasses.replace(table1_gel(), **gel_kw)
 
@@ -52,11 +64,11 @@ def _chemistry_equilibrium(args, out):
         return row
 
     if args.ph:
-        lo, hi, n = (float(v) for v in args.ph.split(":"))
+        lo, hi, n = _ph_sweep(args.ph)
         species = [Species(k, KNOWN_VALENCES[k], 1e-9) for k in ("H", "Na", "Cl")]
         model = Model(gel, species)
         rows = [dict(pH=pH, **state(model, ph_bath(pH, args.salt)))
-                for pH in np.linspace(lo, hi, int(n))]
+                for pH in np.linspace(lo, hi, n)]
         path = os.path.join(out, "equilibrium_ph.csv")
         with open(path, "w", newline="") as f:
             w = csv.writer(f)

@@ -11,6 +11,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from . import material
+from .inputs import Bath, BathState, Model, _finite
 from .kinematics import make_kinematics
 
 
@@ -63,13 +64,27 @@ def solve_equilibrium(model, bath, kinematics="3d", *, J_max=1e7, **kin_kw) -> E
     kinematics: "3d" or "axisymmetric" (free isotropic), "plane_strain" (λ, λ, 1),
     "confined1d" (λf, λf, λz; pass ``lambda_f``).
     """
+    if not isinstance(model, Model):
+        raise TypeError(f"model must be a Model, got {type(model).__name__}")
+    J_max = _finite("J_max (largest J searched)", J_max)
+    if not J_max > 1:
+        raise ValueError(f"J_max (largest J searched) must be > 1, got {J_max!r}")
     kin = make_kinematics(kinematics, **kin_kw)
-    state = bath if hasattr(bath, "mu") else model.bath_state(bath)
+    if not isinstance(bath, (Bath, BathState)):
+        raise TypeError(f"bath must be a Bath (or a BathState), got {type(bath).__name__}")
+    state = bath if isinstance(bath, BathState) else model.bath_state(bath)
     mu = tuple(state.mu)
     ys = np.linspace(np.log(1e-10), np.log(J_max), 2000)
-    r = _residual(ys, mu, model, kin)
+    with np.errstate(all="ignore"):         # overflow is reported just below
+        r = _residual(ys, mu, model, kin)
     if not np.all(np.isfinite(r)):
-        raise FloatingPointError("equilibrium residual is not finite on the search bracket")
+        J = 1.0 + np.exp(ys[~np.isfinite(r)][0])
+        lam_f = f", lambda_f = {kin.lambda_f:g}" if hasattr(kin, "lambda_f") else ""
+        raise ValueError(
+            f"the equilibrium equations overflow at J = {J:.3g} ({kin.name} kinematics{lam_f}): "
+            f"N_Omega = {model.N_Omega:g}, chi = {model.chi:g}, C_f = {model.C_f:g} and the "
+            f"bath's total concentration {sum(state.c) + state.c_impermeable:g} (units of "
+            f"1/Omega) must keep them within the float range for J in (1, J_max = {J_max:g})")
     idx = np.nonzero(np.sign(r[:-1]) * np.sign(r[1:]) < 0)[0]
     if idx.size == 0:
         raise ValueError(f"no homogeneous equilibrium with J in (1, {J_max:g}) for this gel and "

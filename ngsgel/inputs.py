@@ -9,12 +9,11 @@ import numbers
 
 import numpy as np
 
-from .units import Scales, AVOGADRO
+from .units import Scales, AVOGADRO, is_finite_number
 
 
 def _finite(name, value, *, positive=False, nonnegative=False):
-    if (not isinstance(value, numbers.Real) or isinstance(value, (bool, np.bool_))
-            or not math.isfinite(value)):
+    if not is_finite_number(value):
         raise ValueError(f"{name} must be a finite number, got {value!r}")
     if positive and not value > 0:
         raise ValueError(f"{name} must be > 0, got {value!r}")
@@ -116,6 +115,7 @@ class Gel:
         """Paper Table 1 style: N and C_f as numbers per dry m³."""
         _finite("N (chains per m^3)", N, positive=True)
         _finite("C_f (fixed charges per m^3)", C_f, nonnegative=True)
+        _finite("Omega (solvent molecule volume, m^3)", Omega, positive=True)   # N * Omega
         return cls(N_Omega=N * Omega, chi=chi, C_f_mM=C_f / AVOGADRO, z_f=z_f, Omega=Omega, **kw)
 
 
@@ -146,21 +146,23 @@ class Bath:
                                  f"{'z' if group == 'valences' else 'mM'}, "
                                  f"got {type(values).__name__}")
         for name, c in self.solutes.items():
-            c = _finite(f"bath concentration of '{name}' [mM]", c, nonnegative=True)
-            if c == 0:
+            c = _finite(f"bath concentration of '{name}' [mM]", c)
+            if not c > 0:
                 raise ValueError(
-                    f"bath concentration of '{name}' [mM] must be > 0, got 0: a mobile solute's "
-                    "potential is ln c (leave an absent solute out, or use a trace such as "
-                    "1e-6 mM)")
+                    f"bath concentration of '{name}' [mM] must be > 0, got {c:g}: a mobile "
+                    "solute's potential is ln c (leave an absent solute out, or use a trace "
+                    "such as 1e-6 mM)")
         for name, c in self.impermeable.items():
             _finite(f"bath concentration of '{name}' [mM]", c, nonnegative=True)
         both = set(self.solutes) & set(self.impermeable)
         if both:
             raise ValueError(f"bath lists {sorted(both)} as both mobile and impermeable")
-        charge = sum(self.valence(n) * c for n, c in self.solutes.items())
-        scale = sum(abs(self.valence(n)) * c for n, c in self.solutes.items()) or 1.0
+        # relative to the largest concentration: sums of c near the float limit overflow
+        top = max(self.solutes.values(), default=1.0)
+        charge = sum(self.valence(n) * (c / top) for n, c in self.solutes.items())
+        scale = sum(abs(self.valence(n)) * (c / top) for n, c in self.solutes.items()) or 1.0
         if abs(charge) > 1e-9 * scale:
-            raise ValueError(f"bath is not electroneutral: sum z*c = {charge:+.6g} mM "
+            raise ValueError(f"bath is not electroneutral: sum z*c = {charge * top:+.6g} mM "
                              f"(cations minus anions; must be 0 to within 1e-9 relative)")
 
     def valence(self, name):
@@ -189,6 +191,15 @@ class BathState:
     mu: tuple
 
 
+def _scaled(name, si, value):
+    """``value``, the SI input ``si`` in the model's units (1/Omega, D1): finite, and > 0
+    where ``si`` is (extreme but finite SI inputs overflow or underflow there)."""
+    if not (math.isfinite(value) and (value > 0 or si == 0)):
+        raise ValueError(f"{name} must be a finite number > 0 in the model's units, got "
+                         f"{value!r} (from {si!r}: an overflow or underflow of the SI inputs)")
+    return value
+
+
 class Model:
     """Dimensionless constitutive constants (docs/theory.md §1–5) for one gel and its mobile solutes.
 
@@ -201,18 +212,27 @@ class Model:
 
     def __init__(self, gel: Gel, species, L0=1e-3, cross_diffusion=True,
                  electroneutrality="auto", mobility_law="current"):
-        species = tuple(species)
+        if not isinstance(gel, Gel):
+            raise TypeError(f"gel must be a Gel, got {type(gel).__name__}")
+        try:
+            species = tuple(species)
+        except TypeError:
+            raise TypeError(f"species must be an iterable of Species, got "
+                            f"{type(species).__name__}") from None
+        for s in species:
+            if not isinstance(s, Species):
+                raise TypeError(f"species must be an iterable of Species, got an item {s!r}")
         names = [s.name for s in species]
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:
             raise ValueError(f"species list has duplicate names: {dup}")
         if not isinstance(cross_diffusion, bool):
             raise ValueError(f"cross_diffusion must be True or False, got {cross_diffusion!r}")
-        if mobility_law not in MOBILITY_LAWS:
+        if not isinstance(mobility_law, str) or mobility_law not in MOBILITY_LAWS:
             raise ValueError(f"mobility_law must be one of {list(MOBILITY_LAWS)}, "
                              f"got {mobility_law!r}")
         self.mobility_law = mobility_law
-        if electroneutrality not in ("auto", "field"):
+        if not isinstance(electroneutrality, str) or electroneutrality not in ("auto", "field"):
             raise ValueError(f"electroneutrality must be 'auto' or 'field', "
                              f"got {electroneutrality!r}")
         self.gel = gel
@@ -220,10 +240,15 @@ class Model:
         self.scales = Scales(Omega=gel.Omega, T=gel.T, L0=L0, D1=gel.D1)
         self.N_Omega = gel.N_Omega
         self.chi = gel.chi
-        self.C_f = self.scales.conc_from_mM(gel.C_f_mM)
+        conc = self.scales.conc_from_mM
+        self.C_f = _scaled("C_f_mM (nominal fixed charge, mM) times N_A Omega", gel.C_f_mM,
+                           conc(gel.C_f_mM))
         self.z_f = gel.z_f
-        self.tau = self.scales.conc_from_mM(gel.ionizable_mM)
-        self.Ka = None if self.tau == 0 else self.scales.conc_from_mM(gel.Ka_mM)
+        self.tau = _scaled("ionizable_mM (weak fixed groups, mM) times N_A Omega",
+                           gel.ionizable_mM, conc(gel.ionizable_mM))
+        self.Ka = None if self.tau == 0 else _scaled(
+            "pKa (of the weak fixed groups): Ka [mM] times N_A Omega", gel.Ka_mM,
+            conc(gel.Ka_mM))
         # OH⁻ next to H⁺ is tied to it by water's ionic product, μ_OH = ln Kw − μ_H: a species
         # of the free energy and the kinetics, but not a field (docs/theory.md §4b)
         tied = [s for s in species if s.name == HYDROXIDE and PROTON in names]
@@ -235,13 +260,17 @@ class Model:
         names = [s.name for s in species]
         self.names = tuple(names)
         self.z = tuple(s.z for s in species)
-        self.d = tuple(s.D / gel.D1 for s in species)
+        self.d = tuple(_scaled(f"D/D1 of species '{s.name}' (its diffusivity over the "
+                               "solvent's)", s.D, s.D / gel.D1) for s in species)
         self.cross_diffusion = cross_diffusion
         self.electroneutrality = electroneutrality
         self.i_H = names.index(PROTON) if PROTON in names else None
         #: tied species: (name, z, d, ln K) with μ = ln K − μ_H
-        self.tied = tuple((s.name, s.z, s.D / gel.D1,
-                           2.0 * math.log(self.scales.conc_from_mM(math.sqrt(KW_MM2))))
+        self.tied = tuple((s.name, s.z, _scaled(f"D/D1 of species '{s.name}' (its diffusivity "
+                                                "over the solvent's)", s.D, s.D / gel.D1),
+                           2.0 * math.log(_scaled(
+                               "Omega (solvent molecule volume, m^3): sqrt(Kw) [mM] times N_A "
+                               "Omega", math.sqrt(KW_MM2), conc(math.sqrt(KW_MM2)))))
                           for s in tied)
         if self.tau > 0 and self.i_H is None:
             raise ValueError(f"weak fixed groups (ionizable_mM > 0) exchange protons: the "
@@ -277,6 +306,8 @@ class Model:
     def bath_state(self, bath: Bath) -> BathState:
         """Validate ``bath`` against the species and return its dimensionless state."""
         from .material import bath_chemical_potentials
+        if not isinstance(bath, Bath):
+            raise TypeError(f"bath must be a Bath, got {type(bath).__name__}")
         tied = {t[0] for t in self.tied}
         unknown = sorted(set(bath.solutes) - set(self.names) - tied)
         if unknown:
@@ -298,10 +329,12 @@ class Model:
             if abs(product / KW_MM2 - 1.0) > 1e-6:
                 raise ValueError(f"bath has c_H c_OH = {product:.6g} mM^2; water's ionic "
                                  f"product Kw = {KW_MM2:g} mM^2 (to 1e-6 relative)")
-        c = tuple(self.scales.conc_from_mM(bath.solutes[n]) for n in self.names)
+        c = tuple(_scaled(f"bath concentration of '{n}' [mM] times N_A Omega", bath.solutes[n],
+                          self.scales.conc_from_mM(bath.solutes[n])) for n in self.names)
         # tied solutes count in the bath's osmotic pressure, like every other solute
-        c_imp = self.scales.conc_from_mM(sum(bath.impermeable.values())
-                                         + sum(bath.solutes[n] for n in tied))
+        c_imp_mM = sum(bath.impermeable.values()) + sum(bath.solutes[n] for n in tied)
+        c_imp = _scaled("the bath's impermeable and tied solutes [mM] times N_A Omega",
+                        c_imp_mM, self.scales.conc_from_mM(c_imp_mM))
         return BathState(c=c, c_impermeable=c_imp, mu=tuple(bath_chemical_potentials(c, c_imp)))
 
 

@@ -17,7 +17,11 @@ for the homogeneous equilibrium solver, the stretches as a function of the free 
 
 Kinematics with ``global_stretch`` take (u, w) where the others take u.
 """
+import inspect
+
 import numpy as np
+
+from .units import is_finite_number
 
 
 class Kinematics:
@@ -136,8 +140,9 @@ class Confined1D(Kinematics):
     name, mesh_dim, n_free = "confined1d", 1, 1
 
     def __init__(self, lambda_f=2.0):
-        if not (np.isfinite(lambda_f) and lambda_f > 0):
-            raise ValueError(f"lambda_f (lateral stretch) must be a finite number > 0, got {lambda_f!r}")
+        if not (is_finite_number(lambda_f) and lambda_f > 0):
+            raise ValueError(f"lambda_f (lateral stretch) must be a finite number > 0, got "
+                             f"{lambda_f!r}")
         self.lambda_f = float(lambda_f)
 
     def stretches(self, lam):
@@ -231,6 +236,12 @@ def make_kinematics(name, **kw):
     """Kinematics by name: one of ``KINEMATICS``."""
     if isinstance(name, Kinematics):
         return name
-    if name not in KINEMATICS:
+    if not isinstance(name, str) or name not in KINEMATICS:
         raise ValueError(f"kinematics must be one of {sorted(KINEMATICS)}, got {name!r}")
-    return KINEMATICS[name](**kw)
+    cls = KINEMATICS[name]
+    takes = [p for p in inspect.signature(cls).parameters]
+    unknown = sorted(set(kw) - set(takes))
+    if unknown:
+        raise TypeError(f"kinematics '{name}' takes no {unknown}"
+                        + (f" (only {takes})" if takes else ""))
+    return cls(**kw)

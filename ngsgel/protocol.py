@@ -4,16 +4,34 @@ Times are in the scene's dimensionless time D1 t / L0² (``model.scales.time_fro
 friends convert). ``initial`` is the bath the gel is equilibrated with before t = 0; each
 (time, bath) pair switches the bath at that time (the new bath acts on (time, next time]).
 """
-import math
+import numbers
+
+import numpy as np
+
+from .inputs import Bath, _finite
+
+
+def _bath(what, bath):
+    if not isinstance(bath, Bath):
+        raise TypeError(f"{what} must be a Bath, got {type(bath).__name__}")
+    return bath
 
 
 class Protocol:
     def __init__(self, initial, changes=()):
-        self.initial = initial
-        changes = sorted(((float(t), b) for t, b in changes), key=lambda tb: tb[0])
-        for t, _ in changes:
-            if not (math.isfinite(t) and t >= 0):
-                raise ValueError(f"bath change time must be finite and >= 0, got {t!r}")
+        self.initial = _bath("the initial bath", initial)
+        try:
+            items = list(changes)
+        except TypeError:
+            raise TypeError(f"changes must be an iterable of (time, bath) pairs, got "
+                            f"{type(changes).__name__}") from None
+        pairs = []
+        for item in items:
+            if not (isinstance(item, (tuple, list)) and len(item) == 2):
+                raise TypeError(f"a bath change must be a (time, bath) pair, got {item!r}")
+            t = _finite("bath change time", item[0], nonnegative=True)
+            pairs.append((t, _bath(f"the bath of the change at t = {t:g}", item[1])))
+        changes = sorted(pairs, key=lambda tb: tb[0])
         times = [t for t, _ in changes]
         if len(set(times)) != len(times):
             raise ValueError(f"two bath changes at the same time: {times}")
@@ -28,13 +46,13 @@ class Protocol:
     def cycle(cls, initial, first, second, duration_first, duration_second, count):
         """Start equilibrated with ``initial``; from t = 0 alternate ``first`` for
         ``duration_first`` and ``second`` for ``duration_second``, ``count`` times."""
-        if not (isinstance(count, int) and count >= 1):
+        if isinstance(count, (bool, np.bool_)) or not isinstance(count, numbers.Integral) \
+                or count < 1:
             raise ValueError(f"cycle count must be an integer >= 1, got {count!r}")
-        for name, d in (("duration_first", duration_first), ("duration_second", duration_second)):
-            if not (math.isfinite(d) and d > 0):
-                raise ValueError(f"{name} must be > 0, got {d!r}")
+        duration_first = _finite("duration_first", duration_first, positive=True)
+        duration_second = _finite("duration_second", duration_second, positive=True)
         changes, t = [], 0.0
-        for _ in range(count):
+        for _ in range(int(count)):
             changes.append((t, first))
             t += duration_first
             changes.append((t, second))

@@ -12,6 +12,17 @@ BOLTZMANN = 1.380649e-23      # J/K
 ELEMENTARY_CHARGE = 1.602176634e-19  # C
 
 
+def is_finite_number(value):
+    """A real number (not a bool) that is a finite float: nan, ±inf and integers beyond the
+    float range (math.isfinite raises OverflowError for those) are not."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
+
+
 @dataclass(frozen=True)
 class Scales:
     """Reference scales that turn SI input into the dimensionless model and back.
@@ -27,8 +38,7 @@ class Scales:
     def __post_init__(self):
         for name in ("Omega", "T", "L0", "D1"):
             value = getattr(self, name)
-            if (isinstance(value, bool) or not isinstance(value, numbers.Real)
-                    or not (math.isfinite(value) and value > 0)):
+            if not (is_finite_number(value) and value > 0):
                 raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
 
     # concentration: mM (= mol/m³) <-> Ω·c

@@ -235,7 +235,9 @@ def test_bath_and_model_valences_agree():
 
 @pytest.mark.parametrize("bad", (-1.0, -1e-12))
 def test_negative_concentration(bad):
-    with pytest.raises(ValueError, match=r"bath concentration of 'Na' \[mM\] must be >= 0, got "):
+    # a mobile solute's range is c > 0 (its potential is ln c), an impermeable one's c >= 0
+    with pytest.raises(ValueError, match=r"bath concentration of 'Na' \[mM\] must be > 0, "
+                                         rf"got {bad:g}: .*ln c"):
         Bath({"Na": bad, "Cl": 1.0})
     with pytest.raises(ValueError, match=r"bath concentration of 'IS' \[mM\] must be >= 0"):
         Bath({"Na": 1.0, "Cl": 1.0}, {"IS": bad})

@@ -2,11 +2,15 @@
 the :class:`Job` that runs it into a folder (main run, companion runs, figures, summary)."""
 from dataclasses import dataclass
 import csv
+import numbers
 import os
+
+import numpy as np
 
 from ..distributed import output
 from ..observers import write_json
 from ..solvers import JACOBIANS
+from ..units import is_finite_number
 from ..simulation import RunControl, SimulationError, SimulationInterrupted
 
 
@@ -18,6 +22,18 @@ class Setting:
     choices: tuple = ()
     low: float = None       # allowed range (inclusive), checked for numbers
     high: float = None
+
+    def allowed(self):
+        """What the setting takes, for messages: its type and range or choices."""
+        kind = type(self.default)
+        if self.choices:
+            return f"one of {list(self.choices)}"
+        if kind is bool:
+            return "true or false (1/0, yes/no, on/off)"
+        if kind in (int, float):
+            what = "an integer" if kind is int else "a number"
+            return f"{what} in [{self.low}, {self.high}] {self.unit}".rstrip()
+        return "a string"
 
     def parse(self, name, text):
         """Convert a command-line string to this setting's type and check it."""
@@ -37,17 +53,31 @@ class Setting:
             else:
                 value = str(text)
         except ValueError:
-            raise ValueError(f"setting {name} must be {kind.__name__}, got {text!r}") from None
+            raise ValueError(f"setting {name} must be {self.allowed()}, got {text!r}") from None
         return self.check(name, value)
 
     def check(self, name, value):
+        """``value`` as this setting's type (an int for an int, a float for a float, True or
+        False), checked against the choices and the range."""
+        kind = type(self.default)
+        if kind is bool:
+            ok = isinstance(value, (bool, np.bool_))
+        elif kind is str:
+            ok = isinstance(value, str)
+        else:       # a number; an int setting also takes integral floats (4.0 from a script)
+            ok = isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+            if ok and kind is int and not isinstance(value, numbers.Integral):
+                ok = not is_finite_number(value) or float(value).is_integer()
+        if not ok:
+            raise ValueError(f"setting {name} must be {self.allowed()}, got {value!r}")
+        if kind in (int, float) and not (
+                is_finite_number(value) and (self.low is None or value >= self.low)
+                and (self.high is None or value <= self.high)):
+            raise ValueError(f"setting {name} = {value!r} is outside the allowed range "
+                             f"[{self.low}, {self.high}] {self.unit}".rstrip())
+        value = kind(value)
         if self.choices and value not in self.choices:
-            raise ValueError(f"setting {name} must be one of {list(self.choices)}, got {value!r}")
-        if isinstance(value, (int, float)) and not isinstance(value, bool):
-            if value != value or (self.low is not None and value < self.low) or \
-                    (self.high is not None and value > self.high):
-                raise ValueError(f"setting {name} = {value!r} is outside the allowed range "
-                                 f"[{self.low}, {self.high}] {self.unit}".rstrip())
+            raise ValueError(f"setting {name} must be {self.allowed()}, got {value!r}")
         return value
 
 
@@ -79,14 +109,14 @@ class Scene:
 
     def resolve(self, preset=None, overrides=None):
         """Settings = defaults ← preset ← overrides (strings from --set or typed values)."""
-        preset = preset or self.default_preset
-        if preset not in self.presets:
+        preset = self.default_preset if preset is None else preset
+        if not isinstance(preset, str) or preset not in self.presets:
             raise ValueError(f"preset must be one of {sorted(self.presets)}, got {preset!r}")
         values = {k: s.default for k, s in self.settings.items()}
         values.update(self.presets[preset])
         for key, value in (overrides or {}).items():
             if key not in self.settings:
-                raise ValueError(f"scene '{self.name}' has no setting '{key}'; its settings are "
+                raise ValueError(f"scene '{self.name}' has no setting {key!r}; its settings are "
                                  f"{sorted(self.settings)}")
             s = self.settings[key]
             values[key] = s.parse(key, value) if isinstance(value, str) else s.check(key, value)
