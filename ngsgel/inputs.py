@@ -36,6 +36,15 @@ KW_MM2 = 1e-8
 PKA_RANGE = (-2.0, 16.0)
 
 
+def _valence(name, z):
+    """z as an int: an integer (numpy's too, not a bool) from −MAX_VALENCE to +MAX_VALENCE."""
+    if isinstance(z, (bool, np.bool_)) or not isinstance(z, numbers.Integral) \
+            or not -MAX_VALENCE <= z <= MAX_VALENCE:
+        raise ValueError(f"{name} must be an integer from -{MAX_VALENCE} to +{MAX_VALENCE}, "
+                         f"got {z!r}")
+    return int(z)
+
+
 @dataclass(frozen=True)
 class Species:
     """A mobile solute: name, valence z (an integer from −3 to +3) and diffusivity D [m²/s].
@@ -50,10 +59,7 @@ class Species:
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name.strip():
             raise ValueError(f"species name must be a non-empty string, got {self.name!r}")
-        if isinstance(self.z, (bool, np.bool_)) or not isinstance(self.z, numbers.Integral) \
-                or not -MAX_VALENCE <= self.z <= MAX_VALENCE:
-            raise ValueError(f"valence z of species '{self.name}' must be an integer from "
-                             f"-{MAX_VALENCE} to +{MAX_VALENCE}, got {self.z!r}")
+        _valence(f"valence z of species '{self.name}'", self.z)
         if self.name == PROTON and self.z != 1:
             raise ValueError(f"valence z of species '{PROTON}' (the proton) must be +1, "
                              f"got {self.z!r}")
@@ -113,9 +119,10 @@ class Gel:
     @classmethod
     def from_number_densities(cls, N, C_f, chi, z_f, Omega=1e-28, **kw):
         """Paper Table 1 style: N and C_f as numbers per dry m³."""
-        _finite("N (chains per m^3)", N, positive=True)
-        _finite("C_f (fixed charges per m^3)", C_f, nonnegative=True)
-        _finite("Omega (solvent molecule volume, m^3)", Omega, positive=True)   # N * Omega
+        # as floats: numpy integers would overflow (wrap) in N * Omega
+        N = _finite("N (chains per m^3)", N, positive=True)
+        C_f = _finite("C_f (fixed charges per m^3)", C_f, nonnegative=True)
+        Omega = _finite("Omega (solvent molecule volume, m^3)", Omega, positive=True)
         return cls(N_Omega=N * Omega, chi=chi, C_f_mM=C_f / AVOGADRO, z_f=z_f, Omega=Omega, **kw)
 
 
@@ -156,7 +163,8 @@ class Bath:
             _finite(f"bath concentration of '{name}' [mM]", c, nonnegative=True)
         both = set(self.solutes) & set(self.impermeable)
         if both:
-            raise ValueError(f"bath lists {sorted(both)} as both mobile and impermeable")
+            raise ValueError(f"bath lists {sorted(both, key=str)} as both mobile and "
+                             "impermeable")
         # relative to the largest concentration: sums of c near the float limit overflow
         top = max(self.solutes.values(), default=1.0)
         charge = sum(self.valence(n) * (c / top) for n, c in self.solutes.items())
@@ -172,9 +180,7 @@ class Bath:
             raise ValueError(f"valence of bath solute '{name}' is unknown: pass "
                              f"Bath(..., valences={{'{name}': z}}) (known: "
                              f"{sorted(KNOWN_VALENCES)})")
-        if isinstance(z, (bool, np.bool_)) or not isinstance(z, numbers.Integral):
-            raise ValueError(f"valence of bath solute '{name}' must be an integer, got {z!r}")
-        return int(z)
+        return _valence(f"valence of bath solute '{name}'", z)
 
     def scaled(self, factor):
         """The same bath with every concentration multiplied by ``factor`` (e.g. a 3× salt jump)."""
@@ -191,12 +197,14 @@ class BathState:
     mu: tuple
 
 
-def _scaled(name, si, value):
-    """``value``, the SI input ``si`` in the model's units (1/Omega, D1): finite, and > 0
-    where ``si`` is (extreme but finite SI inputs overflow or underflow there)."""
-    if not (math.isfinite(value) and (value > 0 or si == 0)):
-        raise ValueError(f"{name} must be a finite number > 0 in the model's units, got "
-                         f"{value!r} (from {si!r}: an overflow or underflow of the SI inputs)")
+def _scaled(name, si, value, positive=True):
+    """``value``, the SI input ``si`` in the model's units (1/Omega, D1): finite, and (with
+    ``positive``) > 0 where ``si`` is: extreme but finite SI inputs overflow or underflow
+    there (an underflow to 0 is harmless only where 0 means none, as for a fixed charge)."""
+    if not (math.isfinite(value) and (value > 0 or si == 0 or not positive)):
+        raise ValueError(f"{name} must be a finite number{' > 0' if positive else ''} in the "
+                         f"model's units, got {value!r} (from {si!r}: an overflow or underflow "
+                         "of the SI inputs)")
     return value
 
 
@@ -242,10 +250,10 @@ class Model:
         self.chi = gel.chi
         conc = self.scales.conc_from_mM
         self.C_f = _scaled("C_f_mM (nominal fixed charge, mM) times N_A Omega", gel.C_f_mM,
-                           conc(gel.C_f_mM))
+                           conc(gel.C_f_mM), positive=False)
         self.z_f = gel.z_f
         self.tau = _scaled("ionizable_mM (weak fixed groups, mM) times N_A Omega",
-                           gel.ionizable_mM, conc(gel.ionizable_mM))
+                           gel.ionizable_mM, conc(gel.ionizable_mM), positive=False)
         self.Ka = None if self.tau == 0 else _scaled(
             "pKa (of the weak fixed groups): Ka [mM] times N_A Omega", gel.Ka_mM,
             conc(gel.Ka_mM))
@@ -309,7 +317,7 @@ class Model:
         if not isinstance(bath, Bath):
             raise TypeError(f"bath must be a Bath, got {type(bath).__name__}")
         tied = {t[0] for t in self.tied}
-        unknown = sorted(set(bath.solutes) - set(self.names) - tied)
+        unknown = sorted(set(bath.solutes) - set(self.names) - tied, key=str)
         if unknown:
             raise ValueError(f"bath has unknown species {unknown}; the model's mobile species are "
                              f"{list(self.names)} (impermeable solutes go in Bath.impermeable)")
@@ -338,9 +346,22 @@ class Model:
         return BathState(c=c, c_impermeable=c_imp, mu=tuple(bath_chemical_potentials(c, c_imp)))
 
 
+def _salt_ions(cation, anion):
+    """The ions of a 1:1 salt: two names, of valence +1 and -1 where known (an unknown name
+    is named by :class:`Bath`)."""
+    if cation == anion:
+        raise ValueError(f"cation and anion of the salt must differ, got {cation!r} twice")
+    for role, name, z in (("cation", cation, +1), ("anion", anion, -1)):
+        known = KNOWN_VALENCES.get(name) if isinstance(name, str) else None
+        if known is not None and known != z:
+            raise ValueError(f"{role} of a 1:1 salt must have valence {z:+d}, got {name!r} "
+                             f"({known:+d})")
+
+
 def salt_bath(c_mM, cation="Na", anion="Cl"):
     """A 1:1 salt bath of concentration ``c_mM`` > 0 (ionic strength I = c); the same checks
     as :class:`Bath` (zero is not a bath of the salt's ions: their potentials are ln c)."""
+    _salt_ions(cation, anion)
     return Bath({cation: c_mM, anion: c_mM})
 
 
@@ -354,6 +375,7 @@ def ph_bath(pH, salt_mM, cation="Na", anion="Cl", hydroxide=False):
     if not 0.0 <= pH <= 14.0:
         raise ValueError(f"pH of the bath must be in [0, 14], got {pH!r}")
     salt = _finite("salt_mM (bath salt concentration, mM)", salt_mM, positive=True)
+    _salt_ions(cation, anion)
     h = 1000.0 * 10.0 ** (-pH)
     oh = KW_MM2 / h if hydroxide else 0.0
     excess = h - oh                     # > 0: acid added (anions), < 0: base (cations)

@@ -226,6 +226,8 @@ def test_gel(kw):
        chi=mostly(st.floats(-1, 2)), z_f=mostly(st.sampled_from([-1, 1])),
        Omega=mostly(log_uniform(1e-30, 1e-26)))
 @example(N=1e25, C_f=0.0, chi=0.3, z_f=1, Omega="1e-28")   # was TypeError (N * "1e-28")
+@example(N=np.uint64(2 ** 64 - 1), C_f=0.0, chi=0.3, z_f=1,
+         Omega=np.uint64(2 ** 64 - 1))                     # N * Omega wrapped around (uint64)
 def test_gel_from_number_densities(N, C_f, chi, z_f, Omega):
     gel, err = attempt("Gel.from_number_densities",
                        lambda: Gel.from_number_densities(N, C_f, chi, z_f, Omega=Omega))
@@ -311,6 +313,10 @@ def conc_dicts():
                           WEIRD))
 @example(solutes={"Ca": 1e308, "Cl": 1e308}, impermeable={}, valences={})  # was accepted
 @example(solutes={"Na": -1.0, "Cl": 1.0}, impermeable={}, valences={})     # said ">= 0"
+@example(solutes={"Al": 1.0, None: 1.0}, impermeable={"Al": 1.0, None: 1.0},
+         valences={})                                   # was TypeError from sorted()
+@example(solutes={"Na": 1.0, "Cl": 1.0}, impermeable={},
+         valences={"Na": 10 ** 400})                    # was OverflowError (z * c)
 def test_bath(solutes, impermeable, valences):
     bath, err = attempt("Bath", lambda: Bath(solutes, impermeable, valences))
     v = [(f"Bath.{g}", r"must be a dict") for g, d in
@@ -327,8 +333,8 @@ def test_bath(solutes, impermeable, valences):
             v.append(("as both mobile and impermeable", r"both mobile and impermeable"))
     if not v:
         z = {n: valences.get(n, KNOWN_VALENCES.get(n)) for n in solutes}
-        bad = [(f"valence of bath solute '{n}'", r"unknown: pass|must be an integer")
-               for n, zn in z.items() if not integer(zn)]
+        bad = [(f"valence of bath solute '{n}'", r"unknown: pass|integer from -3 to \+3")
+               for n, zn in z.items() if not (integer(zn) and -3 <= zn <= 3)]
         v += bad
         if not bad:     # exact arithmetic: overflow-free
             charge = sum(Fraction(int(z[n])) * Fraction(float(c)) for n, c in solutes.items())
@@ -348,9 +354,11 @@ def test_bath(solutes, impermeable, valences):
 
 @fuzz("salt_bath / ph_bath", DEFAULT // 2)
 @given(pH=mostly(st.floats(0.0, 14.0)), salt=mostly(log_uniform(1e-6, 5000.0)),
-       ions=mostly(st.sampled_from([("Na", "Cl"), ("K", "Br"), ("Ca", "Cl")]),
-                   st.sampled_from([("Na", "Na"), ("Xy", "Cl"), (None, "Cl")])),
+       ions=mostly(st.sampled_from([("Na", "Cl"), ("K", "Br")]), st.sampled_from(
+           [("Na", "Na"), ("Xy", "Cl"), (None, "Cl"), ("Ca", "Cl"), ("Na", "SO4"), ("Cl", "Na")])),
        hydroxide=st.booleans(), ph=st.booleans())
+@example(pH=0.0, salt=1e-6, ions=("Ca", "Cl"), hydroxide=False, ph=True)   # was accepted
+@example(pH=7.0, salt=1.0, ions=("Na", "Na"), hydroxide=False, ph=False)  # "not electroneutral"
 def test_salt_and_ph_baths(pH, salt, ions, hydroxide, ph):
     """The bath builders: a 1:1 salt (brought to ``pH``): electroneutral, c_H = 10^-pH M."""
     cation, anion = ions
@@ -362,18 +370,22 @@ def test_salt_and_ph_baths(pH, salt, ions, hydroxide, ph):
         v.append(("pH of the bath", r"finite number|in \[0, 14\]"))
     if not (finite(salt) and salt > 0):
         v.append(("salt_mM" if ph else "bath concentration of", POSITIVE))
-    if not v:
-        z = {n: KNOWN_VALENCES.get(n) for n in (cation, anion)}
-        if cation == anion or z[cation] != 1 or z[anion] != -1:    # not a 1:1 salt's ions
-            v += [("not electroneutral", r"within 1e-9"), ("valence of bath solute", r"pass")]
+    if cation == anion:     # a 1:1 salt: two ions of valence +1 and -1
+        v.append(("cation and anion of the salt", r"must differ"))
+    for role, n, zn in (("cation", cation, 1), ("anion", anion, -1)):
+        if KNOWN_VALENCES.get(n, zn) != zn:
+            v.append((f"{role} of a 1:1 salt", re.escape(f"valence {zn:+d}")))
+        elif n not in KNOWN_VALENCES:
+            v.append((f"valence of bath solute '{n}'", r"unknown: pass"))
     if err is not None:
         return assert_names(err, v)
     assert not v, f"accepted {v}"
-    assert bath.solutes[cation] >= salt and bath.solutes[anion] >= salt
-    charge = sum(Fraction(bath.valence(n)) * Fraction(c) for n, c in bath.solutes.items())
-    assert abs(charge) <= Fraction(1, 10 ** 9) * sum(Fraction(c) for c in bath.solutes.values())
+    assert bath.solutes[cation] >= float(salt) and bath.solutes[anion] >= float(salt)
+    charge = sum(bath.valence(n) * Fraction(float(c)) for n, c in bath.solutes.items())
+    assert abs(charge) <= Fraction(1, 10 ** 9) * sum(abs(bath.valence(n)) * Fraction(float(c))
+                                                     for n, c in bath.solutes.items())
     if ph:
-        assert bath.solutes["H"] == pytest.approx(1000.0 * 10.0 ** -pH, rel=1e-14)
+        assert bath.solutes["H"] == pytest.approx(1000.0 * 10.0 ** -float(pH), rel=1e-14)
         if hydroxide:
             assert bath.solutes["H"] * bath.solutes["OH"] == pytest.approx(KW_MM2, rel=1e-14)
 
@@ -434,21 +446,22 @@ def model_violations(gel, species, L0, cd, en, law):
     if gel.ionizable_mM > 0 and "H" not in names:
         v.append(("the species need a 'H'", r"z = \+1"))
     ions = [s.z for s in species if s.z != 0]
-    charged = gel.C_f_mM > 0 or gel.ionizable_mM > 0
+    charged = (gel.C_f_mM + gel.ionizable_mM) * AVOGADRO * gel.Omega > 0    # in model units
     if charged and not any(z * gel.z_f < 0 for z in ions):
         v.append(("needs a mobile counter-ion", r"sign"))
     pos = any(z > 0 for z in ions) or (gel.z_f > 0 and charged)
     neg = any(z < 0 for z in ions) or (gel.z_f < 0 and charged)
     if ions and not (pos and neg):
         v.append(("charges of both signs", r"both signs"))
-    # the dimensionless constants the physics sees (units.Scales) must be finite numbers
+    # the dimensionless constants the physics sees (units.Scales) must be finite numbers,
+    # and > 0 where 0 would mean something else (a fixed charge may underflow to none)
     cf = gel.C_f_mM * AVOGADRO * gel.Omega
-    if not (math.isfinite(cf) and (cf > 0) == (gel.C_f_mM > 0)):
-        v.append(("C_f_mM (", r"finite number|> 0"))
+    if not math.isfinite(cf):
+        v.append(("C_f_mM (", r"finite number"))
     tau = gel.ionizable_mM * AVOGADRO * gel.Omega
-    if not (math.isfinite(tau) and (tau > 0) == (gel.ionizable_mM > 0)):
-        v.append(("ionizable_mM (", r"finite number|> 0"))
-    if gel.ionizable_mM > 0:
+    if not math.isfinite(tau):
+        v.append(("ionizable_mM (", r"finite number"))
+    if tau > 0:
         ka = 1000.0 * 10.0 ** -float(gel.pKa) * AVOGADRO * gel.Omega
         if not (math.isfinite(ka) and ka > 0):
             v.append(("pKa (", r"finite number|> 0"))
@@ -721,15 +734,25 @@ def test_solve_equilibrium_arguments(model, bath, kin, kw, J_max):
         v.append(("lambda_f (lateral stretch)", POSITIVE))
     if not (finite(J_max) and J_max > 1):
         v.append(("J_max", r"finite number|> 1"))
-    elif not v:         # the equilibrium may lie beyond J_max, or J_max beyond float range
-        ref = solve_equilibrium(model, bath, kin, **kw)
-        if ref.J >= J_max:
-            v.append(("no homogeneous equilibrium", r"J in \(1, "))
-        if kin == "confined1d" and J_max / kw.get("lambda_f", 2.0) ** 2 > 1e150:
-            v.append(("equilibrium equations overflow", r"float range"))   # λz² > 1e300
+    ref = None
+    if not v:           # valid arguments: compare with the solve at the default J_max
+        try:
+            ref = solve_equilibrium(model, bath, kin, **kw)
+        except ValueError as e:     # none there (lambda_f ~ 3000) or an overflow
+            assert re.search(r"no homogeneous equilibrium|equations overflow", str(e))
+            if err is not None:
+                return assert_names(err, [("no homogeneous equilibrium", r"J in \(1, "),
+                                          ("equations overflow", r"float range")])
+        else:
+            if ref.J >= J_max:
+                v.append(("no homogeneous equilibrium", r"J in \(1, "))
+            if kin == "confined1d" and J_max / kw.get("lambda_f", 2.0) ** 2 > 1e150:
+                v.append(("equations overflow", r"float range"))    # λz² > 1e300
     if err is not None:
         return assert_names(err, v)
     assert not v, f"solve_equilibrium accepted {v}"
+    if ref is not None:
+        assert eq.J == pytest.approx(ref.J, rel=1e-12)
     assert math.isfinite(eq.J) and 1 < eq.J < J_max
 
 
