@@ -593,8 +593,10 @@ class GelForms:
         for par, value in zip(self._diag_mu, mu_bar):
             par.Set(value)
         # the vector form of Integrate takes an order, not dx's rules: the same rule of order
-        # self.intorder for every element type (checked against the scalar integrals)
-        v = ng.Integrate(self._diag_cf, self.mesh, order=self.intorder)
+        # self.intorder for every element type (checked against the scalar integrals). Passed
+        # by position: with order= as a keyword NGSolve 6.2.2608 keeps ~400 B per call (a
+        # leak of 0.4 GB over 10⁶ steps, benchmarks/memory.md)
+        v = ng.Integrate(self._diag_cf, self.mesh, ng.VOL, self.intorder)
         n = self.n_mu
         return {"volume": v[0], "amounts": list(v[1:1 + n]),
                 "boundary_amounts": list(v[1 + n:1 + 2 * n]), "grand_potential": v[1 + 2 * n]}
