@@ -78,7 +78,7 @@ class _Loop:
     """What the loop carries from one step to the next (a checkpoint's core)."""
     t: float
     dt: float
-    hist: list = field(default_factory=list)   # accepted step sizes since the last jump
+    hist: list = field(default_factory=list)   # the last (<= 3) step sizes since the last jump
     post_jump: bool = False
     t0: float = 0.0                            # where the run started
 
@@ -296,6 +296,7 @@ class Stepper:
         p.x_old.data = p.x
         loop.t = t_new
         loop.hist.append(dt_try)
+        del loop.hist[:-3]      # only the last three count (_attempt): memory and checkpoints
         st.accepted += 1
         st.dt_min_used = min(st.dt_min_used, dt_try)
         st.dt_max_used = max(st.dt_max_used, dt_try)
