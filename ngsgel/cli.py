@@ -121,8 +121,6 @@ def _resume_params(scene, args):
                          f"not '{args.preset}'")
     if args.out and os.path.abspath(args.out) != os.path.abspath(args.resume):
         raise ValueError("--resume DIR continues in DIR: do not also give another --out")
-    if not any("checkpoint.npz" in files for _, _, files in os.walk(args.resume)):
-        raise FileNotFoundError(f"--resume {args.resume}: no checkpoint.npz there")
     settings = {k: v for k, v in saved["settings"].items() if k != "preset"}
     settings.update(_parse_sets(args.set))
     return scene.resolve(saved["preset"], settings), args.resume
@@ -141,33 +139,36 @@ def _positive_int(text):
 def cmd_run(args):
     """Run one scene (a paper benchmark) and write its series, summary, figures and VTK.
     ``--resume DIR`` continues an interrupted run from DIR/checkpoint.npz."""
-    import json
     from . import scenes
+    from .observers import write_json
     from .simulation import RunControl, SimulationInterrupted
-    from .distributed import activate, output
+    from .distributed import activate, writes_files
+    from .files import FolderLock
     scene = scenes.get(args.scene)
     if args.compile is not None:      # the environment carries it to the worker processes
         os.environ["NGSGEL_COMPILE"] = args.compile
     # under mpirun -np N: the scene's 2D/3D meshes distributed over the ranks, rank 0 writes
     comm = activate()
     workers = 1 if comm is not None else args.workers
-    if args.resume:
-        params, out = _resume_params(scene, args)
-    else:
-        params = scene.resolve(args.preset, _parse_sets(args.set))
-        out = _outdir(args.out or os.path.join("results", scene.name))
-        with open(output(os.path.join(out, "run.json")), "w") as f:
-            json.dump({"scene": scene.name, "preset": params["preset"], "settings": params}, f,
-                      indent=2)
-    import time
-    start = time.perf_counter()
-    try:
-        summary = scene.run(params, out, vtk=not args.no_vtk, quiet=args.quiet,
-                            control=RunControl(resume=bool(args.resume),
-                                               workers=workers, max_steps=args.max_steps))
-    except SimulationInterrupted as err:
-        print(f"ngsgel run: interrupted: {err}", file=sys.stderr)
-        return 128 + err.signum if err.signum else 1
+    out = args.resume or _outdir(args.out or os.path.join("results", scene.name))
+    # the folder is this run's until it ends (rank 0 holds the lock): a second run is refused
+    # before it reads or writes anything there
+    with FolderLock(out, enabled=writes_files() and os.path.isdir(out)):
+        if args.resume:
+            params, out = _resume_params(scene, args)
+        else:
+            params = scene.resolve(args.preset, _parse_sets(args.set))
+            write_json(os.path.join(out, "run.json"),
+                       {"scene": scene.name, "preset": params["preset"], "settings": params})
+        import time
+        start = time.perf_counter()
+        try:
+            summary = scene.run(params, out, vtk=not args.no_vtk, quiet=args.quiet,
+                                control=RunControl(resume=bool(args.resume),
+                                                   workers=workers, max_steps=args.max_steps))
+        except SimulationInterrupted as err:
+            print(f"ngsgel run: interrupted: {err}", file=sys.stderr)
+            return 128 + err.signum if err.signum else 1
     if not args.quiet and (comm is None or comm.rank == 0):
         # the job (main run, companion runs, figures) in this session; the main run's own
         # numbers over all its sessions are in summary.json
@@ -288,7 +289,8 @@ def build_parser():
     r.add_argument("--no-vtk", action="store_true", help="skip the VTK series")
     r.add_argument("--quiet", action="store_true", help="no progress output")
     r.add_argument("--resume", metavar="DIR", help="continue the interrupted or failed run "
-                   "in DIR from its checkpoint.npz (same settings; --set overrides them)")
+                   "in DIR from its checkpoint.npz (same settings; --set overrides them; a run "
+                   "killed before its first checkpoint starts afresh)")
     r.add_argument("--workers", type=_positive_int, metavar="N", help="processes for the "
                    "figures' companion runs (default: one per core; 1: one after another "
                    "in this process; the results are the same)")
@@ -404,7 +406,8 @@ def main(argv=None):
         except (ValueError, FileNotFoundError) as err:   # bad input: one line, exit code 2
             _stop(args, f"ngsgel {args.command}: error: {err}", 2)
             return 2
-        except RuntimeError as err:     # a run that stopped (outputs so far are kept)
+        except (RuntimeError, OSError) as err:   # a run that stopped (outputs so far are
+            # kept), or a file that could not be written (it names it)
             _stop(args, f"ngsgel {args.command}: failed: {err}", 1)
             return 1
     except BaseException:

@@ -12,6 +12,8 @@ from scipy.optimize import brentq
 
 from . import material
 from .kinematics import make_kinematics
+from .distributed import output
+from .files import atomic_file, save_figure
 
 
 @dataclass(frozen=True)
@@ -119,7 +121,7 @@ def write_fig5(out, model=None, c_min=1.0, c_max=1000.0, n=61, prepared_J=None,
     salts = np.logspace(np.log10(c_min), np.log10(c_max), int(n))
     Js = swelling_curve(model, salts)
     os.makedirs(out, exist_ok=True)
-    with open(os.path.join(out, "equilibrium.csv"), "w", newline="") as f:
+    with atomic_file(output(os.path.join(out, "equilibrium.csv")), newline="") as f:
         w = csv.writer(f)
         w.writerow(["I_mM", "J", "J_prepared"])
         for c, J in zip(salts, Js):
@@ -137,6 +139,6 @@ def write_fig5(out, model=None, c_min=1.0, c_max=1000.0, n=61, prepared_J=None,
     ax.set_ylim(0, None)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(os.path.join(out, "equilibrium.png"), dpi=130)
+    save_figure(fig, os.path.join(out, "equilibrium.png"), dpi=130)
     plt.close(fig)
     return salts, Js

@@ -13,8 +13,10 @@ checkpoint needs), and when the run ends. Each observer's state is part of the c
 - :class:`Progress`: one updating line on a terminal, a line every few seconds in a log.
 - :class:`Timed`: the base of observers that act at given times (snapshots for figures).
 """
+import contextlib
 import csv
 import glob
+import io
 import json
 import math
 import os
@@ -25,7 +27,8 @@ import time as _time
 import numpy as np
 
 from .distributed import writes_files
-from .vtk import FrameWriter, write_pvd, write_pvtu, atomic_write
+from .files import OutputError, atomic_file, atomic_write, fault
+from .vtk import FrameWriter, write_pvd, write_pvtu
 
 
 class Observer:
@@ -98,39 +101,63 @@ class Timed(Observer):
 # ------------------------------------------------------------------------------ files
 class SeriesWriter(Observer):
     """``series.csv`` in the simulation's folder: the header and one row per accepted step
-    (the simulation's :attr:`rows`), flushed as they come. A resumed run rewrites the rows
-    of its checkpoint (dropping any written after it)."""
+    (the simulation's :attr:`rows`), each on disk as it comes. A resumed run rewrites the rows
+    of its checkpoint (dropping any written after it), atomically. A row is appended whole
+    or not at all: a write that fails (a full disk) cuts the file back to the rows before it
+    and raises :class:`ngsgel.files.OutputError`."""
     key = "series"
     filename = "series.csv"
 
     def __init__(self):
-        self._file = self._csv = None
+        self._file = None
 
     def start(self, sim, resumed=False):
         if not sim.forms.reduce.root:       # rank 0 writes a distributed run's files
             return
         os.makedirs(sim.out, exist_ok=True)
-        self._file = open(os.path.join(sim.out, self.filename), "w", newline="")
-        self._csv = csv.writer(self._file)
-        self._csv.writerow(sim.columns)
-        for row in sim.rows:
-            self._write(sim.columns, row)
-        self._file.flush()
+        self._path = os.path.join(sim.out, self.filename)
+        self._line = io.StringIO()
+        self._csv = csv.writer(self._line)
+        with atomic_file(self._path, newline="") as f:
+            f.write(self._format(sim.columns))
+            for row in sim.rows:
+                f.write(self._format([_cell(row[c]) for c in sim.columns]))
+        self._size = os.path.getsize(self._path)      # the end of the last whole row
+        try:
+            self._file = open(self._path, "ab", buffering=0)
+        except OSError as err:
+            raise OutputError(self._path, err) from err
 
-    def _write(self, columns, row):
-        self._csv.writerow([f"{row[c]:.12g}" if isinstance(row[c], float) else row[c]
-                            for c in columns])
+    def _format(self, cells):
+        self._line.seek(0)
+        self._line.truncate()
+        self._csv.writerow(cells)
+        return self._line.getvalue()
 
     def accepted(self, sim):
         if self._file is None:
             return
-        self._write(sim.columns, sim.rows[-1])
-        self._file.flush()
+        row = sim.rows[-1]
+        data = self._format([_cell(row[c]) for c in sim.columns]).encode()
+        try:
+            view = memoryview(data)
+            while view:                     # (a file-size limit first writes a part)
+                view = view[self._file.write(view):]
+        except OSError as err:
+            with contextlib.suppress(OSError):
+                self._file.truncate(self._size)
+            raise OutputError(self._path, err) from err
+        fault(self._path, self._path, self._size)       # the testing hook (ngsgel.files)
+        self._size += len(data)
 
     def finish(self, sim, status):
         if self._file is not None:
             self._file.close()
-            self._file = self._csv = None
+            self._file = None
+
+
+def _cell(value):
+    return f"{value:.12g}" if isinstance(value, float) else value
 
 
 class VTKWriter(Timed):

@@ -13,8 +13,6 @@ import multiprocessing
 import os
 import signal
 
-import numpy as np
-
 from ._cores import is_root, mark_shared, mpi_comm        # noqa: F401 (the API is here)
 from .simulation import SimulationInterrupted
 
@@ -153,13 +151,13 @@ class RunSeries:
     cost), small enough to come back from a worker process."""
 
     def __init__(self, sim):
-        self.rows = [dict(r) for r in sim.rows]
+        self.rows = sim.rows.copy()
         self.stats = sim.stats
         self.factorizations = sim.factorizations
 
     def series(self, name):
         """A column of the rows as a numpy array (as ``Simulation.series``)."""
-        return np.array([r[name] for r in self.rows])
+        return self.rows.column(name)
 
 
 def scene_run(scene, settings, folder, quiet, name, control):

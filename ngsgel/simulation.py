@@ -4,7 +4,7 @@ protocol and watched by observers (docs/architecture.md).
 Output folder (``out``): ``series.csv`` (one row per accepted step: t, dt, Newton iterations,
 volume, amounts and cumulative inflow of each species, grand potential, the probes),
 ``summary.json``, ``checkpoint.npz`` and, with ``vtk=True``, ``vtk/`` (.pvd + .vtu frames).
-Rows are flushed as they are computed, so a run that fails keeps everything written up to
+Rows are written as they are computed, so a run that fails keeps everything written up to
 the last accepted step.
 
 Failure behaviour: a run stopped by the solver (status "failed"), by SIGINT/SIGTERM or by
@@ -12,23 +12,33 @@ Failure behaviour: a run stopped by the solver (status "failed"), by SIGINT/SIGT
 step and ``checkpoint.npz``, the state of every part (stepper, solver counters, observers).
 ``run(..., control=RunControl(resume=True))`` (``ngsgel run SCENE --resume DIR``) continues
 from it with the same step sequence and the same outputs as an uninterrupted run.
+
+Faults (``ngsgel.files``): every file but series.csv is written whole and atomically, and
+series.csv gets whole rows only, so a run killed at any moment (SIGKILL included) resumes to
+the uninterrupted result; a write that fails (a full disk) stops the run as "failed" with the
+file and the OS error, every row written before intact; a checkpoint that is truncated, of
+another version or of another run (:meth:`Simulation.fingerprint`) is refused; a second run
+into a folder that a live run writes is refused (:class:`ngsgel.files.FolderLock`).
 """
 import contextlib
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 import json
 import math
 import os
 import signal
 import threading
 import time as _time
+import zipfile
 
 import numpy as np
 import ngsolve as ng
 
 from .distributed import Point, master_mask
 from .equilibrium import solve_equilibrium
+from .files import FolderLock, OutputError, atomic_file, fault
 from .forms import GelForms
 from .kinematics import make_kinematics
+from .rows import Rows
 from .solvers import DirectSolver, NewtonSolver, NewtonFailure
 from .stepper import Stepper, TimeStepError
 from . import observers as obs
@@ -52,7 +62,11 @@ class SimulationInterrupted(SimulationError):
 
 
 CHECKPOINT = "checkpoint.npz"
-CHECKPOINT_VERSION = 2
+#: the checkpoint's rows, appended at each checkpoint (rows are not rewritten every time: a
+#: run of N steps would write O(N²) bytes): raw little-endian float64 records, one value per
+#: column; the checkpoint says how many are its own
+CHECKPOINT_ROWS = "checkpoint.rows"
+CHECKPOINT_VERSION = 3      # 3: the run's fingerprint, the rows in CHECKPOINT_ROWS
 
 
 @dataclass(frozen=True)
@@ -194,7 +208,7 @@ class Simulation:
                                dt_min=dt_min, dt_max=dt_max, growth=growth, fixed_dt=fixed_dt,
                                failures=(NewtonFailure,), max_order=max_order,
                                energy_rtol=energy_rtol)
-        self.rows, self.columns = [], []
+        self.rows = Rows()
         self.t, self.t_end, self.stop_condition = 0.0, None, None
         self.values = {}
         self._inflow = {"cum": [0.0] * self.forms.n_mu, "prev": [0.0] * self.forms.n_mu,
@@ -251,9 +265,14 @@ class Simulation:
         """Bath potentials μ̄ acting at time t (:meth:`ngsgel.protocol.Protocol.segment_at`)."""
         return self._baths[self.protocol.segment_at(t)].mu
 
+    @property
+    def columns(self):
+        """The names of the rows' values (series.csv's columns), once a row is recorded."""
+        return self.rows.columns
+
     def series(self, name):
         """A column of the rows as a numpy array."""
-        return np.array([r[name] for r in self.rows])
+        return self.rows.column(name)
 
     @property
     def stats(self):
@@ -312,8 +331,6 @@ class Simulation:
         for name, fn in self.probes.items():
             row[name] = float(fn(self))
         self.rows.append(row)
-        if not self.columns:
-            self.columns = list(row)
 
     def _on_accept(self, t, info):
         self._transient.mu_from = self._transient.mu_target
@@ -380,12 +397,21 @@ class Simulation:
         control: a :class:`RunControl` (``options`` override its fields, e.g. ``resume=True``,
         ``max_steps=3``). A signal or max_steps raises :class:`SimulationInterrupted`, a
         solver failure :class:`SimulationError`; both after writing the outputs and the
-        checkpoint."""
+        checkpoint. A file that cannot be written (:class:`ngsgel.files.OutputError`) stops
+        the run as failed. ``out`` is locked for the run (:class:`ngsgel.files.FolderLock`:
+        another live run there is refused with :class:`ngsgel.files.FolderInUse`)."""
         control = _control(control, options)
+        # rank 0 writes a distributed run's shared files, and locks its folder
+        with FolderLock(self.out, enabled=self.forms.reduce.root):
+            return self._run(t_end, stop_when, land_at, control)
+
+    def _run(self, t_end, stop_when, land_at, control):
+        self._fingerprint = json.loads(json.dumps(self.fingerprint()))   # (as stored)
         resume = control.resume and bool(self.out) and os.path.exists(
             os.path.join(self.out, CHECKPOINT))       # rank 0's (all ranks see the same)
         if not resume:
             self.stepper.check_span(0.0, t_end)     # before any output is written
+            self._discard_checkpoint()      # an earlier run's: this one replaces its outputs
         self.t_end, self.stop_condition = float(t_end), stop_when
         self.observers = self._make_observers(control)
         finished_before = self._restore() if resume else False
@@ -414,7 +440,7 @@ class Simulation:
                                  resume=resume)
             if self._stop["reason"]:
                 status, message = "interrupted", self._stop["reason"]
-        except TimeStepError as err:
+        except (TimeStepError, OutputError) as err:
             status, message, failure = "failed", str(err), err
         except KeyboardInterrupt as err:      # a second signal: stop at once
             status, message, failure = "interrupted", "interrupted during a step", err
@@ -457,7 +483,14 @@ class Simulation:
         self.status = status
         self.summary = self.make_summary(status, message)
         for o in self.observers:
-            o.finish(self, status)
+            try:
+                o.finish(self, status)
+            except OutputError as err:
+                # the others still write theirs; the first error is the one reported (on a
+                # full disk the later ones are its consequences)
+                if status != "failed":
+                    status, message, failure = "failed", str(err), err
+                    self.status, self.summary = status, self.make_summary(status, message)
         if not reraise:
             return self
         kept = f"; outputs kept in {self.out}" if self.out else ""
@@ -488,14 +521,15 @@ class Simulation:
         """Every part's state as (JSON-able metadata, numpy arrays)."""
         st = self.stepper.state_dict()
         arrays = {f"vec_{k}": v for k, v in st.pop("vectors").items()}
-        ints = [c for c in self.columns if self.rows and isinstance(self.rows[0][c], int)]
-        arrays["rows"] = np.array([[r[c] for c in self.columns] for r in self.rows], float)
         observer_states = {}
         for o in self.observers:
             observer_states[o.key or type(o).__name__] = _pack(o.state_dict(), arrays,
                                                                 f"obs_{o.key}_")
         meta = {"version": CHECKPOINT_VERSION, "name": self.name, "ndof": self.forms.ndof,
-                "t": self.t, "stepper": st, "columns": self.columns, "int_columns": ints,
+                "fingerprint": self._fingerprint,
+                "t": self.t, "stepper": st, "columns": self.columns,
+                "int_columns": self.rows.ints, "rows": len(self.rows),
+                "last_row": self.rows.array[-1].tolist(),
                 "inflow": self._inflow, "mu_from": self._transient.mu_from,
                 "mu_target": self._transient.mu_target,
                 "continuation_steps": self._transient.continuation_steps,
@@ -514,11 +548,36 @@ class Simulation:
             return False
         meta, arrays = self.checkpoint_state()
         meta["finished"] = bool(finished)
-        path = self.checkpoint_path()
-        tmp = f"{path}.tmp{os.getpid()}.npz"
-        np.savez(tmp, meta=np.array(json.dumps(meta)), **arrays)
-        os.replace(tmp, path)
+        if red.root:
+            self._save_rows()           # before the checkpoint that counts them
+        with atomic_file(self.checkpoint_path(), "wb") as f:
+            np.savez(f, meta=np.array(json.dumps(meta)), **arrays)
         return True
+
+    def _save_rows(self):
+        """Append the rows not yet in ``out/checkpoint.rows``, after cutting it to the rows a
+        checkpoint counts (a run killed after appending left more, or a part of one)."""
+        path = os.path.join(self.out, CHECKPOINT_ROWS)
+        saved = getattr(self, "_rows_saved", 0)
+        start = saved * 8 * len(self.columns)
+        try:
+            with open(path, "ab") as f:
+                f.truncate(start)
+                f.write(np.ascontiguousarray(self.rows.array[saved:], "<f8").tobytes())
+        except OSError as err:
+            raise OutputError(path, err) from err
+        fault(path, path, start)                # the testing hook (ngsgel.files)
+        self._rows_saved = len(self.rows)
+
+    def _discard_checkpoint(self):
+        """Remove this rank's checkpoint (and rank 0 the rows) of an earlier run here."""
+        red = self.forms.reduce
+        self._rows_saved = 0
+        if self.out and (red.parallel or red.root):
+            for path in [self.checkpoint_path()] + ([os.path.join(self.out, CHECKPOINT_ROWS)]
+                                                    if red.root else []):
+                with contextlib.suppress(FileNotFoundError):
+                    os.remove(path)
 
     def checkpoint_path(self, rank=None):
         """``out/checkpoint.npz``; on a distributed mesh rank r > 0 writes its own part,
@@ -537,26 +596,18 @@ class Simulation:
         if not os.path.exists(path):
             raise ValueError(f"checkpoint {path} is missing: a distributed run resumes with "
                              f"the number of ranks it was started with ({CHECKPOINT} says)")
-        with np.load(path) as data:
-            meta = json.loads(str(data["meta"]))
-            arrays = {k: np.array(data[k]) for k in data.files if k != "meta"}
-        ranks = meta.get("mpi_ranks", 1)
-        if meta.get("version") != CHECKPOINT_VERSION or meta["ndof"] != self.forms.ndof or \
-                ranks != red.size:
-            raise ValueError(f"checkpoint {path} does not fit this run (version "
-                             f"{meta.get('version')}, {meta['ndof']} dofs, {ranks} MPI ranks; "
-                             f"this run {self.forms.ndof} dofs, {red.size} ranks): resume "
-                             "with the settings and ranks it was made with")
+        meta, arrays = read_checkpoint(path)
+        self._check_checkpoint(path, meta)
         if len(set(red.allgather((meta["t"], meta["stepper"]["stats"]["accepted"])))) > 1:
             raise ValueError(f"the ranks' checkpoints in {self.out} are of different steps (a "
                              "run killed while they were written): no consistent state to "
                              "resume from")
         vectors = {k[4:]: v for k, v in arrays.items() if k.startswith("vec_")}
         self.stepper.load_state(dict(meta["stepper"], vectors=vectors))
-        self.t, self.columns = meta["t"], meta["columns"]
-        ints = set(meta["int_columns"])
-        self.rows = [{c: (int(v) if c in ints else float(v)) for c, v in zip(self.columns, r)}
-                     for r in np.atleast_2d(arrays["rows"])]
+        self.t = meta["t"]
+        self.rows = Rows(meta["columns"], meta["int_columns"],
+                         _read_rows(os.path.join(self.out, CHECKPOINT_ROWS), path, meta))
+        self._rows_saved = len(self.rows)
         self.values = {k: v for k, v in self.rows[-1].items() if k not in ("t", "dt", "newton")}
         self._inflow = meta["inflow"]
         tr = self._transient
@@ -571,6 +622,44 @@ class Simulation:
         self.forms.set_bath(tr.mu_target)
         self.forms.gf.vec.data = self.forms.gf_old.vec   # the state of the last row
         return bool(meta.get("finished"))
+
+    def _check_checkpoint(self, path, meta):
+        """Refuse a checkpoint of another version, run or number of ranks, naming why."""
+        def refuse(why, hint="resume with the settings it was made with, or start afresh "
+                   "in another folder"):
+            raise ValueError(f"checkpoint {path} {why}: {hint}")
+        if meta.get("version") != CHECKPOINT_VERSION:
+            refuse(f"is of version {meta.get('version')}, this ngsgel reads version "
+                   f"{CHECKPOINT_VERSION}", "start the run afresh (without --resume)")
+        ranks = meta.get("mpi_ranks", 1)
+        if ranks != self.forms.reduce.size:
+            refuse(f"was written by {ranks} MPI ranks, this run has {self.forms.reduce.size}",
+                   f"resume with {ranks} ranks")
+        diff = _difference(meta.get("fingerprint", {}), self._fingerprint) or \
+            _difference({"ndof on this rank": meta["ndof"]},
+                        {"ndof on this rank": self.forms.ndof})
+        if diff:
+            where, theirs, mine = diff
+            refuse(f"is of another run: its {where} is {theirs!r}, this run's {mine!r}")
+
+    def fingerprint(self):
+        """What makes two runs the same run, so that a checkpoint resumes only its own: the
+        name, the model's constants, the kinematics, the mobility, the mesh and dofs, the
+        bath protocol (not the tolerances or t_end, which a resume may change)."""
+        m, kin, red = self.model, self.forms.kin, self.forms.reduce
+        return {"name": self.name,
+                "model": {"gel": asdict(m.gel), "species": [asdict(s) for s in m.all_species],
+                          "L0": m.scales.L0, "cross_diffusion": m.cross_diffusion,
+                          "electroneutrality": m.electroneutrality,
+                          "mobility_law": m.mobility_law},
+                "kinematics": {"name": kin.name, **{k: v for k, v in vars(kin).items()
+                                                    if isinstance(v, (bool, int, float, str))}},
+                "mobility": self.forms.mobility,
+                "mesh": {"dim": self.mesh.dim, "elements": red.sum(self.mesh.ne),
+                         "vertices": self._vertices_global()},
+                "ndof": self.forms.ndof_global,
+                "baths": [list(b.mu) for b in self._baths],
+                "jumps": [float(t) for t in self.protocol.jump_times]}
 
     # ------------------------------------------------------------------------ summary
     def _vertices_global(self):
@@ -608,6 +697,61 @@ class Simulation:
             "initial_J": self.eq0.J,
             "final": self.rows[-1] if self.rows else None,
         }
+
+
+def _difference(a, b, where=""):
+    """(where, a's value, b's value) of the first difference between two JSON values (e.g.
+    "model.gel.chi"), or None."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        for k in list(b) + [k for k in a if k not in b]:
+            d = _difference(a.get(k), b.get(k), f"{where}.{k}" if where else k)
+            if d:
+                return d
+        return None
+    if isinstance(a, list) and isinstance(b, list) and len(a) == len(b):
+        for i, (x, y) in enumerate(zip(a, b)):
+            d = _difference(x, y, f"{where}[{i}]")
+            if d:
+                return d
+        return None
+    return None if a == b else (where, a, b)
+
+
+def read_checkpoint(path):
+    """(metadata, arrays) of a checkpoint file; a ValueError naming the file where it is
+    truncated or not a checkpoint at all."""
+    try:
+        with np.load(path) as data:
+            meta = json.loads(str(data["meta"]))
+            arrays = {k: np.array(data[k]) for k in data.files if k != "meta"}
+        if not isinstance(meta, dict) or "stepper" not in meta:
+            raise ValueError("no run state in it")
+    except (OSError, EOFError, KeyError, ValueError, zipfile.BadZipFile) as err:
+        raise ValueError(f"checkpoint {path} cannot be read ({type(err).__name__}: {err}): it "
+                         "is truncated or not a checkpoint of ngsgel; start the run afresh "
+                         "(without --resume)") from None
+    return meta, arrays
+
+
+def _read_rows(path, checkpoint, meta):
+    """The rows a checkpoint counts, from its rows file (CHECKPOINT_ROWS); a ValueError
+    naming both files where the file is short or is not the checkpoint's."""
+    n, width = meta["rows"], len(meta["columns"])
+    try:
+        with open(path, "rb") as f:
+            data = np.frombuffer(f.read(8 * n * width), "<f8")
+    except OSError as err:
+        raise ValueError(f"checkpoint {checkpoint}: its rows {path} cannot be read "
+                         f"({err.strerror}): start the run afresh (without --resume)") from None
+    if len(data) < n * width:
+        raise ValueError(f"checkpoint {checkpoint} counts {n} rows, its rows file {path} holds "
+                         f"{len(data) // width}: truncated or of another run; start the run "
+                         "afresh (without --resume)")
+    data = data.reshape(n, width)
+    if not np.array_equal(data[-1], np.array(meta["last_row"], float), equal_nan=True):
+        raise ValueError(f"the rows in {path} are not those of checkpoint {checkpoint} (row "
+                         f"{n - 1} differs): start the run afresh (without --resume)")
+    return data
 
 
 def _control(control, options):

@@ -18,6 +18,8 @@ import xml.etree.ElementTree as ET_xml
 import numpy as np
 import ngsolve as ng
 
+from .files import atomic_write
+
 # per element type: reference vertices in VTK order, the edges whose midpoints a quadratic
 # cell adds (VTK order), and the VTK cell types (linear, quadratic)
 _CELLS = {
@@ -203,15 +205,6 @@ def write_pvtu(path, pieces, point_data, cell_data=(), time=None):
             + "".join(f'<Piece Source="{f}"/>' for f in pieces) +
             '</PUnstructuredGrid>\n</VTKFile>\n')
     atomic_write(path, text)
-
-
-def atomic_write(path, text):
-    """Write ``text`` to ``path`` through a temporary file and a rename: a reader (or a run
-    killed mid-write) sees the old file or the new one, never a part."""
-    tmp = f"{path}.tmp{os.getpid()}"
-    with open(tmp, "w") as f:
-        f.write(text)
-    os.replace(tmp, path)
 
 
 # -------------------------------------------------------------------------------- reading

@@ -1,5 +1,5 @@
 """The benchmark scripts (benchmarks/jacobian.py, linear3d.py, cylinder_mobility.py, mpi.py,
-peer.py) in their smoke mode: the CSV they write holds the rows of the table they write, and the
+peer.py, memory.py) in their smoke mode: the CSV they write holds the rows of the table they write, and the
 numbers obey what the scripts measure (chord iterations: the same answer in fewer
 factorisations; the direct and the iterative solver: the same Newton update where GMRES
 converges; ngsgel and FEniCS: the same run)."""
@@ -38,6 +38,24 @@ def test_jacobian_script_csv_and_table(tmp_path):
     for r in (fresh, reuse, keep):       # the table is the CSV
         line = (f"| constrained | {r['jacobian']} | {r['cpu_s']:.2f} | {int(r['steps'])} | "
                 f"{int(r['newton'])} | {int(r['factorizations'])} |")
+        assert line in md, line
+
+
+def test_memory_script_csv_and_table(tmp_path):
+    """benchmarks/memory.py --smoke: a row per mark; the checkpoint does not grow with the
+    steps (its rows are appended to checkpoint.rows), series.csv grows by the same bytes per
+    step; the table is the CSV."""
+    rows, md = _run("memory.py", tmp_path)
+    assert [int(r["steps"]) for r in rows] == [150, 300, 450]
+    r = [{k: float(v) for k, v in row.items()} for row in rows]
+    # (150 rows in it would add 13 kB; the metadata's digits vary by a few bytes)
+    assert max(x["checkpoint_kB"] for x in r) - min(x["checkpoint_kB"] for x in r) < 0.5
+    per_step = [(b["series_kB"] - a["series_kB"]) / 150 for a, b in zip(r, r[1:])]
+    assert 0.1 < per_step[0] < 0.3 and abs(per_step[1] - per_step[0]) < 0.02 * per_step[0]
+    assert all(0 < x["ms_per_step"] < 100 and x["rss_MB"] > 10 for x in r)
+    for x in r:
+        line = (f"| {int(x['steps'])} | {x['rss_MB']:.1f} | {x['rss_growth_MB']:.2f} | "
+                f"{x['bytes_per_step']:.0f} | {x['ms_per_step']:.2f} | {x['checkpoint_kB']:.1f} |")
         assert line in md, line
 
 

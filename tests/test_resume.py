@@ -9,7 +9,6 @@ frames, and summary.json up to the run-time fields (wall/CPU seconds and the num
 which must count the segments); the .pvd time stamps strictly increase.
 """
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -17,7 +16,7 @@ import time
 
 import pytest
 
-from ngsgel.vtk import read_pvd
+from _runs import command, rows as count_rows, same_outputs
 
 pytestmark = pytest.mark.slow
 
@@ -32,29 +31,12 @@ CASES = {
     "beam": (["figures=true"], [("SIGINT", "series.csv", 30),
                                  ("SIGTERM", "runs/no_cross/series.csv", 20)]),
 }
-RUN_TIME = {"wall_s", "cpu_s", "resumes", "fd_wall_s"}
-
-
-def _command(scene, out, sets):
-    cmd = [sys.executable, "-m", "ngsgel", "run", scene, "--preset", "fast", "--out", str(out),
-           "--quiet"]
-    for s in sets:
-        cmd += ["--set", s]
-    return cmd
-
-
-def _rows(path):
-    try:
-        with open(path) as f:
-            return sum(1 for _ in f) - 1
-    except FileNotFoundError:
-        return -1
 
 
 def _interrupted(scene, out, sets, sig, watch, rows):
     """Run, send ``sig`` once ``watch`` has ``rows`` rows, then resume to the end."""
-    proc = subprocess.Popen(_command(scene, out, sets), stderr=subprocess.PIPE, text=True)
-    while proc.poll() is None and _rows(out / watch) < rows:
+    proc = subprocess.Popen(command(scene, out, sets), stderr=subprocess.PIPE, text=True)
+    while proc.poll() is None and count_rows(out / watch) < rows:
         time.sleep(0.005)
     sent = proc.poll() is None
     if sent:
@@ -70,47 +52,15 @@ def _interrupted(scene, out, sets, sig, watch, rows):
     assert resumed.returncode == 0, resumed.stderr
 
 
-def _files(folder):
-    return sorted(os.path.relpath(os.path.join(r, f), folder)
-                  for r, _, fs in os.walk(folder) for f in fs)
-
-
-def _without_run_time(value):
-    if isinstance(value, dict):
-        return {k: _without_run_time(v) for k, v in value.items() if k not in RUN_TIME}
-    if isinstance(value, list):
-        return [_without_run_time(v) for v in value]
-    return value
-
-
-def _same_outputs(full, other):
-    assert _files(full) == _files(other)
-    for name in _files(full):
-        a, b = full / name, other / name
-        if name.endswith("checkpoint.npz") or name == "run.json":
-            continue                    # the resume state itself; run.json: the command line
-        if name.endswith(".json"):
-            ja, jb = json.loads(a.read_text()), json.loads(b.read_text())
-            assert _without_run_time(ja) == _without_run_time(jb), name
-            if name == "summary.json":        # the job's: it was resumed once
-                assert ja["resumes"] == 0 and jb["resumes"] == 1, name
-                assert jb["wall_s"] > 0 and jb["cpu_s"] > 0
-        else:
-            assert a.read_bytes() == b.read_bytes(), name
-    for pvd in [n for n in _files(other) if n.endswith(".pvd")]:
-        stamps = [t for t, _ in read_pvd(str(other / pvd))]
-        assert all(t1 > t0 for t0, t1 in zip(stamps, stamps[1:])), (pvd, stamps)
-
-
 @pytest.mark.parametrize("scene", list(CASES))
 def test_resumed_equals_uninterrupted(scene, tmp_path):
     sets, points = CASES[scene]
     full = tmp_path / "full"
-    done = subprocess.run(_command(scene, full, sets), capture_output=True, text=True,
+    done = subprocess.run(command(scene, full, sets), capture_output=True, text=True,
                           timeout=900)
     assert done.returncode == 0, done.stderr
     assert json.loads((full / "summary.json").read_text())["status"] == "finished"
     for k, (sig, watch, rows) in enumerate(points):
         out = tmp_path / f"interrupted{k}"
         _interrupted(scene, out, sets, sig, watch, rows)
-        _same_outputs(full, out)
+        same_outputs(full, out)

@@ -1,10 +1,12 @@
 """What every scene shares: typed settings with units, presets, parsing of ``--set k=v``, and
 the :class:`Job` that runs it into a folder (main run, companion runs, figures, summary)."""
+import contextlib
 from dataclasses import dataclass
 import csv
 import os
 
-from ..distributed import output
+from ..distributed import output, writes_files
+from ..files import FolderLock, OutputError, atomic_file
 from ..observers import write_json
 from ..solvers import JACOBIANS
 from ..simulation import RunControl, SimulationError, SimulationInterrupted
@@ -54,7 +56,7 @@ class Setting:
 def write_series(sim, out, first):
     """series.csv of a run: the scene's columns ``first``, then the simulation's own."""
     cols = list(first) + [c for c in sim.columns if c not in first]
-    with open(output(os.path.join(out, "series.csv")), "w", newline="") as f:
+    with atomic_file(output(os.path.join(out, "series.csv")), newline="") as f:
         w = csv.writer(f)
         w.writerow(cols)
         for r in sim.rows:
@@ -115,7 +117,8 @@ class Job:
 
     ``summary.json`` says "finished" only once every output is written: :meth:`finish` writes
     it; a job stopped on the way (``with job:``) writes it with status "interrupted" or
-    "failed", the message, and the command that resumes it.
+    "failed", the message, and the command that resumes it. ``with job:`` also locks ``out``
+    (:class:`ngsgel.files.FolderLock`) for the job's life.
     """
 
     def __init__(self, scene, out, control=None, quiet=True):
@@ -142,19 +145,28 @@ class Job:
         return self.summary
 
     def __enter__(self):
+        self._lock = FolderLock(self.out, enabled=writes_files())
+        self._lock.__enter__()
         return self
 
     def __exit__(self, kind, err, tb):
+        try:
+            return self._stopped(err)
+        finally:
+            self._lock.__exit__(kind, err, tb)
+
+    def _stopped(self, err):
         if err is None or not isinstance(err, SimulationError):
             return False
         status = "interrupted" if isinstance(err, SimulationInterrupted) else "failed"
         resume = f"ngsgel run {self.scene.name} --resume {self.out}"
         message = err.stop or str(err)
         # the numbers of the run that stopped (a companion's, if one stopped), then the job's
-        write_json(os.path.join(self.out, "summary.json"),
-                   {**(err.summary or {}), **self.summary, "status": status,
-                    "message": message,
-                    "resume": f"{resume} (outputs not yet written are completed)"})
+        with contextlib.suppress(OutputError):     # a full disk: the run's error says so
+            write_json(os.path.join(self.out, "summary.json"),
+                       {**(err.summary or {}), **self.summary, "status": status,
+                        "message": message,
+                        "resume": f"{resume} (outputs not yet written are completed)"})
         if status == "interrupted":     # the job resumes, not the companion run alone
             new = SimulationInterrupted(f"{message}; resume with {resume}", err.signum)
             new.stop, new.summary = err.stop, err.summary

@@ -29,6 +29,7 @@ from ..distributed import distribute, output
 from ._base import Scene, Setting, Job, jacobian_setting
 from ..parallel import scene_run
 from .._blas import single_blas_thread   # also for the scipy reference solver
+from ..files import atomic_file, save_figure
 
 IONS_mM = {"Na": 10.0, "K": 100.0, "Cl": 110.0}
 MODEL_WORDS = {"2d": "plane-strain quarter disk", "radial": "1D in the radius"}
@@ -246,7 +247,7 @@ class Axon(Scene):
         cols = list(SERIES) + list(extra) + [c for c in sim.columns if c not in SERIES]
         data = {c: sim.series(c) for c in sim.columns}
         data.update(extra)
-        with open(output(os.path.join(out, "series.csv")), "w", newline="") as f:
+        with atomic_file(output(os.path.join(out, "series.csv")), newline="") as f:
             w = csv.writer(f)
             w.writerow(cols)
             for i in range(len(data["t"])):
@@ -271,7 +272,7 @@ class Axon(Scene):
                                                  else " (no cross-diffusion)"))
         ax.legend(fontsize=8)
         fig.tight_layout()
-        fig.savefig(os.path.join(out, "fig3.png"), dpi=130)
+        save_figure(fig, os.path.join(out, "fig3.png"), dpi=130)
         plt.close(fig)
         fig, axes = plt.subplots(1, 2, figsize=(10, 4))
         styles = {"cross": ("-", "C0", "with cross-diffusion"),
@@ -292,9 +293,9 @@ class Axon(Scene):
             ax.legend(fontsize=8)
         fig.suptitle("Fig. 4: centre concentrations")
         fig.tight_layout()
-        fig.savefig(os.path.join(out, "fig4.png"), dpi=130)
+        save_figure(fig, os.path.join(out, "fig4.png"), dpi=130)
         plt.close(fig)
-        with open(output(os.path.join(out, "fig4.csv")), "w", newline="") as f:
+        with atomic_file(output(os.path.join(out, "fig4.csv")), newline="") as f:
             w = csv.writer(f)
             w.writerow(["case", "solver", "t", "C_Na_center_mM", "C_Cl_center_mM"])
             for k in styles:

@@ -32,6 +32,7 @@ from ..stopping import log_progress
 from ..distributed import distribute, output
 from ._base import Scene, Setting, Job, jacobian_setting, write_series
 from ..parallel import scene_run
+from ..files import atomic_file, save_figure
 
 SERIES = ("t", "u2_over_W")
 MODEL_WORDS = {"plane_strain": "plane strain", "3d": "3D"}
@@ -264,7 +265,7 @@ class Beam(Scene):
                      f"{p['ratio'] * p['c_ion']:g} mM, D_ion/D1 = {p['d']:g}", fontsize=9)
         ax.legend(fontsize=8)
         fig.tight_layout()
-        fig.savefig(path, dpi=130)
+        save_figure(fig, path, dpi=130)
         plt.close(fig)
 
     @staticmethod
@@ -294,9 +295,9 @@ class Beam(Scene):
         axes[0][0].set_ylabel("z / W   (permeable face: right)")
         fig.colorbar(im, ax=list(axes[0]), label="swelling ratio J", shrink=0.8)
         fig.suptitle(f"Beam ({MODEL_WORDS[p['model']]}) at its extreme bends", fontsize=10)
-        fig.savefig(os.path.join(out, "deformed.png"), dpi=130)
+        save_figure(fig, os.path.join(out, "deformed.png"), dpi=130)
         plt.close(fig)
-        with open(output(os.path.join(out, "deformed.csv")), "w", newline="") as fh:
+        with atomic_file(output(os.path.join(out, "deformed.csv")), newline="") as fh:
             w = csv.writer(fh)
             w.writerow(["moment", "t", "u2_over_W", "y_over_W", "z_over_W", "J"])
             for k in keys:

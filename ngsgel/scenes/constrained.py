@@ -34,6 +34,7 @@ from ._base import Scene, Setting, Job, jacobian_setting
 from ..parallel import RunSeries
 from ..observers import write_json
 from ..distributed import distribute, output
+from ..files import atomic_file, save_figure
 
 #: Fig. 9 of the paper: (panel, salt before the jump in mM, d = D_ion/D1) of each case
 SWELL_THRESHOLD = 1e-3      # L0: "swells first" when max u_top exceeds this
@@ -192,7 +193,7 @@ class Constrained(Scene):
                      f"D_ion/D1 = {p['d']:g}", fontsize=10)
         ax.legend(fontsize=8)
         fig.tight_layout()
-        fig.savefig(path, dpi=130)
+        save_figure(fig, path, dpi=130)
         plt.close(fig)
 
     @staticmethod
@@ -235,9 +236,9 @@ class Constrained(Scene):
                          fontsize=9)
             ax.legend(fontsize=7)
         fig.tight_layout()
-        fig.savefig(os.path.join(job.out, "fig9.png"), dpi=130)
+        save_figure(fig, os.path.join(job.out, "fig9.png"), dpi=130)
         plt.close(fig)
-        with open(output(os.path.join(job.out, "fig9.csv")), "w", newline="") as f:
+        with atomic_file(output(os.path.join(job.out, "fig9.csv")), newline="") as f:
             w = csv.writer(f)
             w.writerow(["panel", "c_ion_mM", "d", "cross_diffusion", "t", "u_top"])
             for panel, c_ion, d, cross, ti, ui in rows:
@@ -389,7 +390,7 @@ def phase_diagram(out, preset=None, overrides=None, n_salt=8, n_d=6, workers=2, 
     if out is None or not is_root():       # under MPI, rank 0 writes the files
         return rows, summary
     os.makedirs(out, exist_ok=True)
-    with open(output(os.path.join(out, "phase.csv")), "w", newline="") as f:
+    with atomic_file(output(os.path.join(out, "phase.csv")), newline="") as f:
         w = csv.DictWriter(f, fieldnames=PHASE_COLUMNS)
         w.writeheader()
         for r in rows:
@@ -452,6 +453,6 @@ def plot_phase(rows, path):
     fig.suptitle("triangles: swells first, then shrinks (max u_top > 1e-3 L0); "
                  "circles: shrinks only", fontsize=9)
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
+    save_figure(fig, path, dpi=130)
     plt.close(fig)
     return boundaries

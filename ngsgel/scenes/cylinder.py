@@ -26,6 +26,7 @@ from ..observers import Timed, write_json
 from ..plotting import Section
 from ..distributed import distribute, output
 from ._base import Scene, Setting, Job, jacobian_setting
+from ..files import atomic_file, save_figure
 
 SNAPSHOTS_H = (0.0, 3.97, 23.85, 24.25, 47.7)
 MODELS = ("axisymmetric", "3d")
@@ -288,7 +289,7 @@ class Cylinder(Scene):
         ax.set_title("Fig. 7: volume under cycling")
         ax.legend(fontsize=8)
         fig.tight_layout()
-        fig.savefig(os.path.join(out, "fig7.png"), dpi=130)
+        save_figure(fig, os.path.join(out, "fig7.png"), dpi=130)
         plt.close(fig)
 
     @staticmethod
@@ -318,9 +319,9 @@ class Cylinder(Scene):
         fig.colorbar(im, ax=list(axes[0]), label="swelling ratio J", shrink=0.9)
         fig.suptitle(f"Fig. 6: J on the mid (r, z) section, deformed "
                      f"({MODEL_WORDS[sim.forms.kin.name]} model)", fontsize=10)
-        fig.savefig(os.path.join(out, "fig6.png"), dpi=130)
+        save_figure(fig, os.path.join(out, "fig6.png"), dpi=130)
         plt.close(fig)
-        with open(output(os.path.join(out, "fig6.csv")), "w", newline="") as fh:
+        with atomic_file(output(os.path.join(out, "fig6.csv")), newline="") as fh:
             w = csv.writer(fh)
             w.writerow(["t_h", "r_mm", "z_mm", "J"])
             for h, f in frames:

@@ -22,6 +22,7 @@ from ..simulation import Simulation
 from ..distributed import distribute
 from ..equilibrium import solve_equilibrium
 from ._base import Scene, Setting, Job, jacobian_setting, write_series
+from ..files import save_figure
 
 SERIES = ("t_h", "stretch", "volume_ratio", "pH_center", "alpha_center")
 
@@ -172,7 +173,7 @@ class PH(Scene):
         fig.suptitle(f"weak polyacid rod (pKa {p['pKa']:g}) in {p['salt_mM']:g} mM NaCl: "
                      f"pH {p['pH_low']:g} -> {p['pH_high']:g} -> {p['pH_low']:g}")
         fig.tight_layout()
-        fig.savefig(os.path.join(out, "ph.png"), dpi=130)
+        save_figure(fig, os.path.join(out, "ph.png"), dpi=130)
         plt.close(fig)
 
 

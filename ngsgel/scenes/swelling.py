@@ -26,6 +26,7 @@ from ..protocol import Protocol
 from ..simulation import Simulation
 from ..equilibrium import solve_equilibrium
 from ._base import Scene, Setting, Job, jacobian_setting, write_series
+from ..files import save_figure
 
 SHAPES = {"film": "confined1d", "long_cylinder": "long_cylinder", "sphere": "spherical"}
 
@@ -156,7 +157,7 @@ class Swelling(Scene):
                      f"({p['mobility_law']} mobility)")
         ax.legend(fontsize=8)
         fig.tight_layout()
-        fig.savefig(os.path.join(out, "swelling.png"), dpi=130)
+        save_figure(fig, os.path.join(out, "swelling.png"), dpi=130)
         plt.close(fig)
 
 
