@@ -3,7 +3,8 @@ protocol and watched by observers (docs/architecture.md).
 
 Output folder (``out``): ``series.csv`` (one row per accepted step: t, dt, Newton iterations,
 volume, amounts and cumulative inflow of each species, grand potential, the probes),
-``summary.json``, ``checkpoint.npz`` and, with ``vtk=True``, ``vtk/`` (.pvd + .vtu frames).
+``summary.json``, ``checkpoint.npz`` (its rows in ``checkpoint.rows``) and, with ``vtk=True``,
+``vtk/`` (.pvd + .vtu frames).
 Rows are written as they are computed, so a run that fails keeps everything written up to
 the last accepted step.
 

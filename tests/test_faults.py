@@ -26,8 +26,14 @@ import time
 import numpy as np
 import pytest
 
+import ngsgel as g
 import ngsgel.files as files
-from ngsgel.simulation import CHECKPOINT_VERSION, RunControl, read_checkpoint
+from ngsgel import cli, geometries as geo
+from ngsgel.inputs import salt_bath, table1_model
+from ngsgel.observers import Observer
+from ngsgel.rows import Rows
+from ngsgel.simulation import (CHECKPOINT_VERSION, RunControl, SimulationInterrupted,
+                               read_checkpoint)
 from ngsgel.vtk import read_pvd, read_vtu
 
 from _runs import forked, rows as count_rows, run_forked, same_outputs
@@ -142,7 +148,8 @@ def test_sigkill_mid_row_checkpoint_and_summary_then_resume(reference, tmp_path)
     _killed(_resume(scene, out), tmp_path / "d.log", "rows:2")    # its second checkpoint
     assert _checkpoint_rows(out, ref_csv) in (100, 125)
     _killed(_resume(scene, out), tmp_path / "e.log", "json:1")    # the job's summary.json
-    assert not (out / "summary.json").exists() and len(_temporaries(out)) == 1
+    assert not (out / "summary.json").exists()
+    assert [t.rsplit(".tmp", 1)[0] for t in _temporaries(out)] == ["summary.json"]
     meta, _ = read_checkpoint(str(out / "checkpoint.npz"))
     assert meta["finished"] and _checkpoint_rows(out, ref_csv) == 130
 
@@ -183,9 +190,9 @@ def test_sigkill_mid_vtk_frame_and_pvd_then_resume(reference, tmp_path):
 # ------------------------------------------------------------------------------ refused
 @pytest.fixture(scope="module")
 def stopped(tmp_path_factory):
-    """A 1D run stopped after 6 steps (checkpoint written) and its full run."""
+    """The folder of a 1D run stopped after 6 steps (its checkpoint written)."""
     base = tmp_path_factory.mktemp("stopped")
-    with pytest.raises(Exception, match="max_steps"):
+    with pytest.raises(SimulationInterrupted, match="stopped after 6 steps"):
         column_simulation(base / "run").run(10.0, control=RunControl(max_steps=6))
     return base / "run"
 
@@ -225,12 +232,9 @@ def test_checkpoint_of_another_version_or_run_is_refused(stopped, tmp_path):
     sim = column_simulation(out, name="another")
     assert sim.forms.ndof == meta["ndof"]
     with pytest.raises(ValueError, match=rf"checkpoint {re.escape(str(out))}/checkpoint.npz "
-                       "is of another run: its name is 'run', this run's 'another': resume with the "
-                       "settings it was made with"):
+                       "is of another run: its name is 'run', this run's 'another': resume "
+                       "with the settings it was made with"):
         sim.run(10.0, resume=True)
-    import ngsgel as g
-    from ngsgel import geometries as geo
-    from ngsgel.inputs import table1_model
     D = [table1_model(d).species[0].D for d in (1e-2, 2e-2)]
     sim = g.Simulation(geo.interval(1.0, 8), table1_model(2e-2), "confined1d",
                        {"bottom": "fix", "top": "permeable"},
@@ -244,8 +248,6 @@ def test_checkpoint_of_another_version_or_run_is_refused(stopped, tmp_path):
 def test_cli_refuses_foreign_and_truncated_checkpoints(reference, tmp_path, capsys):
     """``--resume`` with another salt factor (same dofs), or a truncated checkpoint: one
     line, exit code 2, the folder left as it was."""
-    from ngsgel import cli
-    from ngsgel.inputs import salt_bath, table1_model
     out = _copy(reference["constrained"], tmp_path / "run")
     before = {f: (out / f).read_bytes() for f in os.listdir(out)}
     assert cli.main(_resume("constrained", out) + ["--set", "ratio=2"]) == 2
@@ -293,7 +295,7 @@ def test_second_run_into_a_live_folder_is_refused(reference, tmp_path):
 
 def test_folder_lock_is_reentrant_and_released(tmp_path):
     with files.FolderLock(tmp_path):
-        with files.FolderLock(tmp_path / "." ):        # the job's and its main run's
+        with files.FolderLock(tmp_path / "."):        # the job's and its main run's
             assert (tmp_path / files.LOCK_NAME).read_text() == f"{os.getpid()}\n"
         assert (tmp_path / files.LOCK_NAME).exists()
     assert not (tmp_path / files.LOCK_NAME).exists()
@@ -337,7 +339,6 @@ def test_memory_per_step_is_bounded(tmp_path):
     300 bytes per step (the rows, 88 B each, and the array's doubling; the list of dicts
     before issue 23 took ~1.3 kB per step), and a late checkpoint costs what an early one
     does (its rows are appended, not rewritten)."""
-    from ngsgel.observers import Observer
     marks = {}
 
     class Marks(Observer):
@@ -362,3 +363,19 @@ def test_memory_per_step_is_bounded(tmp_path):
           f"ms, at 2000 {1e3 * marks[2000][1]:.2f} ms")
     assert growth < 300
     assert marks[2000][1] < 3 * marks[200][1] + 2e-3
+
+
+def test_rows_read_back_as_the_dicts_appended():
+    rows, dicts = Rows(), [{"t": 0.1 * k, "newton": k, "u": -k / 3} for k in range(40)]
+    for d in dicts:
+        rows.append(d)
+    assert list(rows) == dicts and rows == dicts and len(rows) == 40
+    assert rows[-1] == dicts[-1] and rows[5:8] == dicts[5:8] and rows[-3:] == dicts[-3:]
+    assert type(rows[3]["newton"]) is int and rows.column("newton").dtype == np.int64
+    assert np.array_equal(rows.column("u"), [d["u"] for d in dicts])
+    assert rows.array.shape == (40, 3) and rows.copy() == rows
+    with pytest.raises(ValueError, match=r"a row with the columns \['t', 'u'\] among rows "
+                       r"with the columns \['t', 'newton', 'u'\]"):
+        rows.append({"t": 1.0, "u": 0.0})
+    with pytest.raises(IndexError):
+        rows[40]
