@@ -153,6 +153,7 @@ class GelForms:
         self._diag_mu = [ng.Parameter(0.0) for _ in range(self.n_mu)]
         self._diag_cf = None
         self._res = self.gf.vec.CreateVector()
+        self._rel_vec = None
 
     # ---------------------------------------------------------------------- construction
     def _spaces(self, order_u, order_mu, fixed, fixed_bb):
@@ -196,9 +197,14 @@ class GelForms:
         weighted by w: the energy Ŵ − β Δt Φ (lagged) or Ŵ, and the implicit flux term
         −β Δt B(Grad μ, Grad s) in the test functions ``tests`` (None when lagged)."""
         model, kin = self.model, self.kin
-        u, mu, phi, w = self._split(fields)
+        u, dmu, phi, w = self._split(fields)
+        # the step forms take the potentials relative to the bath's, μ_k − μ̄_k
+        # (:meth:`relative_to_bath`): Grad μ of nearly uniform potentials near ln c ~ −10 then
+        # loses no digits, and neither do the flux rows (~ε |μ| Δt L/h² of the storage
+        # otherwise, an amount lost per step at Δt ≫ the diffusion time)
+        mu = [d + ref for d, ref in zip(dmu, self.bath_mu)]
         I1, J = kin.invariants(self._kin_arg(u, w))
-        grads = [kin.grad(m) for m in mu]
+        grads = [kin.grad(d) for d in dmu]
         energy = material.grand_energy(I1, J, mu, model, phi)
         if self.mobility == "lagged":
             st = self.state_cf(self.gf_mob)
@@ -258,10 +264,13 @@ class GelForms:
         """B(Grad μ, Grad s) with the step's mobilities, whose rows at the permeable dofs are the
         inflow rates (the reaction of the mass equations)."""
         src = self.gf_mob if self.mobility == "lagged" else self.gf
-        st_src, st_new = self.state_cf(src), self.state_cf(self.gf)
+        st_src = self.state_cf(src)
+        # Grad μ of the state relative to the bath (:meth:`relative_to_bath`), as the step forms
+        self._relative = GridFunction(self.X)
+        grads = [self.kin.grad(d) for d in self._split(self._relative.components)[1]]
         tests = [self.kin.grad(s) for s in self._split(self.X.TestFunction())[1]]
         f = BilinearForm(self.X, symmetric=False, nonassemble=True)
-        f += material.mobility_form(st_new["grads"], tests, st_src["C_mob_weights"], st_src["Minv"],
+        f += material.mobility_form(grads, tests, st_src["C_mob_weights"], st_src["Minv"],
                                     self.model, C_tied=st_src["C_tied"]) * self.w * self.dx
         return f
 
@@ -462,15 +471,29 @@ class GelForms:
     def _gradient(self, vec):
         """The step form's gradient at ``vec`` (the residual without the history load)."""
         if self.res_form is None:
-            self.a.Apply(vec, self._res)
+            self.a.Apply(self.relative_to_bath(vec), self._res)
             return self._res
-        self._arg.vec.data = vec
+        self._arg.vec.data = self.relative_to_bath(vec)
         self.res_form.Assemble()
         return self.res_form.vec
 
+    def relative_to_bath(self, vec):
+        """A state with its potentials relative to the bath's, μ_k − μ̄_k (the values of
+        :meth:`set_bath`), as the step forms take it (a work vector, valid until the next
+        call)."""
+        if self._rel_vec is None:
+            self._rel_vec = vec.CreateVector()
+        out = self._rel_vec
+        out.data = vec
+        values = out.FV().NumPy()
+        for k in range(self.n_mu):
+            r = self.X.Range(1 + k)
+            values[r.start:r.stop] -= self.bath_mu[k].Get()
+        return out
+
     def linearization(self, vec):
         """Newton's matrix at ``vec`` (assembled; factorise it on :attr:`freedofs`)."""
-        self.a.AssembleLinearization(vec)
+        self.a.AssembleLinearization(self.relative_to_bath(vec))
         return self.a.mat
 
     def free_norm(self, vec, idx=None):
@@ -586,6 +609,7 @@ class GelForms:
     def boundary_inflow(self):
         """Rate of inflow of each species through the permeable faces, from the flux
         residual at the Dirichlet dofs (consistent with the discrete balance)."""
+        self._relative.vec.data = self.relative_to_bath(self.gf.vec)
         self.flux_form.Apply(self.gf.vec, self._res)
         return [ng.InnerProduct(m, self._res) for m in self._masks]
 

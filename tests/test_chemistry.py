@@ -19,6 +19,7 @@ import ngsgel as g
 from ngsgel import material
 from ngsgel.equilibrium import solve_equilibrium
 from ngsgel.geometries import interval, quarter_disk
+from ngsgel.inputs import TABLE1_D1
 from ngsgel.kinematics import Confined1D
 from ngsgel.protocol import Protocol
 from ngsgel.simulation import Simulation
@@ -195,3 +196,28 @@ def test_ph_scene_outputs(tmp_path):
     # OH⁻ is tied to H⁺ by water's ionic product at every point, inside the gel too
     kw = scene.model(q).scales.conc_from_mM(1e-4) ** 2
     assert np.max(np.abs(data["c_H"] * data["c_OH"] / kw - 1.0)) < 1e-9
+
+
+def test_trace_species_is_conserved_on_its_own_scale():
+    """Weak acid groups at pH 9 (τ = 1830 mM, pKa 4.5) in 129 -> 1445 mM NaCl, a sphere:
+    H⁺ (bound and free) is ~1e-6 of the solvent's load. Newton's mass balance is judged per
+    species, relative to that species' own storage load: judged on the solvent's scale, with
+    the round-off exit taken on ||R|| alone, H⁺ was lost at 5.9e-7 of its amount by t = 1e5
+    (issue 23's sample, case 7); now to round-off."""
+    D1 = TABLE1_D1
+    gel = g.Gel(N_Omega=0.0125, chi=0.508, z_f=-1, D1=D1, ionizable_mM=1830.0, pKa=4.5)
+    species = [g.Species("H", 1, 0.2 * D1), g.Species("Na", 1, 0.124 * D1),
+               g.Species("Cl", -1, 0.124 * D1)]
+    model = g.Model(gel, species, L0=1e-3, mobility_law="constant")
+    before, after = g.ph_bath(9.15, 129.0), g.ph_bath(9.15, 11.2 * 129.0)
+    sim = Simulation(interval(1.0, 20, 100.0), model, "spherical",
+                     {"bottom": "fix", "top": "permeable"}, Protocol.step(before, after),
+                     rtol=1e-4, atol_u=1e-4, atol_mu=1e-2, dt0=8e-3, newton_tol=1e-9)
+    sim.run(1e5)
+    for k in ("solvent", "H", "Na", "Cl"):
+        a, q = sim.series(f"amount_{k}"), sim.series(f"inflow_{k}")
+        assert np.max(np.abs(a - a[0] - q)) < 1e-9 * np.max(np.abs(a)), k
+    H = sim.series("amount_H")
+    assert H.max() < 1e-5 * sim.series("amount_solvent").min()      # a trace species
+    eq = solve_equilibrium(model, after, "spherical")
+    assert sim.series("volume")[-1] / sim.dry_volume == pytest.approx(eq.J, rel=1e-6)

@@ -375,7 +375,7 @@ def test_residual_form_is_the_step_forms_gradient(case):
     x = forms.x
     res, ref = x.CreateVector(), x.CreateVector()
     forms.residual(x, res)
-    forms.a.Apply(x, ref)
+    forms.a.Apply(forms.relative_to_bath(x), ref)
     ref.data += forms.history.vec
     r, q = res.FV().NumPy(), ref.FV().NumPy()
     terms = np.abs(forms.history.vec.FV().NumPy()).max()

@@ -103,7 +103,7 @@ def _rows(p, vec, c_old, c_older, beta_dt):
     p.c_older.Set(c_older)
     p.beta_dt.Set(beta_dt)
     r = vec.CreateVector()
-    p.a.Apply(vec, r)
+    p.a.Apply(p.relative_to_bath(vec), r)
     p.c_old.Set(saved[0])
     p.c_older.Set(saved[1])
     p.beta_dt.Set(saved[2])
