@@ -339,24 +339,29 @@ class GelForms:
         r = self.X.Range(self._w_block)
         return float(self._gradient(self.gf.vec).FV().NumPy()[r.start])
 
-    def polish(self, sweeps=3):
+    def polish(self, solve, sweeps=3):
         """Zero net axial force to round-off (a converged Newton solve leaves it at ~ the
-        tolerance): scalar Newton steps on the w row alone, w -= R_w / K_ww with K_ww from the
-        last assembled matrix, while |R_w| decreases. The other rows move by K_iw δw, δw of
-        the order of the solve's tolerance: far inside it. Nothing without a free stretch."""
+        tolerance): Newton corrections for the w row alone, x -= K⁻¹ e_w R_w with the last
+        factorisation (``solve``), while |R_w| decreases. The other rows stay as balanced as
+        they were: a correction of w alone (w -= R_w / K_ww) moved the mass rows by K_iw δw,
+        an amount of ~1e-9 per step created or lost in a long body swollen 100-fold (issue
+        23's stress sample). Nothing without a free stretch."""
         if not self.kin.global_stretch:
             return
         r = self.X.Range(self._w_block).start
-        k_ww = self.a.mat[r, r]
         x = self.gf.vec
+        rhs = x.CreateVector()
         force = self.axial_force()
         for _ in range(sweeps):
-            if force == 0.0 or not k_ww:
+            if force == 0.0:
                 return
-            x[r] = x[r] - force / k_ww
+            rhs[:] = 0.0
+            rhs[r] = force
+            du = solve(rhs)
+            x.data -= du
             new = self.axial_force()
-            if not abs(new) < abs(force):      # at round-off: keep the better value
-                x[r] = x[r] + force / k_ww
+            if not abs(new) < abs(force):      # at round-off: keep the better state
+                x.data += du
                 return
             force = new
 

@@ -10,8 +10,10 @@ A linear solver factorises a matrix on a set of free dofs and solves with it:
 - ``free_norm(r)``, ``balance_norm(r)`` (the relative imbalance of the rows that must
   balance, e.g. mass rows, each group relative to its own size),
 - ``update_norm(du)`` (max norm in the units of the tolerance), ``where(du=None)`` (text),
-- optionally ``polish()``: after convergence, satisfy to round-off the rows that must hold
-  exactly (a global constraint of one dof, e.g. zero net axial force).
+- optionally ``polish(solve)``: after convergence, satisfy to round-off the rows that must
+  hold exactly (a global constraint of one dof, e.g. zero net axial force); ``solve(r)`` is
+  the last matrix's inverse applied to ``r`` (a correction that leaves the other rows as
+  balanced as they were).
 """
 import math
 
@@ -149,12 +151,17 @@ class NewtonSolver:
                             f"(last update {dmax:.3g}, tolerance {self.tol:g}; "
                             f"{system.where()})")
 
-    @staticmethod
-    def _polished(system, its):
+    def _polished(self, system, its):
         polish = getattr(system, "polish", None)
         if polish is not None:
-            polish()
+            polish(self._correction)
         return its
+
+    def _correction(self, rhs):
+        """The held factorisation's solution of K du = rhs."""
+        du = rhs.CreateVector()
+        self.linear.solve(rhs, du)
+        return du
 
     def _damped_update(self, system, du, dmax, rnorm, floor, it):
         """x -= α du with the first α = 1, 1/2, … that gives an admissible state and a

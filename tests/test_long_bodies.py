@@ -218,3 +218,24 @@ def test_swelling_long_cylinder_against_the_converged_reference(law):
     (ngsgel.reference.swelling.REFERENCE_VALUES, 800/1600 cells extrapolated, ~1e-9): a and
     λz to 2e-4 relative (measured 1.2e-4 at t = 100; the `fine` preset 7e-6)."""
     assert scene_errors("long_cylinder", "long_cylinder", law, ["a", "lambda_z"]) < 2e-4
+
+
+def test_axial_force_polish_keeps_the_mass_balance():
+    """A soft charged long cylinder swelling to J = 183 (NΩ 5.4e-4, 1523 mM of fixed charge,
+    11.4 -> 28.6 mM NaCl, issue 23's stress sample): zeroing the net axial force after each
+    solve moved w alone (w -= R_w / K_ww), and the mass rows by K_iw δw: 1.1e-8 of the solvent
+    created or lost by t = 1e3. The correction through the factorised matrix keeps them
+    balanced: measured 1.2e-12 (solvent), 8e-10 (ions), the force at 1e-16."""
+    from ngsgel.inputs import TABLE1_D1
+    gel = g.Gel(N_Omega=5.4e-4, chi=0.128, C_f_mM=1523.0, z_f=+1, D1=TABLE1_D1)
+    model = g.Model(gel, g.nacl(0.029 * TABLE1_D1, 0.029 * TABLE1_D1), L0=1e-3)
+    sim = Simulation(interval(1.0, 16, 100.0), model, "long_cylinder",
+                     {"bottom": "fix", "top": "permeable"},
+                     Protocol.step(g.salt_bath(11.44), g.salt_bath(28.6)), rtol=1e-4,
+                     atol_u=1e-4, atol_mu=1e-2, dt0=1e-6, newton_tol=1e-9)
+    sim.run(1e3)
+    for k, tol in (("solvent", 1e-10), ("Na", 3e-9), ("Cl", 3e-9)):
+        a, q = sim.series(f"amount_{k}"), sim.series(f"inflow_{k}")
+        assert np.max(np.abs(a - a[0] - q)) < tol * np.max(np.abs(a)), k
+    assert sim.series("volume")[-1] / sim.dry_volume > 150
+    assert np.abs(sim.series("axial_force")).max() < 1e-14
