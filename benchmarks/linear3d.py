@@ -73,7 +73,7 @@ def measure(nx, ny, nz, repeats=3):
         a = f._step_form()
         pre = ng.Preconditioner(a, "bddc")
         t0 = time.perf_counter()
-        a.AssembleLinearization(x)
+        a.AssembleLinearization(f.relative_to_bath(x))   # as the forms take the state
         row["assemble_bddc_s"] = time.perf_counter() - t0
         its = []
 

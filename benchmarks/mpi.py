@@ -70,7 +70,7 @@ def worker(nx, ny, nz, path, repeats=3):
     a = f._step_form()                   # BDDC is built during the assembly of its form
     pre = ng.Preconditioner(a, "bddc")
     t0 = time.perf_counter()
-    a.AssembleLinearization(x)
+    a.AssembleLinearization(f.relative_to_bath(x))       # as the forms take the state
     row["assemble_bddc_s"] = red.max(time.perf_counter() - t0)
     its = []
     du[:] = 0.0
