@@ -236,9 +236,13 @@ def cmd_stress(args):
     if args.case is not None and args.sample is None:
         raise ValueError("--case I needs --sample N (the sample that case I belongs to)")
     out = _outdir(args.out or os.path.join("results", "stress"))
-    rows, summary = stress(out, quick=args.quick, workers=args.workers, cap=args.cap,
-                           cap_cylinder=4 * args.cap, quiet=args.quiet,
-                           sample_n=args.sample, seed=args.seed, case=args.case)
+    if args.report:
+        from .studies.stress import report
+        rows, summary = report(out, args.sample, args.seed)
+    else:
+        rows, summary = stress(out, quick=args.quick, workers=args.workers, cap=args.cap,
+                               cap_cylinder=4 * args.cap, quiet=args.quiet,
+                               sample_n=args.sample, seed=args.seed, case=args.case)
     from .parallel import is_root
     if not args.quiet and is_root():
         counts = ", ".join(f"{k}: {v}" for k, v in sorted(summary["counts"].items()))
@@ -367,6 +371,10 @@ def build_parser():
     so.add_argument("--seed", type=int, default=1, help="the sample's seed (default 1)")
     so.add_argument("--case", type=int, default=None, metavar="I",
                     help="with --sample: run only case I of that sample")
+    so.add_argument("--report", action="store_true",
+                    help="only rebuild the summary, report and heat map from the stress.csv "
+                    "in --out (e.g. of a study stopped early; with --sample N --seed S for "
+                    "a sample's)")
     so.add_argument("--quiet", action="store_true", help="no progress output")
     so.set_defaults(func=cmd_stress)
     fp = sub.add_parser("fit", help="fit gel parameters to swelling data (paper Sec. 5.2)")

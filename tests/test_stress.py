@@ -139,6 +139,7 @@ def test_solver_failure_leaves_a_checkpoint_to_resume_from(tmp_path):
     (["stress", "--case", "3"], "--case I needs --sample N"),
     (["stress", "--sample", "0"], "--sample (number of cases) must be an integer >= 1"),
     (["stress", "--sample", "5", "--case", "5"], "--case must be an integer in [0, 4]"),
+    (["stress", "--report", "--out", "empty"], "--report needs the stress.csv of a study"),
 ])
 def test_bad_input_is_one_line_exit_2(tmp_path, args, message):
     r = ngsgel(*args, cwd=tmp_path)
@@ -294,3 +295,20 @@ def test_sample_case_command_and_its_files(tmp_path):
     assert "| ok | 1 |" in report and f"`{command}`" in report
     assert f"| kinematics | {q['kinematics']} | 1 | 0 | 0 | 0 | 0 |" in report
     assert (tmp_path / "s" / "stress.png").stat().st_size > 5_000
+    # a study stopped early keeps its rows; --report rebuilds the rest from them
+    for name in ("stress_summary.json", "stress_report.md", "stress.png"):
+        (tmp_path / "s" / name).unlink()
+    r = ngsgel("stress", "--sample", "300", "--seed", "1", "--report", "--out", "s",
+               "--quiet", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    again = json.loads((tmp_path / "s" / "stress_summary.json").read_text())
+    assert again["wall_s"] == pytest.approx(float(row["wall_s"]), rel=1e-5)   # the cases' sum
+
+    def digits(x):          # the CSV keeps 6 digits
+        if isinstance(x, float):
+            return float(f"{x:.5g}")
+        if isinstance(x, dict):
+            return {k: digits(v) for k, v in x.items() if k != "wall_s"}
+        return [digits(v) for v in x] if isinstance(x, list) else x
+    assert digits(again) == digits(summary)
+    assert (tmp_path / "s" / "stress_report.md").read_text() == report

@@ -466,6 +466,38 @@ def stress(out=None, quick=False, workers=1, cap=60.0, cap_cylinder=240.0, quiet
     return rows, summary
 
 
+_NUMBERS = {"t_reached", "conservation", "dissipation", "eq_volume", "eq_mu", "J_eq",
+            "wall_s"} | set(SAMPLE_FACTORS)
+_INTEGERS = {"steps", "rejected_error", "rejected_newton", "newton_iterations", "nonfinite"}
+
+
+def read_rows(out):
+    """The rows of ``out``/stress.csv as :func:`run_case` made them (to 6 digits; a case that
+    did not finish has no checks)."""
+    path = os.path.join(out, "stress.csv")
+    if not os.path.exists(path):
+        raise ValueError(f"--report needs the stress.csv of a study in --out: {path} is missing")
+    rows = []
+    with open(path, newline="") as f:
+        for r in csv.DictReader(f):
+            rows.append({k: (float(v) if k in _NUMBERS else int(v) if k in _INTEGERS else v)
+                         for k, v in r.items() if v != "" or k == "message"})
+    return rows
+
+
+def report(out, sample_n=None, seed=1):
+    """Rebuild stress_summary.json, the report and the heat map from ``out``/stress.csv (e.g.
+    of a study stopped early: its rows are written as the cases finish); the wall time is
+    the cases' sum. Returns (rows, summary)."""
+    rows = read_rows(out)
+    summary = summarize(rows, sum(r["wall_s"] for r in rows))
+    if sample_n is not None:
+        summary.update(seed=seed, sample=sample_n, by_factor=by_factor(rows),
+                       worst_cases=worst_cases(rows, sample_n, seed))
+    write_outputs(rows, summary, out)
+    return rows, summary
+
+
 class _RowWriter:
     """stress.csv written row by row as the cases finish, so that a study stopped early keeps
     every case done (the finished study rewrites it with the summary's files)."""
