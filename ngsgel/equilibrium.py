@@ -13,8 +13,6 @@ from scipy.optimize import brentq
 from . import material
 from .inputs import Bath, BathState, Model, _finite
 from .kinematics import make_kinematics
-from .distributed import output
-from .files import atomic_file, save_figure
 
 
 @dataclass(frozen=True)
@@ -128,6 +126,9 @@ def write_fig5(out, model=None, c_min=1.0, c_max=1000.0, n=61, prepared_J=None,
     import os
     from .inputs import Model, table1_gel, nacl, TABLE1_PREPARED_J
     from .plotting import plt
+    # here, not at the top: the physics (and the reference solvers on it) runs without NGSolve
+    from .distributed import output
+    from .files import atomic_file, save_figure
     model = model or Model(table1_gel(), nacl())
     J_prep = TABLE1_PREPARED_J if prepared_J is None else prepared_J
     if not (0 < c_min < c_max) or int(n) < 2:

@@ -319,7 +319,7 @@ def test_lagged_step_is_the_derivative_of_its_potential(kinematics):
     """Lagged mobility: the step form is the full incremental potential Ŵ − βΔt Φ (a pure
     Variation), so its residual is the derivative of its own energy, flux term included."""
     forms, _ = _forms(kinematics, "lagged")
-    _directional_check(forms, forms.a.Energy, 0.3)
+    _directional_check(forms, lambda x: forms.a.Energy(forms.relative_to_bath(x)), 0.3)
 
 
 def _state_forms(case, mobility="implicit"):
