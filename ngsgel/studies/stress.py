@@ -10,6 +10,12 @@ largest rise of the grand potential within a constant bath (relative to max |G|)
 of the final state from ``solve_equilibrium`` (volume ratio relative, μ in kT) and non-finite
 values.
 
+``ngsgel stress --sample N --seed S`` (issue 23) runs instead a Latin hypercube over those
+factors and the fixed charge, the mesh, the kinematics (1D confined, radial, spherical, long
+cylinder, plane strain, axisymmetric, 3D), the ions (NaCl, Na2SO4, CaCl2, weak acid groups)
+and the mobility law (:func:`sample`); ``--case I`` one case of it, ``--report`` the summary
+of a stopped study from its stress.csv.
+
 Outcomes: ``ok`` (finished; equilibrium to 1e-4, conservation to 1e-8, G never rises beyond
 1e-10 max |G|), ``error`` (stopped with an error message naming the cause), ``inaccurate``
 (finished, a check failed), ``nan`` (a non-finite value was recorded), ``timeout`` (the
