@@ -304,11 +304,13 @@ def test_sample_case_command_and_its_files(tmp_path):
     again = json.loads((tmp_path / "s" / "stress_summary.json").read_text())
     assert again["wall_s"] == pytest.approx(float(row["wall_s"]), rel=1e-5)   # the cases' sum
 
-    def digits(x):          # the CSV keeps 6 digits
-        if isinstance(x, float):
-            return float(f"{x:.5g}")
-        if isinstance(x, dict):
-            return {k: digits(v) for k, v in x.items() if k != "wall_s"}
-        return [digits(v) for v in x] if isinstance(x, list) else x
-    assert digits(again) == digits(summary)
+    def same(a, b):         # the CSV keeps 6 digits (rounding to 5 here could differ)
+        if isinstance(a, float):
+            return a == pytest.approx(b, rel=1e-5)
+        if isinstance(a, dict):
+            return a.keys() == b.keys() and all(same(a[k], b[k]) for k in a if k != "wall_s")
+        if isinstance(a, list):
+            return len(a) == len(b) and all(same(x, y) for x, y in zip(a, b))
+        return a == b
+    assert same(again, summary)
     assert (tmp_path / "s" / "stress_report.md").read_text() == report
