@@ -174,14 +174,11 @@ class GelForms:
         self.freedofs = self._freedofs()
         free = np.array([self.freedofs[i] for i in range(self.X.ndof)], dtype=bool)
         self._free_idx, self._fixed_idx = np.nonzero(free)[0], np.nonzero(~free)[0]
-        self._free_mu_idx = self._free_idx[(self._free_idx >= self.X.Range(1).start)
-                                           & (self._free_idx < self.X.Range(self.n_mu).stop)]
         # Euclidean norms over the ranks count each dof once, at its master rank
         master = master_mask(self.X)
         self._free_norm_idx = self._free_idx[master[self._free_idx]]
-        self._free_mu_norm_idx = self._free_mu_idx[master[self._free_mu_idx]]
         # each species' mass rows (at their master ranks when distributed): balanced apart
-        idx = self._free_mu_norm_idx if self.reduce.parallel else self._free_mu_idx
+        idx = self._free_norm_idx if self.reduce.parallel else self._free_idx
         self._species_rows = [idx[(idx >= self.X.Range(1 + k).start)
                                   & (idx < self.X.Range(1 + k).stop)] for k in range(self.n_mu)]
         self._species_loads = None

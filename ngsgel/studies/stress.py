@@ -188,23 +188,12 @@ def _sample_body(q):
 
 
 def _sample_run(q, cap):
-    """A sample case to :func:`stationary` after an ion diffusion time; the target: the
+    """A sample case to :func:`stationary` (:func:`_run_to_stationary`); the target: the
     final equilibrium (homogeneous in every body of :func:`_sample_body`). Time tolerance
-    rtol 1e-4 (the scenes' own are 1e-4 – 1e-3; the checks do not depend on it), Newton to
-    1e-9 (conservation to 1e-8 needs it)."""
-    from ..protocol import Protocol
-    from ..simulation import Simulation
-    from ..equilibrium import solve_equilibrium
+    rtol 1e-4 (the scenes' own are 1e-4 – 1e-3; the checks do not depend on it)."""
     model, before, after = _sample_problem(q)
-    mesh, kin, bcs, eq_kin = _sample_body(q)
-    eq0, eq1 = solve_equilibrium(model, before, eq_kin), solve_equilibrium(model, after, eq_kin)
-    u_inf = max(abs(a - b) for a, b in zip(eq1.stretches, eq0.stretches))
-    sim = Simulation(mesh, model, kin, bcs, Protocol.step(before, after), rtol=1e-4,
-                     atol_u=3e-4 * u_inf if u_inf > 1e-12 else 1e-5, atol_mu=1e-2,
-                     dt0=q["dt0"], newton_tol=1e-9, equilibrium=eq_kin, name="stress")
-    sim.run(1e8, stop_when=lambda s: s.t > max(1.0, 1.0 / q["d"]) and stationary(s),
-            control=_control(cap))
-    return sim, [(sim.t, eq1)]
+    return _run_to_stationary(model, before, after, _sample_body(q), q["d"], q["dt0"], cap,
+                              rtol=1e-4)
 
 
 # ----------------------------------------------------------------------------------------
@@ -240,19 +229,28 @@ def _column_run(model, before, after, d, dt0, cap, scene_settings=None):
     """A bath change on the constrained scene's column (λf = 2, its fast mesh), to
     :func:`stationary` after an ion diffusion time 1/d; the target: the final equilibrium."""
     from ..kinematics import Confined1D
+    from ..scenes.constrained import SCENE
+    p = SCENE.resolve("fast", {"lambda_f": 2.0, **(scene_settings or {})})
+    mesh, fem_kin, bcs, _, _ = SCENE.mesh(p)
+    return _run_to_stationary(model, before, after, (mesh, fem_kin, bcs,
+                                                     Confined1D(p["lambda_f"])),
+                              d, dt0, cap, rtol=1e-6)
+
+
+def _run_to_stationary(model, before, after, body, d, dt0, cap, rtol):
+    """The bath ``before`` → ``after`` at t = 0 on ``body`` = (mesh, kinematics, boundary
+    conditions, equilibrium kinematics), to :func:`stationary` after an ion diffusion time
+    1/d (a wall cap of ``cap`` s), Newton to 1e-9 (conservation to 1e-8 needs it); returns
+    (sim, [(t, the final equilibrium)])."""
     from ..protocol import Protocol
     from ..simulation import Simulation
     from ..equilibrium import solve_equilibrium
-    from ..scenes.constrained import SCENE
-    p = SCENE.resolve("fast", {"lambda_f": 2.0, **(scene_settings or {})})
-    kin = Confined1D(p["lambda_f"])
-    eq0, eq1 = solve_equilibrium(model, before, kin), solve_equilibrium(model, after, kin)
-    u_inf = eq1.stretches[2] - eq0.stretches[2]
-    atol_u = 3e-4 * abs(u_inf) if abs(u_inf) > 1e-12 else 1e-5
-    mesh, fem_kin, bcs, _, _ = SCENE.mesh(p)
-    sim = Simulation(mesh, model, fem_kin, bcs, Protocol.step(before, after), rtol=1e-6,
-                     atol_u=atol_u, atol_mu=1e-2, dt0=dt0, newton_tol=1e-9,
-                     equilibrium=kin, name="stress")
+    mesh, kin, bcs, eq_kin = body
+    eq0, eq1 = solve_equilibrium(model, before, eq_kin), solve_equilibrium(model, after, eq_kin)
+    u_inf = max(abs(a - b) for a, b in zip(eq1.stretches, eq0.stretches))
+    sim = Simulation(mesh, model, kin, bcs, Protocol.step(before, after), rtol=rtol,
+                     atol_u=3e-4 * u_inf if u_inf > 1e-12 else 1e-5, atol_mu=1e-2,
+                     dt0=dt0, newton_tol=1e-9, equilibrium=eq_kin, name="stress")
     sim.run(1e8, stop_when=lambda s: s.t > max(1.0, 1.0 / d) and stationary(s),
             control=_control(cap))
     return sim, [(sim.t, eq1)]
@@ -536,12 +534,9 @@ def write_outputs(rows, summary, out):
     from ..observers import write_json
     os.makedirs(out, exist_ok=True)
     sampled = "by_factor" in summary
-    columns = _columns(sampled)
-    with open(os.path.join(out, "stress.csv"), "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=columns)
-        w.writeheader()
-        for r in rows:
-            w.writerow(_csv_row(r, columns))
+    writer = _RowWriter(out, sampled)
+    for r in rows:
+        writer.write(r)
     if sampled:
         plot_sample(rows, summary, os.path.join(out, "stress.png"))
         write_report(rows, summary, os.path.join(out, "stress_report.md"))
@@ -630,14 +625,15 @@ def write_report(rows, summary, path):
         v = f"{w['value']:.3g}" if isinstance(w["value"], float) else \
             str(w["value"]).replace("|", "/")[:160]
         lines.append(f"| {w['case']} | {w['why']} | {v} | `{w['command']}` |")
-    with open(path, "w") as f:
-        f.write("\n".join(lines) + "\n")
+    from ..files import atomic_write
+    atomic_write(path, "\n".join(lines) + "\n")
 
 
 def plot_sample(rows, summary, path):
     """Heat map of the sample: one row per factor, one cell per bin, coloured by the share of
     cases that are ok (text: ok / cases)."""
     from ..plotting import plt
+    from ..files import save_figure
     factors = summary["by_factor"]
     width = max(len(b) for b in factors.values())
     fig, ax = plt.subplots(figsize=(1.5 * width + 2.0, 0.5 * len(factors) + 1.4))
@@ -658,7 +654,7 @@ def plot_sample(rows, summary, path):
     ax.set_title(f"stress sample ({summary['cases']} cases, seed {summary['seed']}): "
                  f"ok / cases per factor bin ({counts})", fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
+    save_figure(fig, path, dpi=130)
     plt.close(fig)
 
 
@@ -669,6 +665,7 @@ COLOURS = {"ok": "#4daf4a", "error": "#ff7f00", "inaccurate": "#e41a1c", "nan": 
 def plot(rows, path):
     """Outcome map: one row per factor, one cell per level (text: value and steps)."""
     from ..plotting import plt
+    from ..files import save_figure
     from matplotlib.patches import Patch
     factors = list(dict.fromkeys(r["factor"] for r in rows))
     width = max(sum(r["factor"] == f for r in rows) for f in factors)
@@ -689,5 +686,5 @@ def plot(rows, path):
     ax.set_title("stress suite: outcome per case (1D confined: one factor at a time around "
                  "Table 1, 200 mM, d = 1e-2, 3x)", fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
+    save_figure(fig, path, dpi=130)
     plt.close(fig)
