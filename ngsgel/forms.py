@@ -87,6 +87,12 @@ def _symbolic_derivatives():
         flags.symbolic_integrator_uses_diff = before
 
 
+def _measure(pts):
+    """Area or volume of a convex cell (triangle, quad, tet, hex) from its vertices."""
+    from scipy.spatial import ConvexHull
+    return float(ConvexHull(pts).volume)
+
+
 class GelForms:
     """Fields and forms of one gel body.
 
@@ -497,6 +503,61 @@ class GelForms:
         """Newton's matrix at ``vec`` (assembled; factorise it on :attr:`freedofs`)."""
         self.a.AssembleLinearization(self.relative_to_bath(vec))
         return self.a.mat
+
+    def boundary_layer_thickness(self):
+        """The thinnest element at the bath (touching a permeable face), in L0: its measure
+        over its longest edge to the power dim − 1 (the width across a graded layer)."""
+        at_bath = set(int(d) for d in self._bnd_dofs[0] - self.X.Range(1).start)
+        mesh, dim, thinnest = self.mesh, self.mesh.dim, np.inf
+        for el in mesh.Elements(ng.VOL):
+            if not at_bath.intersection(self.M.GetDofNrs(el)):
+                continue
+            pts = np.array([mesh[v].point for v in el.vertices])[:, :dim]
+            if dim == 1:
+                thinnest = min(thinnest, float(np.ptp(pts)))
+                continue
+            edge = max(np.linalg.norm(np.subtract(*(mesh[v].point for v in mesh[e].vertices)))
+                       for e in el.edges)
+            thinnest = min(thinnest, _measure(pts) / edge ** (dim - 1))
+        return -float(self.reduce.max(-thinnest))
+
+    def stability(self, vec):
+        """Is ``vec`` a stable state of the step's incremental potential (docs/theory.md §8)?
+        That potential is a saddle, a minimum in u and a maximum in μ (and φ), so its matrix
+        has as many negative eigenvalues as free μ and φ dofs (Sylvester's law of inertia:
+        those of the μ block −C, plus those of the stiffness the step sees, the Schur
+        complement A + B C⁻¹ Bᵀ). One more is a mechanical instability: a displacement mode
+        that lowers the potential, e.g. the creasing or wrinkling of a surface layer that
+        swells against the body it is bonded to. Returns (extra negative eigenvalues, where
+        the mode is largest, as text), or None where the check does not run (a distributed
+        mesh; more than ``solvers.EIGEN_MAX_DOFS`` free dofs)."""
+        from .solvers import symmetric_spectrum
+        if self.reduce.parallel:
+            return None
+        mat = self.linearization(vec)
+        free = self._free_idx
+        mech = (free >= self.X.Range(0).start) & (free < self.X.Range(0).stop)
+        if self.kin.global_stretch:
+            w = self.X.Range(self._w_block)
+            mech |= (free >= w.start) & (free < w.stop)
+        values = symmetric_spectrum(mat, free)
+        if values is None:
+            return None
+        extra = int(np.sum(values < 0)) - int(np.sum(~mech))
+        if extra <= 0:
+            return 0, ""
+        # the mode: A's lowest eigenvector (A + B C⁻¹ Bᵀ ≥ A, so A is indefinite too)
+        _, vecs = symmetric_spectrum(mat, free[mech], vectors=True)
+        mode = GridFunction(self.X)
+        mode.vec[:] = 0.0
+        mode.vec.FV().NumPy()[free[mech]] = vecs[:, 0]
+        u = mode.components[0]
+        share = np.array(ng.Integrate(ng.InnerProduct(u, u), self.mesh, element_wise=True))
+        i = int(np.argmax(share))
+        el = self.mesh[ng.ElementId(ng.VOL, i)]
+        centre = ", ".join(f"{c:.4g}" for c in
+                           np.mean([self.mesh[v].point for v in el.vertices], axis=0))
+        return extra, f"largest in element {i} near ({centre}) of the dry mesh"
 
     def free_norm(self, vec, idx=None):
         """Euclidean norm over the free rows (``idx``: a subset of them, e.g. the mass rows);

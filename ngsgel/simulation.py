@@ -102,6 +102,11 @@ class _Transient:
         self.x, self.x_old, self.x_older = forms.gf.vec, forms.gf_old.vec, forms.gf_older.vec
         self.n_blocks = 1 + forms.n_mu
         self.continuation_steps = 0
+        self.furthest = None       # (state, bath) furthest along a failed continuation
+        self.unstable_modes = None  # negative stiffness modes found after a failure
+        #: callable(t) -> True where the jump before t is now ramped (the step is retried)
+        self.ramp_jump = None
+        self.step_t = 0.0
         self.diagnostics = None
         self.mu_from = self.mu_target = list(initial_mu)
 
@@ -120,26 +125,76 @@ class _Transient:
         f.set_step(step.coefficients, step.extrapolation)
         start = f.gf.vec.CreateVector()
         start.data = f.gf.vec
+        self.furthest = None
         try:
             return self.newton()
         except NewtonFailure:
             if self.mu_target == self.mu_from:
                 raise
+        try:
+            return self._continuation(start)
+        except NewtonFailure as err:
+            if self.ramp_jump is None or not self.ramp_jump(self.step_t):
+                raise
+            raise NewtonFailure(f"{err}; the bath change is now spread over time "
+                                "(the run's summary, bath_ramps)") from None
+
+    def _continuation(self, start):
+        """Reach the step's bath values from those of the last state in 2, 4, … 16 solves."""
+        f = self.forms
         lo, hi = self.mu_from, self.mu_target
-        its_total, err = 0, None
+        its_total, err, reached = 0, None, 0.0
         for n in (2, 4, 8, 16):
             f.gf.vec.data = start
             try:
                 for s in [(i + 1) / n for i in range(n)]:
-                    f.set_bath([a + s * (b - a) for a, b in zip(lo, hi)])
+                    bath = [a + s * (b - a) for a, b in zip(lo, hi)]
+                    f.set_bath(bath)
                     its_total += self.newton()
+                    if s > reached < 1.0:       # the furthest solved state, for diagnosis
+                        reached, self.furthest = s, (f.gf.vec.CreateVector(), bath)
+                        self.furthest[0].data = f.gf.vec
                 self.continuation_steps += n
+                self.furthest = None
                 return its_total
             except NewtonFailure as e:
                 err = e
         f.set_bath(hi)
         raise NewtonFailure(f"{err} (also with continuation of the bath values in up to 16 "
                             "sub-solves)")
+
+    def stability_note(self):
+        """After the steps failed: whether the state they started from (or the furthest that
+        the continuation of the bath values reached) is mechanically stable
+        (:meth:`ngsgel.forms.GelForms.stability`), as text for the error message."""
+        f = self.forms
+        state, bath = self.furthest or (self.x_old, self.mu_from)
+        keep = f.gf.vec.CreateVector()
+        keep.data = f.gf.vec
+        try:
+            f.set_bath(bath)
+            f.gf.vec.data = state
+            found = f.stability(f.gf.vec)
+        except Exception:           # a diagnosis must never hide the failure
+            found = None
+        finally:
+            f.gf.vec.data = keep
+            f.set_bath(self.mu_target)
+        where = ("the state at the bath values' continuation fraction it reached"
+                 if self.furthest else "the last accepted state")
+        if found is None:
+            return ""
+        extra, text = found
+        self.unstable_modes = extra
+        if not extra:
+            return f" The step's problem is stable at {where} (no negative stiffness mode)."
+        return (f" MECHANICALLY UNSTABLE at {where}: the step's stiffness has {extra} "
+                f"negative mode(s), {text}. A displacement mode lowers the gel's potential, "
+                "e.g. a surface layer that swells or shrinks against the body it is bonded to "
+                "creases or wrinkles, or the network passes a volume transition: a "
+                "bifurcation the model (without surface energy or inertia) cannot follow, and a "
+                "finer mesh only shortens the wavelength. A smaller change of the bath may "
+                "stay below the critical strain.")
 
     def energy(self):
         """Grand potential of the current iterate with the bath of the step (a Lyapunov
@@ -150,6 +205,7 @@ class _Transient:
     def set_boundary(self, t):
         """Bath values of the step ending at t (``mu_from``: those of the last accepted state)."""
         self.forms.keep_fixed(self.x_old)
+        self.step_t = t
         self.mu_target = list(self.bath_mu_at(t))
         self.forms.set_bath(self.mu_target)
 
@@ -183,7 +239,7 @@ class Simulation:
                  growth=4.0, fixed_dt=None, quiet=True, newton_tol=1e-9, newton_maxit=25,
                  kinematics_kw=None, equilibrium=None, name="run", intorder=None, max_order=2,
                  energy_rtol=1e-12, jacobian="fresh", observers=(), summary=True,
-                 compile=None):
+                 compile=None, ramp=True):
         self.name, self.out, self.quiet = name, out, quiet
         self.model, self.protocol, self.mesh = model, protocol, mesh
         kin = make_kinematics(kinematics, **(kinematics_kw or {}))
@@ -204,7 +260,9 @@ class Simulation:
         self.vtk = dict(times=vtk_times, land=vtk_land, order=vtk_order) if vtk else None
         self.summary_on = summary
         self._user_observers = list(observers)
+        self.ramp, self.bath_ramps = bool(ramp), {}
         self._transient = _Transient(self.forms, self.newton, self.bath_mu_at, self._baths[0].mu)
+        self._transient.ramp_jump = self._ramp_jump
         self.stepper = Stepper(self._transient, rtol=rtol, atol=(atol_u, atol_mu), dt0=dt0,
                                dt_min=dt_min, dt_max=dt_max, growth=growth, fixed_dt=fixed_dt,
                                failures=(NewtonFailure,), max_order=max_order,
@@ -263,8 +321,32 @@ class Simulation:
         return out
 
     def bath_mu_at(self, t):
-        """Bath potentials μ̄ acting at time t (:meth:`ngsgel.protocol.Protocol.segment_at`)."""
-        return self._baths[self.protocol.segment_at(t)].mu
+        """Bath potentials μ̄ acting at time t (:meth:`ngsgel.protocol.Protocol.segment_at`);
+        within a ramp (:meth:`_ramp_jump`), those of the bath before, moved linearly in t."""
+        k = self.protocol.segment_at(t)
+        mu = self._baths[k].mu
+        ramp = self.bath_ramps.get(k)
+        if ramp is None:
+            return mu
+        s = (t - ramp["t"]) / ramp["duration"]
+        if s >= 1.0:
+            return mu
+        before = self._baths[k - 1].mu
+        return [a + max(s, 0.0) * (b - a) for a, b in zip(before, mu)]
+
+    def _ramp_jump(self, t):
+        """The jump before the step to t could not be taken even at tiny steps (the mesh
+        cannot resolve the boundary layer it starts): spread it linearly over the solvent's
+        diffusion time across the thinnest element at the bath (in L0²/D1), or the slowest
+        species' if slower. Once per jump; False if already ramped or off (``ramp=False``)."""
+        k = self.protocol.segment_at(t)
+        if not self.ramp or k == 0 or k in self.bath_ramps:
+            return False
+        h = self.forms.boundary_layer_thickness()
+        duration = h * h / min((1.0,) + tuple(self.model.d))
+        self.bath_ramps[k] = {"t": float(self.protocol.jump_times[k - 1]),
+                              "duration": float(duration), "h": float(h)}
+        return True
 
     @property
     def columns(self):
@@ -441,7 +523,9 @@ class Simulation:
                                  resume=resume)
             if self._stop["reason"]:
                 status, message = "interrupted", self._stop["reason"]
-        except (TimeStepError, OutputError) as err:
+        except TimeStepError as err:
+            status, message, failure = "failed", str(err) + self._transient.stability_note(), err
+        except OutputError as err:
             status, message, failure = "failed", str(err), err
         except KeyboardInterrupt as err:      # a second signal: stop at once
             status, message, failure = "interrupted", "interrupted during a step", err
@@ -504,6 +588,7 @@ class Simulation:
         else:
             return self
         err.stop = f"{where}: {message}"
+        err.unstable_modes = self._transient.unstable_modes
         err.summary = self.summary         # the run's numbers so far, for its caller's report
         raise err from failure
 
@@ -534,6 +619,7 @@ class Simulation:
                 "inflow": self._inflow, "mu_from": self._transient.mu_from,
                 "mu_target": self._transient.mu_target,
                 "continuation_steps": self._transient.continuation_steps,
+                "bath_ramps": {str(k): v for k, v in self.bath_ramps.items()},
                 "factorizations": self.newton.linear.factorizations, "totals": self.totals(),
                 "mpi_ranks": self.forms.reduce.size,
                 "observers": observer_states}
@@ -614,6 +700,7 @@ class Simulation:
         tr = self._transient
         tr.mu_from, tr.mu_target = meta["mu_from"], meta["mu_target"]
         tr.continuation_steps = meta["continuation_steps"]
+        self.bath_ramps = {int(k): v for k, v in meta.get("bath_ramps", {}).items()}
         self.newton.linear.factorizations = meta["factorizations"]
         self._totals = meta["totals"]
         for o in self.observers:
@@ -691,6 +778,8 @@ class Simulation:
             "factorizations": self.newton.factorizations,
             "energy_fallbacks": st.energy_fallbacks,
             "continuation_steps": self._transient.continuation_steps,
+            # jumps spread over time (t, duration in the run's time L0²/D1, h: thinnest element)
+            "bath_ramps": [self.bath_ramps[k] for k in sorted(self.bath_ramps)],
             "dt_min_used": st.dt_min_used if st.accepted else None,
             "dt_max_used": st.dt_max_used, "wall_s": tot["wall_s"], "cpu_s": tot["cpu_s"],
             "resumes": max(tot["segments"] - 1, 0),

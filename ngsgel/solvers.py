@@ -17,11 +17,31 @@ A linear solver factorises a matrix on a set of free dofs and solves with it:
 """
 import math
 
+import numpy as np
+
 from ._blas import blas_threads
+
+#: the stability check's dense symmetric eigenproblem: up to this many dofs (~10 s, 130 MB)
+EIGEN_MAX_DOFS = 4000
 
 
 class NewtonFailure(RuntimeError):
     """A nonlinear solve that did not converge (the caller rejects the step)."""
+
+
+def symmetric_spectrum(mat, dofs, vectors=False):
+    """Eigenvalues (ascending; with ``vectors``, also the eigenvectors as columns) of the
+    symmetric part of an assembled NGSolve matrix on the rows and columns ``dofs`` (an index
+    array), by a dense eigensolver; None above :data:`EIGEN_MAX_DOFS` dofs."""
+    import scipy.sparse as sp
+    if len(dofs) > EIGEN_MAX_DOFS:
+        return None
+    rows, cols, vals = mat.COO()
+    n = mat.height
+    dense = sp.csr_matrix((np.asarray(vals), (np.asarray(rows), np.asarray(cols))),
+                          shape=(n, n))[dofs][:, dofs].toarray()
+    dense = 0.5 * (dense + dense.T)
+    return np.linalg.eigh(dense) if vectors else np.linalg.eigvalsh(dense)
 
 
 class DirectSolver:

@@ -19,7 +19,8 @@ of a stopped study from its stress.csv.
 Outcomes: ``ok`` (finished; equilibrium to 1e-4, conservation to 1e-8, G never rises beyond
 1e-10 max |G|), ``error`` (stopped with an error message naming the cause), ``inaccurate``
 (finished, a check failed), ``nan`` (a non-finite value was recorded), ``timeout`` (the
-case's wall-time cap, not a solver verdict).
+case's wall-time cap, not a solver verdict), ``unstable`` (an error whose state the stability
+check finds mechanically unstable: the physics has no smooth path on, not a solver failure).
 """
 import csv
 import dataclasses
@@ -421,6 +422,8 @@ def run_case(case, cap=60.0):
         outcome, row["message"] = "timeout", str(err)
     except (SimulationError, ValueError) as err:
         outcome, row["message"] = "error", str(err)
+        if getattr(err, "unstable_modes", None):
+            outcome = "unstable"
     row["wall_s"] = time.perf_counter() - w0
     if outcome == "finished":
         outcome = _verdict(row, sim, targets)
@@ -614,8 +617,8 @@ def write_report(rows, summary, path):
     lines = [f"# Stress sample: {summary['cases']} cases, seed {summary['seed']}", "",
              "| outcome | cases |", "|---|---|"]
     lines += [f"| {k} | {v} |" for k, v in sorted(summary["counts"].items())]
-    lines += ["", "| factor | bin | ok | error | inaccurate | nan | timeout |",
-              "|---|---|---|---|---|---|---|"]
+    lines += ["", "| factor | bin | " + " | ".join(COLOURS) + " |",
+              "|---|---|" + "---|" * len(COLOURS)]
     for factor, bins in summary["by_factor"].items():
         for label, counts in bins:
             lines.append(f"| {factor} | {label} | " + " | ".join(
@@ -659,7 +662,7 @@ def plot_sample(rows, summary, path):
 
 
 COLOURS = {"ok": "#4daf4a", "error": "#ff7f00", "inaccurate": "#e41a1c", "nan": "#000000",
-           "timeout": "#984ea3"}
+           "timeout": "#984ea3", "unstable": "#377eb8"}
 
 
 def plot(rows, path):

@@ -1,0 +1,79 @@
+"""After failed steps: the stability check of the state they started from, and the ramp of a
+bath jump that the mesh cannot take (issue 23; docs/theory.md §8)."""
+import numpy as np
+import pytest
+
+from ngsgel import geometries as geo
+from ngsgel.equilibrium import solve_equilibrium
+from ngsgel.forms import GelForms
+from ngsgel.inputs import salt_bath, table1_model
+from ngsgel.kinematics import make_kinematics
+from ngsgel.simulation import SimulationError
+from ngsgel.solvers import symmetric_spectrum
+from ngsgel.stepper import Step
+from ngsgel.studies import stress
+
+SECTION = {"left": "fix_x", "bottom": "fix_y", "right": "permeable", "top": "permeable"}
+
+
+def _equilibrated_section(n=4):
+    model = table1_model(1.0)
+    f = GelForms(geo.square_structured(n, 20.0), model, "plane_strain", SECTION)
+    bath = model.bath_state(salt_bath(100.0))
+    f.set_homogeneous(solve_equilibrium(model, bath, make_kinematics("plane_strain")))
+    f.set_bath(bath.mu)
+    for g in (f.gf_old, f.gf_older, f.gf_mob):
+        g.vec.data = f.gf.vec
+    return f
+
+
+@pytest.mark.parametrize("dt", [1e-8, 1e2])
+def test_the_swollen_equilibrium_is_a_saddle_with_one_negative_mode_per_potential_dof(dt):
+    """Min in u, max in μ: the step matrix at the equilibrium has exactly as many negative
+    eigenvalues as free μ dofs, at tiny (undrained) and long (drained) steps."""
+    f = _equilibrated_section()
+    st = Step.make(1, dt, dt)
+    f.set_step(st.coefficients, st.extrapolation)
+    f.begin_solve()
+    values = symmetric_spectrum(f.linearization(f.gf.vec), f._free_idx)
+    n_mu = int(np.sum(f._free_idx >= f.X.Range(1).start))
+    assert n_mu > 0 and int(np.sum(values < 0)) == n_mu
+    assert f.stability(f.gf.vec) == (0, "")
+
+
+def test_boundary_layer_thickness_is_the_thinnest_cell_at_the_bath():
+    """The graded section's cells at the bath are 1 − 0.9607 = 0.0393 wide (3 cells, grading
+    20): the thinnest cell touching a permeable face is the corner square."""
+    f = _equilibrated_section(n=3)
+    nodes = geo.interval_nodes(1.0, 3, 20.0)
+    assert f.boundary_layer_thickness() == pytest.approx(nodes[-1] - nodes[-2], rel=1e-12)
+
+
+@pytest.mark.slow
+def test_an_unresolvable_jump_is_ramped_and_the_collapse_reported_as_an_instability(
+        monkeypatch):
+    """CaCl₂ × 17 on the coarsest section (3 cells a side) of a χ = 0.5 gel: the jump cannot
+    be taken even at Δt = 1e-12 (a boundary layer far thinner than a cell), so it is spread
+    over the solvent's diffusion time across the thinnest cell (h²/D1, h = 0.0393 L0); the run
+    then follows the shrinking until the stiffness loses a mode, and says so."""
+    q = dict(c_ion=545.0, d=1.0, ratio=17.0, chi=0.5, N_Omega=1e-3, C_f_mM=371.0, dt0=1e-3,
+             resolution=0.0, pH=7.0, kinematics="plane_strain", ions="CaCl2",
+             mobility_law="reference")
+    caught, run = {}, stress._sample_run
+
+    def spy(q, cap):
+        try:
+            return run(q, cap)
+        except SimulationError as err:
+            caught["err"] = err
+            raise
+    monkeypatch.setattr(stress, "_sample_run", spy)
+    row = stress.run_case(("unstable", "sample", "kinematics", "plane_strain", q), cap=120.0)
+    assert row["outcome"] == "unstable" and "negative mode" in row["message"]
+    err = caught["err"]
+    nodes = geo.interval_nodes(1.0, 3, 20.0)
+    h = nodes[-1] - nodes[-2]
+    (ramp,) = err.summary["bath_ramps"]
+    assert ramp["t"] == 0.0 and ramp["duration"] == pytest.approx(h * h, rel=1e-12)
+    assert err.summary["steps_accepted"] > 10 and err.summary["t_reached"] > 0.5 * h * h
+    assert err.unstable_modes >= 1 and "MECHANICALLY UNSTABLE" in str(err)
