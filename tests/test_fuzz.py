@@ -39,6 +39,9 @@ from ngsgel.calibration import GEL_FIELDS, make_gel, parse_gel_sets
 from ngsgel.inputs import KNOWN_VALENCES, KW_MM2, MOBILITY_LAWS, PKA_RANGE
 from ngsgel.units import AVOGADRO
 
+# test_fuzz_report adds up the counts of the tests above: all of them in one process
+pytestmark = pytest.mark.xdist_group("fuzz")
+
 # ------------------------------------------------------------------------ counts, settings
 # hypothesis keeps caches (e.g. the constants of the source) under .hypothesis/ in the working
 # directory: a temporary folder instead, so that the tests write nothing into the checkout
