@@ -522,7 +522,7 @@ class GelForms:
         return -float(self.reduce.max(-thinnest))
 
     def stability(self, vec):
-        """Is ``vec`` a stable state of the step's incremental potential (docs/theory.md §8)?
+        """Is ``vec`` a stable state of the step's incremental potential (docs/theory.md §9)?
         That potential is a saddle, a minimum in u and a maximum in μ (and φ), so its matrix
         has as many negative eigenvalues as free μ and φ dofs (Sylvester's law of inertia:
         those of the μ block −C, plus those of the stiffness the step sees, the Schur
@@ -554,10 +554,13 @@ class GelForms:
         u = mode.components[0]
         share = np.array(ng.Integrate(ng.InnerProduct(u, u), self.mesh, element_wise=True))
         i = int(np.argmax(share))
+        return extra, f"largest in element {i} near {self._centre(i)} of the dry mesh"
+
+    def _centre(self, i):
+        """The centre of volume element ``i`` of the dry mesh, as text "(x, y)"."""
         el = self.mesh[ng.ElementId(ng.VOL, i)]
-        centre = ", ".join(f"{c:.4g}" for c in
-                           np.mean([self.mesh[v].point for v in el.vertices], axis=0))
-        return extra, f"largest in element {i} near ({centre}) of the dry mesh"
+        pts = np.array([self.mesh[v].point for v in el.vertices])
+        return "(" + ", ".join(f"{c:.4g}" for c in pts.mean(axis=0)) + ")"
 
     def free_norm(self, vec, idx=None):
         """Euclidean norm over the free rows (``idx``: a subset of them, e.g. the mass rows);
@@ -615,12 +618,10 @@ class GelForms:
                 return np.inf, ""
             bad = ~np.isfinite(v)
             i = int(np.argmax(bad)) if bad.any() else int(np.argmin(v))
-            el = self.mesh[ng.ElementId(ng.VOL, i)]
-            pts = np.array([self.mesh[vert].point for vert in el.vertices])
-            centre = ", ".join(f"{c:.4g}" for c in pts.mean(axis=0))
             rank = f" on rank {self.reduce.rank}" if self.reduce.parallel else ""
             return (-np.inf if bad.any() else float(v[i])), \
-                f"smallest J = {v[i]:.4g} in element {i}{rank} near ({centre}) of the dry mesh"
+                f"smallest J = {v[i]:.4g} in element {i}{rank} near {self._centre(i)} of the " \
+                "dry mesh"
         except Exception:      # diagnostics must never hide the original failure
             return np.inf, ""
 

@@ -143,7 +143,7 @@ class _Transient:
         """Reach the step's bath values from those of the last state in 2, 4, … 16 solves."""
         f = self.forms
         lo, hi = self.mu_from, self.mu_target
-        its_total, err, reached = 0, None, 0.0
+        its_total, err, reached = 0, None, 0.0     # reached: the furthest fraction solved
         for n in (2, 4, 8, 16):
             f.gf.vec.data = start
             try:
@@ -151,7 +151,7 @@ class _Transient:
                     bath = [a + s * (b - a) for a, b in zip(lo, hi)]
                     f.set_bath(bath)
                     its_total += self.newton()
-                    if s > reached < 1.0:       # the furthest solved state, for diagnosis
+                    if s > reached:         # kept for the diagnosis should all fail
                         reached, self.furthest = s, (f.gf.vec.CreateVector(), bath)
                         self.furthest[0].data = f.gf.vec
                 self.continuation_steps += n

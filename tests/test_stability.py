@@ -1,5 +1,7 @@
 """After failed steps: the stability check of the state they started from, and the ramp of a
-bath jump that the mesh cannot take (issue 23; docs/theory.md §8)."""
+bath jump that the mesh cannot take (issue 23; docs/theory.md §9)."""
+import json
+
 import numpy as np
 import pytest
 
@@ -8,12 +10,18 @@ from ngsgel.equilibrium import solve_equilibrium
 from ngsgel.forms import GelForms
 from ngsgel.inputs import salt_bath, table1_model
 from ngsgel.kinematics import make_kinematics
-from ngsgel.simulation import SimulationError
+from ngsgel.protocol import Protocol
+from ngsgel.simulation import (CHECKPOINT, RunControl, Simulation, SimulationError,
+                               SimulationInterrupted, read_checkpoint)
 from ngsgel.solvers import symmetric_spectrum
 from ngsgel.stepper import Step
 from ngsgel.studies import stress
 
 SECTION = {"left": "fix_x", "bottom": "fix_y", "right": "permeable", "top": "permeable"}
+#: CaCl₂ × 17 on the coarsest section (3 cells a side) of a χ = 0.5 gel: a jump no step takes
+COLLAPSE = dict(c_ion=545.0, d=1.0, ratio=17.0, chi=0.5, N_Omega=1e-3, C_f_mM=371.0,
+                dt0=1e-3, resolution=0.0, pH=7.0, kinematics="plane_strain", ions="CaCl2",
+                mobility_law="reference")
 
 
 def _equilibrated_section(n=4):
@@ -56,9 +64,7 @@ def test_an_unresolvable_jump_is_ramped_and_the_collapse_reported_as_an_instabil
     be taken even at Δt = 1e-12 (a boundary layer far thinner than a cell), so it is spread
     over the solvent's diffusion time across the thinnest cell (h²/D1, h = 0.0393 L0); the run
     then follows the shrinking until the stiffness loses a mode, and says so."""
-    q = dict(c_ion=545.0, d=1.0, ratio=17.0, chi=0.5, N_Omega=1e-3, C_f_mM=371.0, dt0=1e-3,
-             resolution=0.0, pH=7.0, kinematics="plane_strain", ions="CaCl2",
-             mobility_law="reference")
+    q = COLLAPSE
     caught, run = {}, stress._sample_run
 
     def spy(q, cap):
@@ -77,3 +83,34 @@ def test_an_unresolvable_jump_is_ramped_and_the_collapse_reported_as_an_instabil
     assert ramp["t"] == 0.0 and ramp["duration"] == pytest.approx(h * h, rel=1e-12)
     assert err.summary["steps_accepted"] > 10 and err.summary["t_reached"] > 0.5 * h * h
     assert err.unstable_modes >= 1 and "MECHANICALLY UNSTABLE" in str(err)
+
+
+def _collapse_run(out):
+    model, before, after = stress._sample_problem(COLLAPSE)
+    mesh, kin, bcs, eq_kin = stress._sample_body(COLLAPSE)
+    return Simulation(mesh, model, kin, bcs, Protocol.step(before, after), dt0=1e-5,
+                      rtol=1e-4, newton_tol=1e-9, equilibrium=eq_kin, out=str(out), name="collapse")
+
+
+def test_the_ramp_is_in_the_files_and_a_resume_inside_it_equals_the_uninterrupted_run(
+        tmp_path):
+    """The ramp written to summary.json and the checkpoint is the run's; a run stopped after
+    5 steps inside the ramp and resumed gives the series of one that never stopped (without
+    the ramp restored, the resumed run would see the whole jump at its next step)."""
+    t_end = 1e-4                  # inside the ramp (h² = 1.5e-3), before the instability
+    whole = _collapse_run(tmp_path / "whole").run(t_end)
+    assert len(whole.bath_ramps) == 1
+    with pytest.raises(SimulationInterrupted):
+        _collapse_run(tmp_path / "part").run(t_end, control=RunControl(max_steps=5))
+    meta, _ = read_checkpoint(tmp_path / "part" / CHECKPOINT)
+    summary = json.loads((tmp_path / "part" / "summary.json").read_text())
+    assert summary["bath_ramps"] == [whole.bath_ramps[1]]
+    assert meta["bath_ramps"] == {"1": whole.bath_ramps[1]}
+    resumed = _collapse_run(tmp_path / "part").run(t_end, resume=True)
+    assert resumed.bath_ramps == whole.bath_ramps
+    a, b = (np.genfromtxt(tmp_path / d / "series.csv", delimiter=",", names=True)
+            for d in ("part", "whole"))
+    assert a.dtype.names == b.dtype.names and len(a) == len(b) > 5
+    for name in a.dtype.names:
+        if "wall" not in name and "cpu" not in name:
+            np.testing.assert_allclose(a[name], b[name], rtol=1e-12, atol=0.0, err_msg=name)
