@@ -159,6 +159,8 @@ def cmd_run(args):
     scene = scenes.get(args.scene)
     if args.compile is not None:      # the environment carries it to the worker processes
         os.environ["NGSGEL_COMPILE"] = args.compile
+    if getattr(args, "linear_solver", None) is not None:
+        os.environ["NGSGEL_LINEAR_SOLVER"] = args.linear_solver
     # under mpirun -np N: the scene's 2D/3D meshes distributed over the ranks, rank 0 writes
     comm = activate()
     workers = 1 if comm is not None else args.workers
@@ -321,6 +323,11 @@ def build_parser():
                    "NGSolve's ngscxx (1.5-2x faster assembly for 10-40 s of compiling per "
                    "form, a third of it reused by ccache where installed; pays in long 2D/3D "
                    "runs); the environment's NGSGEL_COMPILE sets the default")
+    r.add_argument("--linear-solver", choices=("direct", "krylov"), help="Newton's linear "
+                   "solver: direct (UMFPACK; default) or krylov (GMRES with BDDC of a "
+                   "fixed-stress block preconditioner: meshes too large to factorise, "
+                   "distributed runs; 2D/3D meshes with φ in closed form); the environment's "
+                   "NGSGEL_LINEAR_SOLVER sets the default")
     r.set_defaults(func=cmd_run)
     ph = sub.add_parser("phase-diagram", help="paper Fig. 10 (constrained scene): swells "
                         "first or shrinks only, over salt and D_ion/D1 (phase.csv, phase.png)",

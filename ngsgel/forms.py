@@ -160,6 +160,7 @@ class GelForms:
         self._diag_cf = None
         self._res = self.gf.vec.CreateVector()
         self._rel_vec = None
+        self._pre = None          # the Krylov preconditioner's form and BDDC (on demand)
 
     # ---------------------------------------------------------------------- construction
     def _spaces(self, order_u, order_mu, fixed, fixed_bb):
@@ -503,6 +504,60 @@ class GelForms:
         """Newton's matrix at ``vec`` (assembled; factorise it on :attr:`freedofs`)."""
         self.a.AssembleLinearization(self.relative_to_bath(vec))
         return self.a.mat
+
+    def preconditioner(self, vec=None):
+        """An approximate inverse of Newton's matrix at ``vec`` (default: the unknown), for a
+        Krylov solver (:class:`ngsgel.solvers.KrylovSolver`): NGSolve's BDDC of the
+        block-diagonal matrix of :meth:`_preconditioner_form` (docs/theory.md §6b). Parallel
+        on a distributed mesh; built anew at every call (one assembly of that form)."""
+        if self._pre is None:
+            if self.has_phi or self.kin.global_stretch or self.mesh.dim == 1:
+                raise ValueError(
+                    "linear_solver='krylov' needs a 2D or 3D mesh, φ in closed form (monovalent "
+                    "ions, no weak groups) and no global axial stretch; got "
+                    f"{self.mesh.dim}D, φ {'a field' if self.has_phi else 'closed form'}, "
+                    f"kinematics '{self.kin.name}': use the direct solver")
+            with _symbolic_derivatives():
+                form = self._preconditioner_form()
+            self._pre = (form, ng.Preconditioner(form, "bddc"))
+        form, bddc = self._pre
+        self._pre_state.vec.data = self.relative_to_bath(self.x if vec is None else vec)
+        form.AssembleLinearization(self._pre_state.vec)
+        return bddc.mat
+
+    def _preconditioner_form(self):
+        """A Variation whose Hessian at the state ``_pre_state`` is block-diagonal: the step
+        matrix's displacement block K_uu = ∂²Ŵ/∂u² (the potentials frozen), and for the
+        potentials an approximation of the Schur complement K_μμ − K_μu K_uu⁻¹ K_uμ,
+            ∂²Ŵ/∂μ² − β Δt L − c cᵀ / w'',
+        the capacity, the flux term with its mobilities frozen, and the fixed-stress term of
+        poroelasticity (Kim, Tchelepi & Juanes 2011; Mikelić & Wheeler 2013): the coupling of
+        the potentials to a local dilation F → (1 + s) F, c_k = ∂C_k/∂s, over its stiffness
+        w'' = ∂²Ŵ/∂s² at fixed μ. Its potential blocks are negative like the step matrix's;
+        BDDC treats each block on its own."""
+        model, kin = self.model, self.kin
+        self._pre_state = GridFunction(self.X)
+        u, dmu, _, _ = self._split(self.X.TrialFunction())
+        u0, dmu0, _, _ = self._split(self._pre_state.components)
+        mu = [d + ref for d, ref in zip(dmu, self.bath_mu)]
+        mu0 = [d + ref for d, ref in zip(dmu0, self.bath_mu)]
+        I1, J = kin.invariants(u)
+        I1_0, J0 = kin.invariants(u0)
+        energy = (material.grand_energy(I1, J, mu0, model)
+                  + material.grand_energy(I1_0, J0, mu, model))
+        C = material.mobility_weights(J0, material.mobile_concentrations(J0, mu0, model), model)
+        Minv = material.mobility_metric(kin.metric_inv(u0), model)
+        energy = energy - self.beta_dt * material.dissipation_potential(
+            [kin.grad(d) for d in dmu], C, Minv, model)
+        s = ng.Parameter(0.0)
+        I1_s, J_s = kin.dilated_invariants(u0, s)
+        stiffness = material.grand_energy(I1_s, J_s, mu0, model).Diff(s).Diff(s)
+        coupling = sum(Ck.Diff(s) * (d - d0) for Ck, d, d0 in
+                       zip(material.nominal_concentrations(J_s, mu0, model), dmu, dmu0))
+        energy = energy - ng.IfPos(stiffness, 0.5 * coupling * coupling / stiffness, 0.0)
+        a = BilinearForm(self.X, symmetric=False)
+        a += Variation(self._c(energy * self.w) * self.dx)
+        return a
 
     def boundary_layer_thickness(self):
         """The thinnest element at the bath (touching a permeable face), in L0: its measure

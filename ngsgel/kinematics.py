@@ -57,11 +57,25 @@ class Kinematics:
         """Out-of-mesh stretch (1 for plane strain, the hoop stretch for axisymmetry)."""
         return None
 
+    #: the out-of-mesh stretch follows a dilation of the mesh directions (the hoop stretch)
+    extra_dilates = False
+
     def invariants(self, u):
-        from ngsolve import InnerProduct, Det
-        Fb = self.F_block(u)
-        I1, J = InnerProduct(Fb, Fb), Det(Fb)
+        return self._invariants(self.F_block(u), self.extra_stretch(u))
+
+    def dilated_invariants(self, u, s):
+        """I1, J of F dilated by 1 + s in every direction the body can dilate into (the mesh's,
+        and the hoop direction of axisymmetry): the volumetric mode of the fixed-stress
+        preconditioner (``GelForms.preconditioner``)."""
         lam = self.extra_stretch(u)
+        if lam is not None and self.extra_dilates:
+            lam = (1.0 + s) * lam
+        return self._invariants((1.0 + s) * self.F_block(u), lam)
+
+    @staticmethod
+    def _invariants(Fb, lam):
+        from ngsolve import InnerProduct, Det
+        I1, J = InnerProduct(Fb, Fb), Det(Fb)
         if lam is not None:
             I1, J = I1 + lam * lam, J * lam
         return I1, J
@@ -121,6 +135,7 @@ class Axisymmetric(Kinematics):
     """(r, z) = (x, y) of the mesh; the axis r = 0 must carry u_r = 0."""
     name, mesh_dim, n_free = "axisymmetric", 2, 3
     mesh_axes = (0, 1)
+    extra_dilates = True
 
     def stretches(self, lam):
         return (lam, lam, lam)   # (r, z, θ) in a free homogeneous state

@@ -40,7 +40,7 @@ from .files import FolderLock, OutputError, atomic_file, fault
 from .forms import GelForms
 from .kinematics import make_kinematics
 from .rows import Rows
-from .solvers import DirectSolver, NewtonSolver, NewtonFailure
+from .solvers import NewtonSolver, NewtonFailure, make_linear_solver
 from .stepper import Stepper, TimeStepError
 from . import observers as obs
 
@@ -230,6 +230,10 @@ class Simulation:
     summary: write summary.json when a run ends (a scene that adds to it writes its own).
     compile: how the forms are compiled (:class:`ngsgel.forms.GelForms`: True, False, "real";
     None: the environment's NGSGEL_COMPILE).
+    linear_solver: "direct" (NGSolve's ``inverse``, default), "krylov" (GMRES + BDDC of a
+    block-diagonal fixed-stress approximation, :class:`ngsgel.solvers.KrylovSolver`: for meshes
+    too large to factorise, and distributed runs), a solver instance, or None (the
+    environment's NGSGEL_LINEAR_SOLVER, else "direct").
     """
 
     def __init__(self, mesh, model, kinematics, bcs, protocol, *, probes=None, out=None,
@@ -245,7 +249,7 @@ class Simulation:
         kin = make_kinematics(kinematics, **(kinematics_kw or {}))
         self.forms = GelForms(mesh, model, kin, bcs, mobility=mobility, intorder=intorder,
                               compile=compile)
-        self.newton = NewtonSolver(linear_solver or DirectSolver(inverse), tol=newton_tol,
+        self.newton = NewtonSolver(make_linear_solver(linear_solver, inverse), tol=newton_tol,
                                    maxit=newton_maxit, jacobian=jacobian)
         self._baths = [model.bath_state(b) for b in protocol.baths()]   # validates all
         self.eq0 = solve_equilibrium(model, self._baths[0],
@@ -372,8 +376,8 @@ class Simulation:
         f.set_bath(self._baths[0].mu)
         res, du = f.gf.vec.CreateVector(), f.gf.vec.CreateVector()
         f.residual(f.gf.vec, res, assemble_history=True)
-        check = DirectSolver(self.newton.linear.inverse)   # not one of the run's factorisations
-        check.factor(f.linearization(f.gf.vec), f.freedofs)
+        check = self.newton.linear.like()   # not one of the run's factorisations
+        check.factor(f.linearization(f.gf.vec), f.freedofs, f)
         check.solve(res, du)
         defect = f.max_norm(du)
         if not defect < 1e-8:
@@ -621,6 +625,7 @@ class Simulation:
                 "continuation_steps": self._transient.continuation_steps,
                 "bath_ramps": {str(k): v for k, v in self.bath_ramps.items()},
                 "factorizations": self.newton.linear.factorizations, "totals": self.totals(),
+                "krylov_iterations": getattr(self.newton.linear, "iterations", 0),
                 "mpi_ranks": self.forms.reduce.size,
                 "observers": observer_states}
         return meta, arrays
@@ -702,6 +707,8 @@ class Simulation:
         tr.continuation_steps = meta["continuation_steps"]
         self.bath_ramps = {int(k): v for k, v in meta.get("bath_ramps", {}).items()}
         self.newton.linear.factorizations = meta["factorizations"]
+        if hasattr(self.newton.linear, "iterations"):
+            self.newton.linear.iterations = meta.get("krylov_iterations", 0)
         self._totals = meta["totals"]
         for o in self.observers:
             state = meta["observers"].get(o.key or type(o).__name__)
@@ -776,6 +783,8 @@ class Simulation:
             "steps_accepted": st.accepted, "steps_rejected_error": st.rejected_error,
             "steps_rejected_newton": st.rejected_newton, "newton_iterations": st.newton_iterations,
             "factorizations": self.newton.factorizations,
+            "linear_solver": getattr(self.newton.linear, "name", type(self.newton.linear).__name__),
+            "krylov_iterations": getattr(self.newton.linear, "iterations", None),
             "energy_fallbacks": st.energy_fallbacks,
             "continuation_steps": self._transient.continuation_steps,
             # jumps spread over time (t, duration in the run's time L0²/D1, h: thinnest element)

@@ -1,7 +1,8 @@
 """Linear and nonlinear solvers (docs/theory.md §8); they know nothing of gels.
 
 A linear solver factorises a matrix on a set of free dofs and solves with it:
-:class:`DirectSolver` (NGSolve's sparse direct solvers). The nonlinear solver
+:class:`DirectSolver` (NGSolve's sparse direct solvers) or :class:`KrylovSolver` (GMRES with a
+preconditioner that the system builds: ``system.preconditioner()``). The nonlinear solver
 (:class:`NewtonSolver`) takes a linear solver and solves R(x) = 0 for a *system* that offers
 
 - ``x``: the iterate (an NGSolve BaseVector, updated in place; the initial guess on entry),
@@ -16,6 +17,7 @@ A linear solver factorises a matrix on a set of free dofs and solves with it:
   balanced as they were).
 """
 import math
+import os
 
 import numpy as np
 
@@ -49,6 +51,7 @@ class DirectSolver:
     systems of the implicit mobility) or "sparsecholesky" (symmetric systems only: silently
     wrong otherwise). ``blas_threads``: threads of the BLAS the factorisation calls (1:
     fronts of gel matrices are far too small to share, see ``ngsgel._blas``)."""
+    name = "direct"
 
     def __init__(self, inverse="umfpack", blas_threads=1):
         if inverse not in ("umfpack", "sparsecholesky", "pardiso", "mumps", "masterinverse"):
@@ -58,7 +61,11 @@ class DirectSolver:
         self.factorizations = 0
         self._inv = None
 
-    def factor(self, mat, freedofs):
+    def like(self):
+        """A new solver of the same kind (for a solve that must not touch this one's factors)."""
+        return DirectSolver(self.inverse, self.blas_threads)
+
+    def factor(self, mat, freedofs, system=None):
         """Factorise ``mat`` on ``freedofs`` (kept until the next call)."""
         with blas_threads(self.blas_threads):
             self._inv = mat.Inverse(freedofs, inverse=self.inverse)
@@ -68,6 +75,129 @@ class DirectSolver:
         """out = A⁻¹ rhs with the last factorisation."""
         with blas_threads(self.blas_threads):
             out.data = self._inv * rhs
+
+
+class KrylovSolver:
+    """Restarted GMRES, preconditioned from the right (the residual it reduces is the true one,
+    on the free rows), for systems too large to factorise or distributed over MPI ranks.
+    ``factor`` keeps the matrix and asks the system for its preconditioner at the same state
+    (``system.preconditioner()``: an NGSolve operator, e.g. ngsgel's BDDC of a block-diagonal
+    approximation, ``GelForms.preconditioner``). ``tol``: the residual reduction each solve
+    reaches, else NewtonFailure (the step is rejected), after ``maxit`` iterations in cycles
+    of ``restart``. ``factorizations`` counts preconditioner setups, ``iterations`` the
+    Krylov iterations, ``last`` those of the latest solve."""
+    name = "krylov"
+
+    def __init__(self, tol=1e-8, maxit=400, restart=80):
+        if not (0.0 < tol < 1.0):
+            raise ValueError(f"tol (the Krylov solver's residual reduction) must lie in (0, 1), "
+                             f"got {tol!r}")
+        if int(maxit) < 1 or int(restart) < 1:
+            raise ValueError(f"maxit and restart must be >= 1, got {maxit!r}, {restart!r}")
+        self.tol, self.maxit, self.restart = float(tol), int(maxit), int(restart)
+        self.factorizations = self.iterations = self.solves = self.last = 0
+        self._mat = self._pre = self._proj = None
+
+    def like(self):
+        return KrylovSolver(self.tol, self.maxit, self.restart)
+
+    def factor(self, mat, freedofs, system=None):
+        """Keep ``mat`` and build ``system``'s preconditioner at its current state."""
+        from ngsolve import Projector
+        if system is None or not hasattr(system, "preconditioner"):
+            raise ValueError("the Krylov solver needs the system's preconditioner(): pass the "
+                             "system to factor()")
+        self._mat, self._pre = mat, system.preconditioner()
+        self._proj = Projector(freedofs, True)
+        self.factorizations += 1
+
+    def solve(self, rhs, out):
+        """out = A⁻¹ rhs to ``tol`` (relative residual on the free rows)."""
+        out[:] = 0.0
+        its, rel = gmres(self._mat, rhs, out, self._pre, self._proj, tol=self.tol,
+                         maxit=self.maxit, restart=self.restart)
+        self.iterations += its
+        self.solves += 1
+        self.last = its
+        if not rel <= self.tol:
+            raise NewtonFailure(f"GMRES did not converge in {its} iterations (relative residual "
+                                f"{rel:.2e}, tolerance {self.tol:g})")
+
+
+def gmres(A, b, x, pre, proj, tol=1e-8, maxit=400, restart=80):
+    """Right-preconditioned restarted GMRES: x += pre·y minimising ||proj(b − A x)|| (proj:
+    the projector on the free rows). Returns (iterations, the relative residual reached).
+    NGSolve's ``krylovspace.GMRes`` preconditions from the left and stops on the
+    preconditioned residual, which with BDDC stalls at a random right-hand side long after
+    the true residual has converged (measured: 300 iterations against 60)."""
+    tmp, r, w = b.CreateVector(), b.CreateVector(), b.CreateVector()
+    tmp.data = proj * b
+    bnorm = tmp.Norm()
+    if bnorm == 0.0:
+        return 0, 0.0
+    tmp.data = b - A * x
+    r.data = proj * tmp
+    r.Cumulate()        # on a distributed mesh every Krylov vector is kept cumulated
+    its, rel = 0, r.Norm() / bnorm
+    while its < maxit and rel > tol:
+        beta = r.Norm()
+        V = [r.CreateVector()]
+        V[0].data = float(1.0 / beta) * r
+        Z = []
+        m = min(restart, maxit - its)
+        H = np.zeros((m + 1, m))
+        g = np.zeros(m + 1)
+        g[0] = beta
+        cs, sn = np.zeros(m), np.zeros(m)
+        for k in range(m):
+            Z.append(b.CreateVector())
+            Z[k].data = pre * V[k]
+            tmp.data = A * Z[k]
+            w.data = proj * tmp
+            w.Cumulate()
+            for i in range(k + 1):            # modified Gram–Schmidt
+                H[i, k] = h = w.InnerProduct(V[i])
+                w.data -= h * V[i]
+            H[k + 1, k] = w.Norm()
+            for i in range(k):                # the previous Givens rotations
+                H[i, k], H[i + 1, k] = (cs[i] * H[i, k] + sn[i] * H[i + 1, k],
+                                        -sn[i] * H[i, k] + cs[i] * H[i + 1, k])
+            norm_k = H[k + 1, k]
+            d = math.hypot(H[k, k], norm_k)
+            cs[k], sn[k] = H[k, k] / d, norm_k / d
+            H[k, k], H[k + 1, k] = d, 0.0
+            g[k + 1], g[k] = -sn[k] * g[k], cs[k] * g[k]
+            its += 1
+            if abs(g[k + 1]) <= tol * bnorm or norm_k == 0.0 or k == m - 1:
+                break
+            V.append(b.CreateVector())
+            V[k + 1].data = float(1.0 / norm_k) * w
+        n = len(Z)
+        y = np.linalg.solve(np.triu(H[:n, :n]), g[:n])
+        for i in range(n):
+            x.data += float(y[i]) * Z[i]     # a numpy scalar would make an array of Z
+        tmp.data = b - A * x                  # the true residual, not the recursion's
+        r.data = proj * tmp
+        r.Cumulate()
+        rel = r.Norm() / bnorm
+    return its, rel
+
+
+LINEAR_SOLVERS = ("direct", "krylov")
+
+
+def make_linear_solver(value=None, inverse="umfpack"):
+    """The linear solver of a run: an instance as it is; "direct" (:class:`DirectSolver` with
+    ``inverse``) or "krylov" (:class:`KrylovSolver`); None reads ``NGSGEL_LINEAR_SOLVER``
+    (default "direct"; ``ngsgel run --linear-solver`` sets it for every run of the job)."""
+    if value is None:
+        value = os.environ.get("NGSGEL_LINEAR_SOLVER", "direct").strip().lower()
+    if not isinstance(value, str):
+        return value
+    if value not in LINEAR_SOLVERS:
+        raise ValueError(f"linear_solver must be one of {', '.join(LINEAR_SOLVERS)} (or a solver "
+                         f"instance; NGSGEL_LINEAR_SOLVER likewise), got {value!r}")
+    return DirectSolver(inverse) if value == "direct" else KrylovSolver()
 
 
 #: chord iterations begin on the previous solve's factorisation while the system's
@@ -146,7 +276,8 @@ class NewtonSolver:
         self.damped, dprev, own = 0, None, refresh
         for it in range(1, self.maxit + 1):
             if refresh:
-                self.linear.factor(system.linearization(system.x), system.freedofs)
+                self.linear.factor(system.linearization(system.x), system.freedofs,
+                                   system)
                 self._kept_scale, own = scale, True
             self.linear.solve(res, du)
             dmax = system.update_norm(du)

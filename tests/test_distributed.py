@@ -112,6 +112,25 @@ def test_distributed_run_equals_serial(serial, tmp_path):
 
 
 @needs_mpi
+def test_distributed_krylov_run_equals_serial(serial, tmp_path):
+    """np = 3 with the distributed Krylov solver (GMRES + BDDC of the fixed-stress block
+    preconditioner, nothing gathered to rank 0): the serial direct run's first rows to 1e-8,
+    the same Newton iterations."""
+    out = tmp_path / "krylov"
+    r = _run(out, 3, extra=("--max-steps", "15", "--linear-solver", "krylov"), check=False)
+    assert r.returncode == 1, r.stderr[-3000:]           # interrupted by --max-steps
+    a, b = _series(serial), _series(out)
+    n = len(b["t"])
+    assert n == 16
+    diff = _close({c: v[:n] for c, v in a.items()}, b)
+    print(f"\nnp = 3, Krylov: largest relative difference of the first {n} rows {diff:.2e}")
+    assert diff < 1e-8
+    s = json.loads((out / "summary.json").read_text())
+    assert s["linear_solver"] == "krylov" and s["mpi_ranks"] == 3
+    assert 0 < s["krylov_iterations"] < 120 * s["newton_iterations"]
+
+
+@needs_mpi
 def test_distributed_run_resumes(serial, tmp_path):
     """np = 3 (two parts): stopped after 20 steps, resumed for 40 more (stopped again), its
     61 rows and its frames are the serial run's first ones (the whole run at np = 3 would
