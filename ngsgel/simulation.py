@@ -376,8 +376,13 @@ class Simulation:
         f.set_bath(self._baths[0].mu)
         res, du = f.gf.vec.CreateVector(), f.gf.vec.CreateVector()
         f.residual(f.gf.vec, res, assemble_history=True)
-        check = self.newton.linear.like()   # not one of the run's factorisations
-        check.factor(f.linearization(f.gf.vec), f.freedofs, f)
+        like = getattr(self.newton.linear, "like", None)   # not one of the run's factors
+        check = like() if like else make_linear_solver("direct")
+        mat = f.linearization(f.gf.vec)
+        if getattr(check, "wants_system", False):
+            check.factor(mat, f.freedofs, f)
+        else:
+            check.factor(mat, f.freedofs)
         check.solve(res, du)
         defect = f.max_norm(du)
         if not defect < 1e-8:

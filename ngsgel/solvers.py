@@ -87,6 +87,7 @@ class KrylovSolver:
     of ``restart``. ``factorizations`` counts preconditioner setups, ``iterations`` the
     Krylov iterations, ``last`` those of the latest solve."""
     name = "krylov"
+    wants_system = True     # NewtonSolver passes the system to factor()
 
     def __init__(self, tol=1e-8, maxit=400, restart=80):
         if not (0.0 < tol < 1.0):
@@ -276,8 +277,11 @@ class NewtonSolver:
         self.damped, dprev, own = 0, None, refresh
         for it in range(1, self.maxit + 1):
             if refresh:
-                self.linear.factor(system.linearization(system.x), system.freedofs,
-                                   system)
+                mat = system.linearization(system.x)
+                if getattr(self.linear, "wants_system", False):   # builds its preconditioner
+                    self.linear.factor(mat, system.freedofs, system)
+                else:
+                    self.linear.factor(mat, system.freedofs)
                 self._kept_scale, own = scale, True
             self.linear.solve(res, du)
             dmax = system.update_norm(du)
