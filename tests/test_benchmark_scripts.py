@@ -146,3 +146,18 @@ def test_assembly_script_csv_and_table(tmp_path):
                 f"{float(r['residual_ms']):.1f} |")
         assert line in md, line
     assert (tmp_path / "plots" / "assembly.png").stat().st_size > 1000
+
+
+def test_krylov_script_csv_and_table(tmp_path):
+    """benchmarks/krylov.py --smoke: the 12k-dof cylinder; the Krylov solver reaches UMFPACK's
+    update, and the table is the CSV."""
+    rows, md = _run("krylov.py", tmp_path)
+    (r,) = rows
+    assert int(r["dofs"]) > 10000
+    assert 0 < int(r["gmres_its"]) < 120
+    assert float(r["rel_diff"]) < 1e-6
+    assert float(r["umfpack_peak_MiB"]) > 100 and float(r["krylov_peak_MiB"]) > 100
+    line = (f"| {r['dofs']} | {float(r['assemble_s']):.2f} | {float(r['umfpack_s']):.2f} | "
+            f"{float(r['umfpack_peak_MiB']):.0f} | {float(r['krylov_setup_s']):.2f} |")
+    assert line in md, line
+    assert not list(tmp_path.glob("du_*.npy"))
