@@ -87,7 +87,7 @@ def test_without_the_preconditioner_gmres_needs_many_more_iterations():
     assert good.last < 120
 
 
-def _run(tmp_path, solver):
+def _run(tmp_path, solver, **run):
     model = table1_model(P["d"], P["cross_diffusion"])
     mesh, kin, bcs, top, axis = SCENE.mesh(P)
     confined = Confined1D(P["lambda_f"])
@@ -96,7 +96,7 @@ def _run(tmp_path, solver):
                      probes={"u_top": lambda s: s.at(*top)(s.u)[axis]},
                      out=str(tmp_path / solver), equilibrium=confined, dt0=P["dt0"],
                      linear_solver=solver, jacobian="reuse")
-    sim.run(1e-2)
+    sim.run(1e-2, **run)
     return sim
 
 
@@ -131,3 +131,24 @@ def test_bad_linear_solvers_are_refused_by_name(monkeypatch):
     with pytest.raises(ValueError, match="linear_solver='krylov' needs a 2D or 3D mesh"):
         Simulation(mesh, model, kin, bcs, Protocol.step(salt_bath(100.0), salt_bath(200.0)),
                    linear_solver="krylov")
+
+
+def test_a_resumed_krylov_run_counts_all_its_iterations(tmp_path):
+    """The checkpoint carries the Krylov iterations: a run stopped after 6 steps and resumed
+    reports, in summary.json, the count of both sessions: the uninterrupted run's to 2 %
+    (without the count restored it would miss the first session's share)."""
+    from ngsgel.simulation import CHECKPOINT, RunControl, SimulationInterrupted, read_checkpoint
+    whole = _run(tmp_path / "whole", "krylov")
+    with pytest.raises(SimulationInterrupted):
+        _run(tmp_path / "part", "krylov", control=RunControl(max_steps=6))
+    meta, _ = read_checkpoint(tmp_path / "part" / "krylov" / CHECKPOINT)
+    assert 0.02 * whole.newton.linear.iterations < meta["krylov_iterations"] \
+        < whole.newton.linear.iterations
+    resumed = _run(tmp_path / "part", "krylov", resume=True)
+    s = json.loads((tmp_path / "part" / "krylov" / "summary.json").read_text())
+    assert s["resumes"] == 1
+    assert s["krylov_iterations"] == resumed.newton.linear.iterations > meta["krylov_iterations"]
+    # the resumed step begins on a new preconditioner where the whole run's chord iterations
+    # kept one: a few iterations differ (measured 3012 against 3003), not the count restored
+    assert abs(s["krylov_iterations"] - whole.newton.linear.iterations) \
+        < 0.02 * whole.newton.linear.iterations
