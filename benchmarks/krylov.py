@@ -34,7 +34,7 @@ def one(maxh, solver, save):
     from ngsgel.forms import GelForms
     from ngsgel.inputs import salt_bath
     from ngsgel.scenes import get
-    from ngsgel.solvers import make_linear_solver
+    from ngsgel.solvers import factor, make_linear_solver
     sc = get("cylinder")
     p = sc.resolve("paper", dict(model="3d", mesh_3d="tetrahedral", maxh_3d=maxh,
                                  boundary_maxh_3d=maxh / 2))
@@ -54,10 +54,7 @@ def one(maxh, solver, save):
         t0 = time.perf_counter()
         mat = f.linearization(x)
         t1 = time.perf_counter()
-        if solver == "krylov":
-            lin.factor(mat, f.freedofs, f)
-        else:
-            lin.factor(mat, f.freedofs)
+        factor(lin, mat, f)
         t2 = time.perf_counter()
         lin.solve(rhs, du)
         t3 = time.perf_counter()

@@ -40,7 +40,7 @@ from .files import FolderLock, OutputError, atomic_file, fault
 from .forms import GelForms
 from .kinematics import make_kinematics
 from .rows import Rows
-from .solvers import NewtonSolver, NewtonFailure, make_linear_solver
+from .solvers import NewtonSolver, NewtonFailure, factor, make_linear_solver
 from .stepper import Stepper, TimeStepError
 from . import observers as obs
 
@@ -378,11 +378,7 @@ class Simulation:
         f.residual(f.gf.vec, res, assemble_history=True)
         like = getattr(self.newton.linear, "like", None)   # not one of the run's factors
         check = like() if like else make_linear_solver("direct")
-        mat = f.linearization(f.gf.vec)
-        if getattr(check, "wants_system", False):
-            check.factor(mat, f.freedofs, f)
-        else:
-            check.factor(mat, f.freedofs)
+        factor(check, f.linearization(f.gf.vec), f)
         check.solve(res, du)
         defect = f.max_norm(du)
         if not defect < 1e-8:

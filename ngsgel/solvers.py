@@ -65,7 +65,7 @@ class DirectSolver:
         """A new solver of the same kind (for a solve that must not touch this one's factors)."""
         return DirectSolver(self.inverse, self.blas_threads)
 
-    def factor(self, mat, freedofs, system=None):
+    def factor(self, mat, freedofs):
         """Factorise ``mat`` on ``freedofs`` (kept until the next call)."""
         with blas_threads(self.blas_threads):
             self._inv = mat.Inverse(freedofs, inverse=self.inverse)
@@ -87,7 +87,7 @@ class KrylovSolver:
     of ``restart``. ``factorizations`` counts preconditioner setups, ``iterations`` the
     Krylov iterations, ``last`` those of the latest solve."""
     name = "krylov"
-    wants_system = True     # NewtonSolver passes the system to factor()
+    wants_system = True     # factor() takes the system (see :func:`factor`)
 
     def __init__(self, tol=1e-8, maxit=400, restart=80):
         if not (0.0 < tol < 1.0):
@@ -96,7 +96,7 @@ class KrylovSolver:
         if int(maxit) < 1 or int(restart) < 1:
             raise ValueError(f"maxit and restart must be >= 1, got {maxit!r}, {restart!r}")
         self.tol, self.maxit, self.restart = float(tol), int(maxit), int(restart)
-        self.factorizations = self.iterations = self.solves = self.last = 0
+        self.factorizations = self.iterations = self.last = 0
         self._mat = self._pre = self._proj = None
 
     def like(self):
@@ -118,7 +118,6 @@ class KrylovSolver:
         its, rel = gmres(self._mat, rhs, out, self._pre, self._proj, tol=self.tol,
                          maxit=self.maxit, restart=self.restart)
         self.iterations += its
-        self.solves += 1
         self.last = its
         if not rel <= self.tol:
             raise NewtonFailure(f"GMRES did not converge in {its} iterations (relative residual "
@@ -182,6 +181,16 @@ def gmres(A, b, x, pre, proj, tol=1e-8, maxit=400, restart=80):
         r.Cumulate()
         rel = r.Norm() / bnorm
     return its, rel
+
+
+def factor(linear, mat, system):
+    """``linear.factor`` of ``mat`` on the system's free dofs; a solver that builds its
+    preconditioner from the system (``wants_system``) also gets the system, every other keeps
+    the plain ``factor(mat, freedofs)`` of the protocol."""
+    if getattr(linear, "wants_system", False):
+        linear.factor(mat, system.freedofs, system)
+    else:
+        linear.factor(mat, system.freedofs)
 
 
 LINEAR_SOLVERS = ("direct", "krylov")
@@ -277,11 +286,7 @@ class NewtonSolver:
         self.damped, dprev, own = 0, None, refresh
         for it in range(1, self.maxit + 1):
             if refresh:
-                mat = system.linearization(system.x)
-                if getattr(self.linear, "wants_system", False):   # builds its preconditioner
-                    self.linear.factor(mat, system.freedofs, system)
-                else:
-                    self.linear.factor(mat, system.freedofs)
+                factor(self.linear, system.linearization(system.x), system)
                 self._kept_scale, own = scale, True
             self.linear.solve(res, du)
             dmax = system.update_norm(du)

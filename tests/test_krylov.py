@@ -15,7 +15,7 @@ from ngsgel.forms import GelForms
 from ngsgel.inputs import salt_bath, table1_model
 from ngsgel.kinematics import Confined1D
 from ngsgel.scenes import get
-from ngsgel.solvers import DirectSolver, KrylovSolver, make_linear_solver
+from ngsgel.solvers import DirectSolver, KrylovSolver, factor, make_linear_solver
 
 SCENE = get("constrained")
 P = SCENE.resolve("fast", {"model": "3d", "n_cells": 12})
@@ -43,7 +43,7 @@ def test_krylov_solves_the_step_matrix_as_umfpack(beta_dt):
     f.residual(x, rhs)
     out = {}
     for solver in (DirectSolver(), KrylovSolver(tol=1e-10)):
-        solver.factor(f.linearization(x), f.freedofs, f)
+        factor(solver, f.linearization(x), f)
         out[solver.name] = x.CreateVector()
         solver.solve(rhs, out[solver.name])
     free = np.array([f.freedofs[i] for i in range(f.ndof)], bool)
