@@ -1,5 +1,13 @@
 """Shared models for the foundation tests (THEORY.md §2–5, §8)."""
+import os
+
 import pytest
+
+# An xdist worker runs beside the others on the same cores: like a worker of ngsgel.parallel,
+# its NGSolve assembly stays on one thread (with TaskManager threads in each of two workers,
+# the two 3D cylinder tests took 101 s side by side instead of 38 s). Subprocesses inherit it.
+if int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1")) > 1:
+    os.environ.setdefault("NGSGEL_SHARED_CORES", "1")
 
 from ngsgel import Gel, Model, Species, nacl, table1_gel
 
