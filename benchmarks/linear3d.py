@@ -30,9 +30,12 @@ MAX_ITS = 300
 SIZES = [(1, 10, 3), (2, 20, 5), (2, 40, 8), (3, 60, 10)]   # (nx, ny, nz)
 
 
-def forms_at_first_step(nx, ny, nz, beta_dt=1e-2):
+def forms_at_first_step(nx, ny, nz, beta_dt=1e-2, grading=None):
+    """The beam's forms at its first step; ``grading`` None: the scene's (graded toward the
+    permeable face)."""
     scene = get("beam")
-    p = scene.resolve("paper", {"model": "3d", "nx": nx, "ny": ny, "nz": nz})
+    extra = {} if grading is None else {"grading": grading}
+    p = scene.resolve("paper", {"model": "3d", "nx": nx, "ny": ny, "nz": nz, **extra})
     mesh, kin, bcs, _ = scene.mesh(p)
     model = table1_model(p["d"], True, p["W_mm"] * 1e-3)
     f = GelForms(mesh, model, kin, bcs)

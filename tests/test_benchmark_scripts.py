@@ -88,18 +88,47 @@ MPIEXEC = shutil.which("mpiexec", path=os.path.dirname(sys.executable)) or shuti
 
 @pytest.mark.skipif(MPIEXEC is None, reason="no mpiexec (pip install 'ngsgel[mpi]')")
 def test_mpi_script_csv_and_table(tmp_path):
-    """benchmarks/mpi.py --smoke: the smallest beam at 1 and 3 ranks; the same system (dofs,
-    GMRES's answer) on both, and the table is the CSV."""
+    """benchmarks/mpi.py --smoke: the smallest beam at 1 and 3 ranks with both solvers (the
+    same system and the same Krylov answer on both, within GMRES's tolerance of the direct
+    one), and each solver alone at two sizes for the memory model; the tables are the CSVs."""
     rows, md = _run("mpi.py", tmp_path)
     assert [int(r["ranks"]) for r in rows] == [1, 3]
     assert len({r["dofs"] for r in rows}) == 1 and int(rows[0]["dofs"]) > 1000
+    assert rows[0]["krylov_its"] == rows[1]["krylov_its"]
     for r in rows:
-        assert int(r["gmres_its"]) < 200 and float(r["gmres_rel_diff"]) < 1e-6
+        # 1e-8 on the residual; the update's condition (~1e2 here) leaves 3.6e-7 measured
+        assert int(r["krylov_its"]) < 100 and float(r["krylov_rel_diff"]) < 2e-6
         line = (f"| {r['dofs']} | {r['ranks']} | {float(r['assemble_s']):.3f} | "
-                f"{float(r['residual_s']):.3f} | {float(r['direct_s']):.3f} | "
-                f"{r['gmres_its']} | {float(r['gmres_s']):.2f} |")
+                f"{float(r['residual_s']):.3f} | {float(r['krylov_setup_s']):.2f} | "
+                f"{float(r['krylov_solve_s']):.2f} | {r['krylov_its']} | "
+                f"{float(r['krylov_rel_diff']):.1e} | "
+                f"{float(r['direct_setup_s']) + float(r['direct_solve_s']):.2f} | "
+                f"{float(r['krylov_rss_rank0_mib']):.0f} | "
+                f"{float(r['krylov_rss_other_max_mib']):.0f} | "
+                f"{float(r['direct_rss_rank0_mib']):.0f} |")
         assert line in md, line
-    assert float(rows[1]["rss_other_max_mib"]) > 0.0       # the other ranks' memory measured
+    assert float(rows[1]["krylov_rss_other_max_mib"]) > 0.0    # the other ranks' memory measured
+    with open(tmp_path / "mpi_memory.csv") as f:
+        mem = list(csv.DictReader(f))
+    assert [(m["solver"], m["k"]) for m in mem] == \
+        [("direct", "2"), ("direct", "3"), ("krylov", "2"), ("krylov", "3")]
+    for m in mem:
+        assert float(m["peak_mib"]) > 100.0
+        t = float(m["assemble_s"]) + float(m["setup_s"]) + float(m["solve_s"])
+        assert float(m["newton_iteration_s"]) == pytest.approx(t, rel=1e-12)
+        its = m["iterations"] if m["solver"] == "krylov" else ""
+        line = (f"| {m['solver']} | {m['dofs']} | {float(m['assemble_s']):.2f} | "
+                f"{float(m['setup_s']):.2f} | {float(m['solve_s']):.2f} | "
+                f"{float(m['newton_iteration_s']):.2f} | {its} | "
+                f"{float(m['peak_mib']) / 1024:.2f} |")
+        assert line in md, line
+    assert mem[0]["dofs"] == rows[0]["dofs"]              # k = 2 is the scaling rows' system
+    sys.path.insert(0, BENCH)
+    from mpi import dofs_of                  # the size of a row stopped for its memory
+    assert [dofs_of(int(m["k"])) for m in mem] == [int(m["dofs"]) for m in mem]
+    assert int(mem[2]["iterations"]) == int(rows[0]["krylov_its"])
+    for solver in ("direct", "krylov"):
+        assert f"- {solver}: peak memory fitted as" in md
     assert (tmp_path / "plots" / "mpi.png").stat().st_size > 0
 
 
