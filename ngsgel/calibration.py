@@ -339,12 +339,20 @@ class VolumeHistory:
         self.runs, self.wall = 0, 0.0
 
     def __call__(self, values):
+        th, V, wall = self.uncounted(values)
+        self.count(1, wall)
+        return th, V
+
+    def uncounted(self, values):
+        """(t_h, V/V_dry, wall seconds) of one run, not counted (:meth:`count` does)."""
         p = self.scene.resolve(self.preset, {**self.settings, **values})
         t0 = time.perf_counter()
         sim = self.scene.simulate(p)
-        self.runs += 1
-        self.wall += time.perf_counter() - t0
-        return sim.series("t_h"), sim.series("volume_ratio")
+        return sim.series("t_h"), sim.series("volume_ratio"), time.perf_counter() - t0
+
+    def count(self, runs, wall):
+        self.runs += runs
+        self.wall += wall
 
 
 def _key(z):
@@ -354,6 +362,7 @@ def _key(z):
 def fit_kinetics(t_h, V, forward, fit=("D1", "D_ion"), fd_step=0.05, max_runs=60, quiet=True):
     """Fit positive settings ``fit`` of the forward model (a ``VolumeHistory``) in log space
     to V(t); start values are the forward model's settings. Returns the fit.json dictionary."""
+    from .parallel import is_root, map_runs
     t_start = time.perf_counter()
     allowed = [k for k, v in forward.base.items()
                if isinstance(v, float) and k in forward.scene.settings]
@@ -372,40 +381,62 @@ def fit_kinetics(t_h, V, forward, fit=("D1", "D_ion"), fd_step=0.05, max_runs=60
     cache, series = {}, {}      # residuals and model series by rounded z
     failures = []
 
-    def model_at(z):
-        key = _key(z)
-        if key not in cache:
-            if forward.runs >= max_runs:
-                raise RuntimeError(f"kinetic fit did not converge within {max_runs} forward runs")
-            vals = {n: math.exp(zk) for n, zk in zip(names, z)}
-            try:
-                th, Vm = forward(vals)
-            except RuntimeError as err:       # a forward run that failed: reject this step
-                failures.append(f"{vals}: {err}")
+    def values(z):
+        return {n: math.exp(zk) for n, zk in zip(names, z)}
+
+    def attempt(z):
+        """One forward run: (t_h, V, wall), or the message of a run that failed."""
+        try:
+            return forward.uncounted(values(z))
+        except RuntimeError as err:
+            return str(err)
+
+    def evaluate(zs):
+        """The forward runs at the points ``zs`` not yet computed. A Jacobian's columns are
+        independent runs: under mpirun they spread over the ranks (every rank then holds
+        every result, and all ranks take the same fit path), else one after another."""
+        todo = list({_key(z): z for z in zs if _key(z) not in cache}.values())
+        if todo and forward.runs + len(todo) > max_runs:
+            raise RuntimeError(f"kinetic fit did not converge within {max_runs} forward runs")
+        outs = map_runs(attempt, todo) if len(todo) > 1 else [attempt(z) for z in todo]
+        for z, o in zip(todo, outs):
+            key, vals = _key(z), values(z)
+            if isinstance(o, str):            # a forward run that failed: reject this step
+                forward.count(1, 0.0)
+                failures.append(f"{vals}: {o}")
                 cache[key] = None
-                return None
+                continue
+            th, Vm, wall = o
+            forward.count(1, wall)
             if t_h.max() > th[-1] * (1 + 1e-9):
                 raise ValueError(f"data reach t = {t_h.max():g} h but the forward model ends at "
                                  f"{th[-1]:g} h; set its protocol (cycles, hours_high, "
                                  "hours_low) with --set")
             cache[key] = np.interp(t_h, th, Vm) / V - 1.0
             series[key] = (th, Vm)
-            if not quiet:
+            if not quiet and is_root():
                 print(f"  run {forward.runs}: " + ", ".join(f"{n} = {v:.5g}" for n, v in
                                                           vals.items())
                       + f"  rms = {np.sqrt(np.mean(cache[key] ** 2)):.4g}", flush=True)
-        return cache[key]
+
+    def model_at(z):
+        evaluate([z])
+        return cache[_key(z)]
 
     def residual(z):
         r = model_at(z)
         return np.full(len(t_h), 1e3) if r is None else r
 
     def jacobian(z):
-        r0 = model_at(z)
-        cols = []
+        steps = []
         for k in range(len(z)):
             dz = np.zeros_like(z)
             dz[k] = fd_step if z[k] + fd_step <= hi[k] else -fd_step
+            steps.append(dz)
+        evaluate([z] + [z + dz for dz in steps])          # at once: over the ranks
+        r0 = model_at(z)
+        cols = []
+        for k, dz in enumerate(steps):
             r1 = model_at(z + dz)
             if r0 is None or r1 is None:
                 raise RuntimeError("a forward run failed while differencing: "

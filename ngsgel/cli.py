@@ -203,16 +203,19 @@ def cmd_phase_diagram(args):
 
 
 def cmd_fit(args):
-    """Calibration (paper Sec. 5.2): gel constants from J(I), diffusivities from V(t)."""
+    """Calibration (paper Sec. 5.2): gel constants from J(I), diffusivities from V(t). Under
+    mpirun a kinetic fit's forward runs of one Jacobian spread over the ranks; rank 0 writes."""
     from . import calibration as cal
     from .observers import write_json
+    from .parallel import is_root
     out = _outdir(args.out or os.path.join("results", f"fit-{args.kind}"))
     sets = _parse_sets(args.set)
     if args.kind == "equilibrium":
         I, J = cal.equilibrium_data(args.data, args.prepared_J, args.water_content)
         gel = cal.make_gel(cal.parse_gel_sets(sets))
         result = cal.fit_equilibrium(I, J, args.fit or "N_Omega,chi,C_f_mM", gel)
-        cal.equilibrium_figure(result, os.path.join(out, "fit.png"), gel)
+        if is_root():
+            cal.equilibrium_figure(result, os.path.join(out, "fit.png"), gel)
     else:
         t, V = cal.kinetic_data(args.data, args.prepared_J, args.water_content)
         if args.gel:
@@ -221,7 +224,10 @@ def cmd_fit(args):
         forward = cal.VolumeHistory(args.scene, preset, settings)
         result = cal.fit_kinetics(t, V, forward, args.fit or "D1,D_ion", fd_step=args.fd_step,
                                   max_runs=args.max_runs, quiet=args.quiet)
-        cal.kinetics_figure(result, os.path.join(out, "fit.png"))
+        if is_root():
+            cal.kinetics_figure(result, os.path.join(out, "fit.png"))
+    if not is_root():
+        return 0
     write_json(os.path.join(out, "fit.json"), result)
     if not args.quiet:
         print(f"fit {args.kind} ({args.data}):\n" + cal.report(result))
@@ -257,12 +263,13 @@ def cmd_stress(args):
 
 def cmd_bench(args):
     """Work-precision benchmarks (ngsgel.studies.bench): CPU time against error per scene."""
+    from .parallel import is_root
     from .studies import bench
     out = _outdir(args.out or os.path.join("results", "bench"))
     if not args.results_only:
         bench.bench(args.scenes or None, out, quick=args.quick, profile=args.profile,
                     quiet=args.quiet)
-    if args.results_md:
+    if args.results_md and is_root():
         bench.results_md(out, args.results_md)
         if not args.quiet:
             print(f"wrote {args.results_md}")
@@ -418,7 +425,7 @@ def build_parser():
 
 #: the commands that run under ``mpirun -np N``: a scene on a distributed mesh (run), or
 #: parameter studies whose runs spread over the ranks (ngsgel.parallel)
-MPI_COMMANDS = ("run", "phase-diagram", "stress")
+MPI_COMMANDS = ("run", "phase-diagram", "stress", "bench", "fit")
 
 
 def _check_mpi(command):

@@ -371,15 +371,20 @@ def run_scene(name, quick=False, quiet=True, repeats=3):
     """Run one scene's ladder; returns (rows, bench) with the errors filled in."""
     if name not in BENCHES:
         raise ValueError(f"bench: unknown scene '{name}'; scenes are {sorted(BENCHES)}")
+    from ..parallel import map_runs
     bench = BENCHES[name](quick)
-    outs = []
-    with single_blas_thread():
-        for case in bench.cases:
+
+    def run_case(i):
+        case = bench.cases[i]
+        with single_blas_thread():
             o = timed(case.run, repeats=repeats)
-            outs.append(o)
-            if not quiet:
-                print(f"  {name}: {case.solver:22s} {case.label:42s} cpu {o.cpu_s:7.2f} s  "
-                      f"wall {o.wall_s:7.2f} s  steps {o.steps}", flush=True)
+        if not quiet:
+            print(f"  {name}: {case.solver:22s} {case.label:42s} cpu {o.cpu_s:7.2f} s  "
+                  f"wall {o.wall_s:7.2f} s  steps {o.steps}", flush=True)
+        return o
+    # under mpirun the cases spread over the ranks (each rank runs whole cases, one thread:
+    # its timings are its own core's), else one after another in this process
+    outs = map_runs(run_case, range(len(bench.cases)))
     fem = [i for i, c in enumerate(bench.cases) if not c.solver.startswith("scipy")]
     mol = [i for i, c in enumerate(bench.cases) if c.solver.startswith("scipy")]
     # the reference: the last (finest) case of the first FEM ladder
@@ -573,18 +578,25 @@ def bench(names=None, out="results/bench", quick=False, profile=False, quiet=Tru
     """Run the ladders of ``names`` (default: all scenes), write bench.csv, one PNG per scene
     and bench.json (machine, load, monotonicity, profiles) into ``out``; returns the rows."""
     import json
+    from ..parallel import is_root, mpi_comm
     names = list(names or BENCHES)
     for n in names:
         if n not in BENCHES:
             raise ValueError(f"bench: unknown scene '{n}'; scenes are {sorted(BENCHES)}")
-    os.makedirs(out, exist_ok=True)
-    meta = {"machine_start": machine(), "quick": quick, "scenes": {}, "profiles": {}}
+    root = is_root()                # under mpirun every rank runs its cases, rank 0 writes
+    if root:
+        os.makedirs(out, exist_ok=True)
+    comm = mpi_comm()
+    meta = {"machine_start": machine(), "quick": quick, "scenes": {}, "profiles": {},
+            "mpi_ranks": 1 if comm is None else comm.size}
     rows = []
     t0, c0 = time.perf_counter(), time.process_time()
     for n in names:
         w = time.perf_counter()
-        r, b = run_scene(n, quick, quiet, repeats)
+        r, b = run_scene(n, quick, quiet and root, repeats)
         rows += r
+        if not root:
+            continue
         plot(r, b, os.path.join(out, f"{n}.png"))
         np.savez(os.path.join(out, f"{n}_curves.npz"),     # the probe curves, for re-analysis
                  **{f"{k}_{a}": getattr(o, a) for k, o in enumerate(b.outcomes)
@@ -593,14 +605,18 @@ def bench(names=None, out="results/bench", quick=False, profile=False, quiet=Tru
                              "wall_s": time.perf_counter() - w,
                              "reference": "finest scipy run" if has_ref(r[0]) else "finest run"}
         write_csv(rows, os.path.join(out, "bench.csv"))
-    if profile:
+    if profile:                  # every rank (the phase diagram's runs spread over them)
         for n in names:
             if n in PROFILE_CASES:
                 meta["profiles"][n] = profile_default(n)
         if "constrained" in names:
             meta["phase_diagram"] = phase_timing()
     meta["wall_s"], meta["cpu_s"] = time.perf_counter() - t0, time.process_time() - c0
+    if comm is not None:
+        meta["cpu_s"] = comm.allreduce(meta["cpu_s"])        # the CPU of every rank
     meta["machine_end"] = machine()
+    if not root:
+        return rows
     with open(os.path.join(out, "bench.json"), "w") as f:
         json.dump(meta, f, indent=2, default=float)
     if not quiet:
