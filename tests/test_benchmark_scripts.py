@@ -128,8 +128,25 @@ def test_mpi_script_csv_and_table(tmp_path):
     assert [dofs_of(int(m["k"])) for m in mem] == [int(m["dofs"]) for m in mem]
     assert int(mem[2]["iterations"]) == int(rows[0]["krylov_its"])
     for solver in ("direct", "krylov"):
-        assert f"- {solver}: peak memory fitted as" in md
+        largest = max(int(m["dofs"]) for m in mem if m["solver"] == solver)
+        assert f"- **{solver}**: the largest size that ran: {largest} dofs" in md
     assert (tmp_path / "plots" / "mpi.png").stat().st_size > 0
+    # a size stopped by the memory watchdog: listed as not fitting, outside the memory law
+    import mpi
+    rows_back = mpi.read_csv(tmp_path / "mpi.csv", mpi.SCALING_INT)
+    mem_back = mpi.read_csv(tmp_path / "mpi_memory.csv", mpi.MEMORY_INT)
+    stopped = dict(mem_back[1], k=4, dofs=dofs_of(4), assemble_s=0.0, setup_s=0.0,
+                   solve_s=0.0, newton_iteration_s=0.0, peak_mib=mpi.WATCH_GIB * 1024)
+    merged = mpi.merge_rows(mem_back, [stopped])
+    assert [(m["solver"], m["k"]) for m in merged] == \
+        [("direct", 2), ("direct", 3), ("direct", 4), ("krylov", 2), ("krylov", 3)]
+    lines, models = mpi.report(rows_back, merged)
+    assert f"| direct | {dofs_of(4)} |  |  |  |  |  | > {mpi.WATCH_GIB} (stopped) |" in lines
+    assert models["direct"]["largest"] == int(mem[1]["dofs"])
+    assert models["direct"]["stopped"] == dofs_of(4)
+    assert any(f"{dofs_of(4)} dofs passed {mpi.WATCH_GIB} GiB and was stopped" in l
+               for l in lines)
+    assert mpi.parse_limit(["direct:5,6", "krylov:7"]) == {"direct": [5, 6], "krylov": [7]}
 
 
 def test_peer_script_csv_and_table(tmp_path):
