@@ -593,7 +593,7 @@ def bench(names=None, out="results/bench", quick=False, profile=False, quiet=Tru
     t0, c0 = time.perf_counter(), time.process_time()
     for n in names:
         w = time.perf_counter()
-        r, b = run_scene(n, quick, quiet and root, repeats)
+        r, b = run_scene(n, quick, quiet or not root, repeats)   # rank 0 reports
         rows += r
         if not root:
             continue
