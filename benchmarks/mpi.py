@@ -16,9 +16,10 @@ solution), the direct solve (NGSolve's master inverse: the matrix gathered to ra
 there, factor + solve), and the peak resident memory of rank 0 and of the largest other rank
 after the Krylov solve and after the direct one.
 
-Memory rows (``--limit``): each solver alone in one process (1 rank), one Newton iteration
-(assembly + factorisation or preconditioner + solve) at growing sizes, with the peak memory;
-the fitted model gives the size at which each solver reaches this machine's 24 GiB.
+Memory rows: each solver alone in one process (1 rank), one Newton iteration (assembly +
+factorisation or preconditioner + solve) at growing sizes, with the peak memory; a process
+past WATCH_GIB is stopped (that size does not fit). The largest size that ran, and the growth
+between the two largest, give each solver's limit on this machine (MemTotal).
 
 Writes mpi.csv, mpi_memory.csv, mpi.md and plots/mpi.png.
 
@@ -38,10 +39,10 @@ import time
 
 import numpy as np
 
-SIZES = [4, 6, 8]               # k: cells per width (12 780, 38 157, 88 101 dofs)
+SIZES = [4, 6, 8]               # k: cells per width (12 780, 38 157, 84 834 dofs)
 RANKS = [1, 2, 3]               # 3 oversubscribes this machine's 2 cores (4: see mpi.md)
 LIMIT_SIZES = {"direct": [6, 8, 10, 12, 14, 16], "krylov": [6, 8, 10, 13, 16, 19]}
-MACHINE_GIB = 24.0
+MACHINE_GIB = 24.0              # where /proc/meminfo cannot tell
 WATCH_GIB = 22.5                # a 1-rank memory row above this is stopped: "does not fit"
 SCALING_INT = ("k", "dofs", "ranks", "krylov_its")
 MEMORY_INT = ("k", "dofs", "iterations")
@@ -64,7 +65,10 @@ def peak_mib():
 
 def worker(k, path, solvers, repeats):
     """Under mpiexec: measure one size with ``solvers`` (in this order) and write the row."""
+    import contextlib
+    import ngsolve as ng
     from ngsgel.distributed import Reduction, activate
+    from ngsgel.solvers import factor, make_linear_solver
     activate()
     sys.path.insert(0, os.path.dirname(__file__))
     from linear3d import forms_at_first_step, median_time
@@ -91,32 +95,25 @@ def worker(k, path, solvers, repeats):
         row[prefix + "rss_other_max_mib"] = max(every[1:]) if len(every) > 1 else 0.0
 
     row = {"k": k, "dofs": f.ndof_global, "ranks": red.size}
-    import contextlib
-    import ngsolve as ng
-    with ng.TaskManager() if f.threads else contextlib.nullcontext():  # as a run: 1 rank only
-        measure_into(row, f, x, rhs, timed, memory, solvers)
-    if red.root:
-        with open(path, "w") as fh:
-            json.dump(row, fh)
-
-
-def measure_into(row, f, x, rhs, timed, memory, solvers):
-    from ngsgel.solvers import DirectSolver, KrylovSolver, factor
-    row["residual_s"], _ = timed(lambda: f.residual(x, rhs))
-    row["assemble_s"], mat = timed(lambda: f.linearization(x))
     du = {}
-    for name in solvers:
-        solver = KrylovSolver() if name == "krylov" else DirectSolver("umfpack")
-        du[name] = x.CreateVector()
-        row[f"{name}_setup_s"], _ = timed(lambda: factor(solver, mat, f))
-        row[f"{name}_solve_s"], _ = timed(lambda: solver.solve(rhs, du[name]))
-        if name == "krylov":
-            row["krylov_its"] = solver.last
-        memory(f"{name}_")
+    with ng.TaskManager() if f.threads else contextlib.nullcontext():  # as a run: 1 rank only
+        row["residual_s"], _ = timed(lambda: f.residual(x, rhs))
+        row["assemble_s"], mat = timed(lambda: f.linearization(x))
+        for name in solvers:
+            solver = make_linear_solver(name)
+            du[name] = x.CreateVector()
+            row[f"{name}_setup_s"], _ = timed(lambda: factor(solver, mat, f))
+            row[f"{name}_solve_s"], _ = timed(lambda: solver.solve(rhs, du[name]))
+            if name == "krylov":
+                row["krylov_its"] = solver.last
+            memory(f"{name}_")
     if len(du) == 2:
         d = du["direct"].CreateVector()
         d.data = du["krylov"] - du["direct"]
         row["krylov_rel_diff"] = f.free_norm(d) / max(f.free_norm(du["direct"]), 1e-300)
+    if red.root:
+        with open(path, "w") as fh:
+            json.dump(row, fh)
 
 
 def run_worker(k, ranks, solvers, repeats, out):
@@ -172,19 +169,23 @@ def memory_rows(out, limit_sizes):
         for k in sizes:
             try:
                 r = run_worker(k, 1, (solver,), 1, out)
-            except MemoryError as e:
+            except MemoryError as e:        # a stopped row: no times, the watchdog's memory
                 print(f"{solver}: {e}", flush=True)
-                rows.append({"solver": solver, "k": k, "dofs": dofs_of(k), "assemble_s": 0.0,
-                             "setup_s": 0.0, "solve_s": 0.0, "newton_iteration_s": 0.0,
-                             "iterations": 0, "peak_mib": WATCH_GIB * 1024})
-                break
-            rows.append({"solver": solver, "k": k, "dofs": r["dofs"],
-                         "assemble_s": r["assemble_s"], "setup_s": r[f"{solver}_setup_s"],
-                         "solve_s": r[f"{solver}_solve_s"],
-                         "newton_iteration_s": r["assemble_s"] + r[f"{solver}_setup_s"]
-                         + r[f"{solver}_solve_s"], "iterations": r.get("krylov_its", 0),
+                r = {"dofs": dofs_of(k), "assemble_s": 0.0, f"{solver}_setup_s": 0.0,
+                     f"{solver}_solve_s": 0.0, f"{solver}_rss_rank0_mib": WATCH_GIB * 1024}
+            times = [r["assemble_s"], r[f"{solver}_setup_s"], r[f"{solver}_solve_s"]]
+            rows.append({"solver": solver, "k": k, "dofs": r["dofs"], "assemble_s": times[0],
+                         "setup_s": times[1], "solve_s": times[2],
+                         "newton_iteration_s": sum(times), "iterations": r.get("krylov_its", 0),
                          "peak_mib": r[f"{solver}_rss_rank0_mib"]})
+            if not ran(rows[-1]):
+                break
     return rows
+
+
+def ran(row):
+    """False for a memory row stopped by the watchdog (it has no times)."""
+    return row["newton_iteration_s"] > 0
 
 
 def parse_limit(items):
@@ -266,8 +267,8 @@ def report(rows, mem):
     mem_table = []
     gib = machine_gib()
     for solver in ("direct", "krylov"):
-        sel = [r for r in mem if r["solver"] == solver and r["newton_iteration_s"] > 0]
-        stopped = [r for r in mem if r["solver"] == solver and r["newton_iteration_s"] == 0]
+        sel = [r for r in mem if r["solver"] == solver and ran(r)]
+        stopped = [r for r in mem if r["solver"] == solver and not ran(r)]
         if len(sel) < 2:
             continue
         n2, m2, q = local_memory_law(sel)
@@ -276,7 +277,7 @@ def report(rows, mem):
         ct, pt = power_law(n, [r["newton_iteration_s"] for r in sel])
         models[solver] = dict(n2=n2, m2=m2, q=q, limit=limit, ct=ct, pt=pt,
                               largest=max(r["dofs"] for r in sel),
-                              per_dof=[r["peak_mib"] * 1024 / r["dofs"] for r in sel],
+                              per_dof_kib=[r["peak_mib"] * 1024 / r["dofs"] for r in sel],
                               stopped=min((r["dofs"] for r in stopped), default=None))
         mem_table += [[solver, r["dofs"], f"{r['assemble_s']:.2f}", f"{r['setup_s']:.2f}",
                        f"{r['solve_s']:.2f}", f"{r['newton_iteration_s']:.2f}",
@@ -311,6 +312,8 @@ def projection_lines(rows, models):
     ck, pk = power_law(n, [(r["krylov_setup_s"] + r["krylov_solve_s"]) / r["krylov_its"]
                            for r in single])
     ci, pi = power_law(n, [r["krylov_its"] for r in single])
+    mk = models.get("krylov")
+    per_dof = mk["per_dof_kib"] if mk else [0.0]
     lines = ["## Cost model and projection (not measured)", "",
              f"Fitted on the 1-rank scaling rows: assembly {ca:.3g} s · dofs^{pa:.2f}; Krylov "
              f"(setup + GMRES) per iteration {ck:.3g} s · dofs^{pk:.2f}; GMRES iterations "
@@ -321,12 +324,11 @@ def projection_lines(rows, models):
              "The memory per rank is the largest Krylov row's memory per dof. BDDC's coarse "
              "problem (the wirebasket: vertex and edge dofs) is factorised whole; its share of "
              "the memory grows with the size (the Krylov rows' memory per dof grows from "
-             f"{per_dof_kib(models, 'min')} to {per_dof_kib(models, 'max')} KiB), and on a "
+             f"{min(per_dof):.0f} to {max(per_dof):.0f} KiB), and on a "
              "cluster it would need a coarse solver of its own (e.g. BDDC's h1amg coarse "
              "type): not measured here.", "",
              "| dofs (projected) | ranks | GMRES its | assembly [s] | Krylov [s] | "
              "Newton iteration [s] | memory per rank [GiB] |", "|---|---|---|---|---|---|---|"]
-    mk = models.get("krylov")
     for dofs, ranks in ((1e6, 16), (1e6, 64), (1e7, 64), (1e7, 256)):
         its = ci * dofs ** pi
         ta = ca * dofs ** pa / ranks
@@ -338,11 +340,6 @@ def projection_lines(rows, models):
               "the measured range (fill ~ n^(4/3), work ~ n²) and its factors live on rank 0, "
               "so the direct solver has no projection beyond its memory limit above.", ""]
     return lines
-
-
-def per_dof_kib(models, which):
-    v = models.get("krylov", {}).get("per_dof", [0.0])
-    return f"{(min(v) if which == 'min' else max(v)):.0f}"
 
 
 def plot(rows, mem, models, out):
@@ -360,7 +357,7 @@ def plot(rows, mem, models, out):
     ax[0].set_ylabel("s per Newton iteration")
     ax[0].legend(fontsize=6)
     for solver, m in models.items():
-        sel = [r for r in mem if r["solver"] == solver and r["newton_iteration_s"] > 0]
+        sel = [r for r in mem if r["solver"] == solver and ran(r)]
         line, = ax[1].loglog([r["dofs"] for r in sel], [r["peak_mib"] for r in sel], "o",
                              label=f"{solver}, measured")
         n = np.logspace(np.log10(m["n2"]), np.log10(m["limit"]), 10)

@@ -18,11 +18,14 @@ MPIEXEC = shutil.which("mpiexec", path=os.path.dirname(sys.executable)) or shuti
 RUN_TIME = ("wall_s", "cpu_s")
 
 
-def _phase(out, *launcher, extra=()):
-    cmd = [*launcher, sys.executable, "-m", "ngsgel", "phase-diagram", "--n-salt", "2",
-           "--n-d", "2", "--out", str(out), "--quiet", *extra]
-    r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+def _cli(out, *launcher, args):
+    cmd = [*launcher, sys.executable, "-m", "ngsgel", *args, "--out", str(out), "--quiet"]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=900, cwd=out.parent)
     assert r.returncode == 0, r.stderr[-3000:]
+
+
+def _phase(out, *launcher, extra=()):
+    _cli(out, *launcher, args=("phase-diagram", "--n-salt", "2", "--n-d", "2", *extra))
     with open(out / "phase.csv") as f:
         rows = [{k: v for k, v in row.items() if k not in RUN_TIME} for row in csv.DictReader(f)]
     return rows, json.loads((out / "phase_summary.json").read_text())
@@ -67,12 +70,6 @@ def test_mpi_launch_without_mpi4py_is_a_clear_error(monkeypatch):
         parallel.mpi_comm()
     monkeypatch.setenv("PMI_SIZE", "1")           # one rank: a plain serial run
     assert parallel.mpi_comm() is None and parallel.is_root()
-
-
-def _cli(out, *launcher, args):
-    cmd = [*launcher, sys.executable, "-m", "ngsgel", *args, "--out", str(out), "--quiet"]
-    r = subprocess.run(cmd, capture_output=True, text=True, timeout=900, cwd=out.parent)
-    assert r.returncode == 0, r.stderr[-3000:]
 
 
 @pytest.mark.skipif(MPIEXEC is None, reason="no mpiexec (pip install 'ngsgel[mpi]')")
