@@ -148,6 +148,8 @@ def measure(maxh, problem, python, workdir, realcompile, repeats=1):
     if realcompile and compile_mode("real") == "real":
         codes["ngsgel, realcompile"] = lambda: run_ngsgel(mesh, problem, threads=False,
                                                           compile="real")
+        codes["ngsgel, realcompile, TaskManager"] = lambda: run_ngsgel(
+            mesh, problem, threads=True, compile="real")
     if fenics_available(python):
         codes["FEniCS, one thread"] = lambda: run_fenics(points, triangles, problem, python,
                                                          workdir)
@@ -215,10 +217,11 @@ def write(rows, out, problem):
         fe = by.get("FEniCS, one thread")
         if fe is None:
             continue
-        for code in ("ngsgel, one thread", "ngsgel, realcompile"):
+        for code, threaded in (("ngsgel, one thread", "ngsgel, TaskManager"),
+                               ("ngsgel, realcompile", "ngsgel, realcompile, TaskManager")):
             if code not in by:
                 continue
-            one, tm = by[code], by["ngsgel, TaskManager"]
+            one, tm = by[code], by[threaded]
             ratios.append((n, code, f"{one['jacobian_ms'] / fe['jacobian_ms']:.2f}",
                            f"{one['residual_ms'] / fe['residual_ms']:.2f}",
                            f"{one['lu_ms'] / fe['lu_ms']:.2f}",
@@ -238,10 +241,11 @@ def write(rows, out, problem):
                 f"{rows[0]['repeats']} runs per code, the codes alternating; FEniCS with MUMPS "
                 "on one thread. Written by `python benchmarks/peer.py`.\n\n"
                 + "\n".join(lines) + "\n\nsetup: building the forms (realcompile: "
-                "generating and compiling their C++ code; where ccache is installed a later "
-                "process reuses about a third of the compiled files: the rest of the generated "
-                "code differs between processes). ngsgel / FEniCS (one thread each; the last "
-                "column ngsgel (Compile()) with the TaskManager on every core):\n\n"
+                "generating their C++ code and compiling it, or copying the objects that "
+                "ngsgel's compiler cache kept from an earlier run, ngsgel/_compiler.py; "
+                "realcompile assembles the residual and matrix at the integration points, "
+                "ngsgel/pointwise.py). ngsgel / FEniCS (one thread each; the last column the "
+                "same ngsgel with the TaskManager on every core):\n\n"
                 + "\n".join(ratio_lines) + "\n\n![peer](plots/peer.png)\n")
 
 

@@ -327,9 +327,11 @@ def build_parser():
                    "continue with --resume)")
     r.add_argument("--compile", choices=("1", "0", "real"), help="how the forms' integrands "
                    "are compiled: 1 Compile() (default), 0 not at all, real C++ code via "
-                   "NGSolve's ngscxx (1.5-2x faster assembly for 10-40 s of compiling per "
-                   "form, a third of it reused by ccache where installed; pays in long 2D/3D "
-                   "runs); the environment's NGSGEL_COMPILE sets the default")
+                   "NGSolve's ngscxx with the residual and matrix assembled at the "
+                   "integration points (3.6-6x faster per call on 2D meshes, after minutes "
+                   "of compiling in a model's first run; the objects are kept in "
+                   "NGSGEL_CACHE_DIR, default ~/.cache/ngsgel, for later runs); the "
+                   "environment's NGSGEL_COMPILE sets the default")
     r.add_argument("--linear-solver", choices=("direct", "krylov"), help="Newton's linear "
                    "solver: direct (UMFPACK; default) or krylov (GMRES with BDDC of a "
                    "fixed-stress block preconditioner: meshes too large to factorise, "

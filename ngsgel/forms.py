@@ -17,18 +17,17 @@ The time-discretisation coefficients (c_old, c_older, β Δt) come from the step
 """
 import contextlib
 import os
-import shutil
-import sys
 import warnings
 
 import numpy as np
 import ngsolve as ng
 from ngsolve import BilinearForm, GridFunction, FESpace, H1, VectorH1, Variation, dx
 
-from . import material, boundary
+from . import material, boundary, pointwise
 from ._cores import shares_cores
 from .distributed import Reduction, master_mask
 from .kinematics import make_kinematics
+from ._compiler import use_cached_compiler
 
 _ELEMENT_TYPES = (ng.ET.SEGM, ng.ET.TRIG, ng.ET.QUAD, ng.ET.TET, ng.ET.PRISM, ng.ET.PYRAMID,
                   ng.ET.HEX)
@@ -58,14 +57,9 @@ def compile_mode(value=None):
 
 
 def _find_compiler():
-    """ngscxx on PATH, or in the interpreter's folder (a venv's bin, not always on PATH)."""
-    if shutil.which("ngscxx") and shutil.which("ngsld"):
-        return True
-    here = os.path.dirname(os.path.abspath(sys.executable))
-    if os.path.exists(os.path.join(here, "ngscxx")) and shutil.which("c++"):
-        os.environ["PATH"] = here + os.pathsep + os.environ.get("PATH", "")
-        return True
-    return False
+    """NGSolve's compiler wrappers, with compiled objects kept between runs (found on PATH or
+    beside the interpreter: :func:`ngsgel._compiler.use_cached_compiler`)."""
+    return use_cached_compiler()
 
 
 @contextlib.contextmanager
@@ -102,11 +96,12 @@ class GelForms:
     order of every integral (default 2·order_u; one explicit rule per element type, shared by
     the forms and every reported integral, so that the discrete balances hold exactly).
     compile: how the integrands are compiled: True (``Compile()``), False (not at all) or
-    "real" (``Compile(realcompile=True)``: C++ code built by NGSolve's ``ngscxx``, 1.5-2x faster
-    assembly for 10-40 s of compiling per form; ccache, where installed, reuses about a third
-    of the compiled files in a later run). None: the environment's ``NGSGEL_COMPILE``
-    ("real", "1" or "0"), else True. "real" falls back to ``Compile()``, with a warning, where
-    no compiler is found.
+    "real" (``Compile(realcompile=True)``: C++ code built by NGSolve's ``ngscxx``, and the
+    residual and matrix assembled at the integration points, :mod:`ngsgel.pointwise`, where
+    it serves the mesh: 3.6-6x faster per call, after minutes of compiling in the first run
+    of a model; :mod:`ngsgel._compiler` keeps the compiled objects for later runs). None: the
+    environment's ``NGSGEL_COMPILE`` ("real", "1" or "0"), else True. "real" falls back to
+    ``Compile()``, with a warning, where no compiler is found.
     """
 
     def __init__(self, mesh, model, kinematics, bcs, *, order_u=2, order_mu=1,
@@ -146,21 +141,29 @@ class GelForms:
         self.w = self.kin.weight(mesh)
         q = self.intorder = 2 * order_u if intorder is None else int(intorder)
         self.dx = dx(intrules={et: ng.IntegrationRule(et, q) for et in _ELEMENT_TYPES})
+        # with realcompile, the step's residual and matrix at the integration points
+        # (ngsgel.pointwise: 1.6-2x faster Jacobians); the Variation then serves the
+        # energy, the matrix's pattern and the other paths, and is not compiled to C++
+        self.pointwise_skipped = (pointwise.applicable(self) if self._compile == "real"
+                                  else "needs compile='real'")
         with _symbolic_derivatives():
             self.a = self._step_form()
             # the residual as a load vector pays where the Variation holds Φ(Grad μ) (lagged
             # mobility) on a 2D/3D mesh: 1.8-3.3x faster than Apply there; Apply is faster
             # for the implicit forms and in 1D (docs/theory.md §6)
             self.res_form = (self._residual_form() if mobility == "lagged" and mesh.dim > 1
-                             else None)
+                             and self.pointwise_skipped is not None else None)
             self.history = self._history_form()
             self.flux_form = self._flux_form()
+        self._pointwise = (pointwise.PointwiseAssembly(self, self._c)
+                           if self.pointwise_skipped is None else None)
         self._masks = self._boundary_masks()
         self._diag_mu = [ng.Parameter(0.0) for _ in range(self.n_mu)]
         self._diag_cf = None
         self._res = self.gf.vec.CreateVector()
         self._rel_vec = None
         self._pre = None          # the Krylov preconditioner's form and BDDC (on demand)
+        self._has_matrix = False  # the step form's matrix is allocated
 
     # ---------------------------------------------------------------------- construction
     def _spaces(self, order_u, order_mu, fixed, fixed_bb):
@@ -226,10 +229,11 @@ class GelForms:
         """Π_n without its history term: Ŵ − β Δt Φ (lagged), or Ŵ and the flux residual; its
         linearisation is Newton's matrix (``Energy`` the incremental potential)."""
         energy, flux = self._integrands(self.X.TrialFunction(), self.X.TestFunction())
+        c = (lambda cf: cf.Compile()) if self.pointwise_skipped is None else self._c
         a = BilinearForm(self.X, symmetric=False)
-        a += Variation(self._c(energy) * self.dx)
+        a += Variation(c(energy) * self.dx)
         if flux is not None:
-            a += self._c(flux) * self.dx
+            a += c(flux) * self.dx
         return a
 
     def _residual_form(self):
@@ -479,6 +483,8 @@ class GelForms:
 
     def _gradient(self, vec):
         """The step form's gradient at ``vec`` (the residual without the history load)."""
+        if self._pointwise is not None:
+            return self._pointwise.gradient(self.relative_to_bath(vec), self._res)
         if self.res_form is None:
             self.a.Apply(self.relative_to_bath(vec), self._res)
             return self._res
@@ -502,7 +508,10 @@ class GelForms:
 
     def linearization(self, vec):
         """Newton's matrix at ``vec`` (assembled; factorise it on :attr:`freedofs`)."""
-        self.a.AssembleLinearization(self.relative_to_bath(vec))
+        if self._pointwise is not None and self._has_matrix:
+            return self._pointwise.matrix(self.relative_to_bath(vec), self.a.mat)
+        self.a.AssembleLinearization(self.relative_to_bath(vec))   # (first: the pattern)
+        self._has_matrix = True
         return self.a.mat
 
     def preconditioner(self, vec=None):

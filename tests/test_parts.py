@@ -1,6 +1,7 @@
 """The parts on their own: the stepper on scalar ODEs, Newton on small algebraic systems,
 the forms against their energy, the observers (docs/architecture.md)."""
 import math
+import os
 
 import ngsolve as ng
 import numpy as np
@@ -508,3 +509,119 @@ def test_compile_mode_from_the_environment_and_without_a_compiler(monkeypatch):
     monkeypatch.setattr(forms, "_find_compiler", lambda: False)
     with pytest.warns(RuntimeWarning, match="needs NGSolve's compiler wrapper ngscxx"):
         assert forms.compile_mode("real") is True
+
+
+# ------------------------------------------------------------ assembly at the points
+POINTWISE_CASES = [("plane_strain", "implicit"), ("axisymmetric", "implicit"),
+                   ("3d", "implicit"), ("ph", "implicit"), ("plane_strain", "lagged"),
+                   ("3d", "lagged")]
+
+
+def _matrix_times(K, d):
+    return (K * d).Evaluate().FV().NumPy().copy()
+
+
+@pytest.mark.parametrize("case,mobility", POINTWISE_CASES)
+def test_pointwise_assembly_is_the_step_forms(case, mobility):
+    """ngsgel.pointwise (the integrand's derivatives at the integration points, scattered by
+    the proxies' point values) gives NGSolve's residual and Newton matrix of the same step to
+    round-off: charged gel in plane strain, axisymmetric and 3D, weak acid groups with φ a
+    field, implicit and lagged mobility (interpreted here: realcompile changes only how the
+    same CoefficientFunctions are evaluated)."""
+    from ngsgel.pointwise import PointwiseAssembly, applicable
+    forms, free = _state_forms(case, mobility)
+    assert applicable(forms) is None
+    pw = PointwiseAssembly(forms, lambda cf: cf.Compile())
+    x = forms.x
+    ref = forms._gradient(x).FV().NumPy().copy()
+    res = pw.gradient(forms.relative_to_bath(x), x.CreateVector()).FV().NumPy()
+    assert np.abs(ref).max() > 0.1
+    assert np.abs(res - ref).max() < 1e-14 * np.abs(ref).max()
+    K = forms.linearization(x)
+    d = x.CreateVector()
+    d.FV().NumPy()[:] = np.random.default_rng(7).standard_normal(len(x))
+    Kd = _matrix_times(K, d)
+    pw.matrix(forms.relative_to_bath(x), K)
+    assert np.abs(_matrix_times(K, d) - Kd).max() < 1e-14 * np.abs(Kd).max()
+
+
+def test_realcompile_forms_assemble_pointwise(monkeypatch):
+    """compile='real' GelForms take the pointwise residual and matrix (realcompile replaced
+    by Compile() here: it needs a C++ compiler and minutes): the same residual and matrix as
+    the default forms at the same state, a non-finite residual at an inverted body, and the
+    cases it does not serve (1D) keep NGSolve's assembly and say why."""
+    from ngsgel import forms as forms_module
+    ref, free = _state_forms("plane_strain", "implicit")
+    monkeypatch.setattr(forms_module, "compile_mode", lambda value=None: "real")
+    monkeypatch.setattr(forms_module.GelForms, "_c", lambda self, cf: cf.Compile())
+    pw, _ = _state_forms("plane_strain", "implicit")
+    assert pw._pointwise is not None and pw.pointwise_skipped is None
+    assert ref._pointwise is None
+    x = ref.x
+    pw.x.data = x
+    r_ref, r_pw = x.CreateVector(), x.CreateVector()
+    ref.residual(x, r_ref)
+    pw.residual(x, r_pw)
+    a, b = r_ref.FV().NumPy(), r_pw.FV().NumPy()
+    terms = np.abs(ref.history.vec.FV().NumPy()).max()    # rows are differences of these
+    assert np.abs(a).max() > 1e-6 * terms
+    assert np.abs(a - b).max() < 1e-13 * terms
+    d = x.CreateVector()
+    d.FV().NumPy()[:] = np.random.default_rng(8).standard_normal(len(x)) * free
+    for _ in range(2):                   # the first call allocates, the second is pointwise
+        Kd_ref, Kd_pw = _matrix_times(ref.linearization(x), d), _matrix_times(pw.linearization(x), d)
+        assert np.abs(Kd_ref - Kd_pw).max() < 1e-14 * np.abs(Kd_ref).max()
+    pw.gf.components[0].Set(ng.CF((-2 * ng.x, 0 * ng.y)))      # J = −1: inverted
+    pw.residual(pw.x, r_pw)
+    assert not np.isfinite(r_pw.FV().NumPy()).all()
+    one_d, _ = _state_forms("long_cylinder", "implicit")
+    assert one_d._pointwise is None and "1D" in one_d.pointwise_skipped
+
+
+def test_compiler_wrappers_keep_the_generated_objects(tmp_path, monkeypatch):
+    """ngsgel._compiler's ngscxx compiles a generated file once and copies it in a later run,
+    compiles the address file (no #include) with the plain compiler, and ngsld links with
+    NGSolve's link arguments, all without the wheel's scripts (stand-ins here that log their
+    calls)."""
+    import subprocess
+    import sys
+    from ngsgel import _compiler
+    log = tmp_path / "calls.log"
+    stand_in = ("#!{py}\nimport sys\nopen({log!r}, 'a').write({name!r} + ' ' + ' '.join("
+                "sys.argv[1:]) + '\\n')\nargs = sys.argv[1:]\nif '-o' in args:\n"
+                "    open(args[args.index('-o') + 1], 'w').write({name!r} + ':' + "
+                "open(args[args.index('-c') + 1]).read() if '-c' in args else 'linked')\n")
+    tools = []
+    for name in ("real-ngscxx", "real-ngsld", "c++"):
+        path = tmp_path / name
+        path.write_text(stand_in.format(py=sys.executable, log=str(log), name=name))
+        path.chmod(0o755)
+        tools.append(str(path))
+    monkeypatch.setenv("NGSGEL_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setenv("PATH", os.environ["PATH"])
+    monkeypatch.setattr(_compiler, "_real_tools", lambda: tools[:2])
+    monkeypatch.setattr(_compiler, "_cxx", lambda: tools[2])
+    assert _compiler.use_cached_compiler()
+    assert os.environ["PATH"].split(os.pathsep)[0] == str(tmp_path / "cache" / "bin")
+
+    def compile_in(folder, code):
+        folder.mkdir()
+        (folder / "code_0.cpp").write_text(code)
+        subprocess.run(["ngscxx", "-c", "code_0.cpp", "-o", "code_0.o"], cwd=folder, check=True)
+        return (folder / "code_0.o").read_text()
+
+    generated = "#include<coefficient.hpp>\nvoid f() {}\n"
+    first = compile_in(tmp_path / "run1", generated)
+    assert first == "real-ngscxx:" + generated
+    assert compile_in(tmp_path / "run2", generated) == first          # copied, not compiled
+    assert log.read_text().count("real-ngscxx") == 1
+    compile_in(tmp_path / "run3", generated + "// changed\n")          # another source
+    assert log.read_text().count("real-ngscxx") == 2
+    assert compile_in(tmp_path / "run4", "void * p = 0;\n").startswith("c++:")
+    subprocess.run(["ngsld", "-shared", "code_0.o", "-o", "library.so"], cwd=tmp_path / "run4",
+                   check=True)
+    import ngsolve.config
+    link = log.read_text().splitlines()[-1]
+    assert link == " ".join(["c++"] + ngsolve.config.get_link_lib_args().split()
+                            + ["-shared", "code_0.o", "-o", "library.so"])
+    assert "real-ngsld" not in log.read_text()

@@ -1,0 +1,125 @@
+"""NGSolve's compiler for ``Compile(realcompile=True)``, found reliably and with its objects kept.
+
+NGSolve compiles each realcompiled CoefficientFunction into two files and links them: a large
+one with the generated code, identical from run to run for the same forms, and a small one
+that holds this process's object addresses (``compiled_code_pointer``), different in every
+process. It runs the wheel's ``ngscxx`` and ``ngsld`` by name from PATH; both are shell
+scripts that start ``python3`` (NGSolve's config) on every call, ~0.5 s each.
+
+:func:`use_cached_compiler` puts wrappers of the two first on PATH:
+
+- ``ngscxx`` keeps each object of the generated code in a cache folder, under a hash of the
+  source, the arguments and the real script (which holds the flags), and the NGSolve version:
+  a later run of the same forms copies the object instead of compiling it (tens of seconds);
+- the address file (no ``#include``) is compiled with the plain C++ compiler, in milliseconds;
+- ``ngsld`` links with NGSolve's link arguments, found once here, without starting Python.
+
+The cache folder is ``NGSGEL_CACHE_DIR``, else ``$XDG_CACHE_HOME/ngsgel`` or
+``~/.cache/ngsgel``. Objects are written to a temporary name and renamed, so that two runs
+compiling at once never see a half-written object.
+"""
+import hashlib
+import os
+import shutil
+import stat
+import sys
+
+_WRAPPER = '''#!{python}
+# written by ngsgel._compiler: NGSolve's {name} with a cache of compiled objects
+import hashlib, os, shutil, subprocess, sys
+REAL, CACHE, CXX = {real!r}, {cache!r}, {cxx!r}
+KEY, LINK = {key!r}, {link!r}
+
+
+def compile_object(args):
+    src, out = args[args.index("-c") + 1], args[args.index("-o") + 1]
+    with open(src, "rb") as f:
+        code = f.read()
+    if b"#include" not in code:          # the addresses of this process: nothing to cache
+        sys.exit(subprocess.call([CXX, "-fPIC", "-c", src, "-o", out]))
+    rest = [a for a in args if a not in (src, out)]
+    digest = hashlib.sha256(code + repr(rest).encode() + KEY.encode()).hexdigest()
+    kept = os.path.join(CACHE, digest + ".o")
+    if os.path.exists(kept):
+        shutil.copyfile(kept, out)
+        return
+    rc = subprocess.call([REAL] + args)
+    if rc == 0:
+        tmp = "%s.%d.tmp" % (kept, os.getpid())
+        shutil.copyfile(out, tmp)
+        os.replace(tmp, kept)
+    sys.exit(rc)
+
+
+args = sys.argv[1:]
+if {name!r} == "ngsld":
+    sys.exit(subprocess.call([CXX] + LINK + args))
+if "-c" in args and "-o" in args:
+    compile_object(args)
+else:
+    sys.exit(subprocess.call([REAL] + args))
+'''
+
+
+def cache_dir():
+    """The folder of compiled objects (``NGSGEL_CACHE_DIR``, else the user's cache folder)."""
+    env = os.environ.get("NGSGEL_CACHE_DIR")
+    if env:
+        return env
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return os.path.join(base, "ngsgel")
+
+
+def _real_tools():
+    """The wheel's ngscxx and ngsld (on PATH or beside the interpreter), or None."""
+    here = os.path.dirname(os.path.abspath(sys.executable))
+    found = []
+    for name in ("ngscxx", "ngsld"):
+        path = shutil.which(name, path=os.pathsep.join([here, os.environ.get("PATH", "")]))
+        if path is None or os.path.dirname(os.path.abspath(path)) == _bin_dir():
+            path = os.path.join(here, name) if os.path.exists(os.path.join(here, name)) \
+                else None
+        found.append(path)
+    return found if all(found) else None
+
+
+def _bin_dir():
+    return os.path.join(cache_dir(), "bin")
+
+
+def _cxx():
+    """The C++ compiler the wheel's scripts call (a gcc toolset where installed, else c++)."""
+    toolset = "/opt/rh/gcc-toolset-14/root/usr/bin/g++"
+    return toolset if os.path.exists(toolset) else shutil.which("c++")
+
+
+def use_cached_compiler():
+    """Put the caching ``ngscxx``/``ngsld`` first on PATH (and the interpreter's folder after
+    them: the real scripts start its ``python3``); True where a compiler is found, else
+    False (then nothing changes)."""
+    tools, cxx = _real_tools(), _cxx()
+    if tools is None or cxx is None:
+        return False
+    import ngsolve
+    import ngsolve.config as config
+    real_cxx, real_ld = tools
+    with open(real_cxx, "rb") as f:
+        key = hashlib.sha256(f.read() + ngsolve.__version__.encode()).hexdigest()
+    objects, bindir = os.path.join(cache_dir(), "objects"), _bin_dir()
+    os.makedirs(objects, exist_ok=True)
+    os.makedirs(bindir, exist_ok=True)
+    link = config.get_link_lib_args().split()
+    for name, real in (("ngscxx", real_cxx), ("ngsld", real_ld)):
+        text = _WRAPPER.format(python=sys.executable, name=name, real=real, cache=objects,
+                               cxx=cxx, key=key, link=link)
+        path = os.path.join(bindir, name)
+        if not os.path.exists(path) or open(path).read() != text:
+            tmp = f"{path}.{os.getpid()}.tmp"
+            with open(tmp, "w") as f:
+                f.write(text)
+            os.chmod(tmp, os.stat(tmp).st_mode | stat.S_IXUSR | stat.S_IXGRP | stat.S_IXOTH)
+            os.replace(tmp, path)
+    here = os.path.dirname(os.path.abspath(sys.executable))
+    parts = [p for p in os.environ.get("PATH", "").split(os.pathsep) if p not in (bindir, here)]
+    os.environ["PATH"] = os.pathsep.join([bindir, here] + parts)
+    return True

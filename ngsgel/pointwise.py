@@ -1,0 +1,243 @@
+"""The step's residual and Newton matrix assembled at the integration points (compile="real").
+
+NGSolve's energy integrators differentiate the step integrand by automatic differentiation,
+element by element and once per pair of proxy components; this module differentiates it once,
+symbolically, and evaluates every derivative at every integration point of the mesh in one
+compiled pass (the way generated element kernels do):
+
+- the integrand Ŵ − β Δt Φ (lagged) or Ŵ with the implicit flux term (:meth:`GelForms._integrands`,
+  the one source of the equations) is written in *variables* q = (u, Grad u, μ_k, Grad μ_k, φ)
+  of the state and the test functions;
+- g = ∂/∂q of it (the energy by the state's variables, the flux term by the tests': it is
+  linear in them) and H = ∂g/∂q (by the state's) are CoefficientFunctions of the state,
+  compiled to C++ and evaluated at all points of the mesh in one call (``MapToAllElements``
+  on the forms' own rule);
+- with Bₑ the values of the proxies q(φⱼ) at an element's points (from NGSolve's
+  ``IntegrationRuleSpace``, once per mesh) and w the quadrature weights, the residual is
+  Σₑ Bₑᵀ w g (one sparse matrix acting on g) and the matrix Σₑ Bₑᵀ w H Bₑ, field block by
+  field block, scattered into the step form's sparse matrix in place.
+
+The same residual and matrix as the ``Variation`` (tests/test_parts.py). With realcompile,
+per call on 9-11k dofs in plane strain, 3.6-3.8x (neutral gel) and 6x (charged gel, NaCl)
+faster than the ``Compile()`` forms (benchmarks/peer.md). Interpreted (``Compile()``), the
+symbolic Hessian is slower than NGSolve's AD, so this is the realcompile path only.
+"""
+import numpy as np
+import ngsolve as ng
+import scipy.sparse as sp
+from ngsolve.comp import IntegrationRuleSpace
+
+#: Bₑ's size above which the forms keep NGSolve's assembly (doubles: 8 bytes each)
+MAX_POINT_VALUES = 5e7
+
+
+class _Field(ng.CoefficientFunction):
+    """A variable standing for a field in the integrand: its value is ``value``, and
+    ``Grad(field)`` (``grad`` for a scalar) gives the variable ``gradient``."""
+
+    def __init__(self, value, gradient=None):
+        super().__init__(value)
+        self.gradient = gradient
+
+    def Operator(self, name):
+        if self.gradient is not None and name in ("Grad", "grad"):
+            if name == "grad" and len(self.gradient.dims) > 1:
+                return self.gradient.trans
+            return self.gradient
+        raise KeyError(f"{name} of a pointwise field")
+
+
+def _flat(cf):
+    """The components of a scalar, vector or matrix CoefficientFunction, row by row."""
+    if not cf.dims or cf.dim == 1:
+        return [cf if not cf.dims else cf[0]]
+    flat = cf.Reshape((cf.dim,)) if len(cf.dims) > 1 else cf
+    return [flat[i] for i in range(cf.dim)]
+
+
+def _variable(shape, value=None):
+    """A variable of ``shape``: the given state quantity, or a constant placeholder of ones
+    (for the tests: the integrand is linear in them. A zero constant would not do: NGSolve
+    differentiates a zero variable to zero)."""
+    if value is None:
+        n = int(np.prod(shape)) if shape else 1
+        value = ng.CF((1.0,) * n, dims=shape) if shape else ng.CF(1.0)
+    elif shape and len(shape) == 1:
+        value = ng.CF(tuple(value[i] for i in range(shape[0])))   # a component GF is no node
+    return value.MakeVariable()
+
+
+def applicable(forms):
+    """Why the pointwise assembly cannot serve ``forms``, or None where it can."""
+    if forms.mesh.dim == 1:
+        return "1D meshes assemble fast enough as they are"
+    if forms.reduce.parallel:
+        return "a distributed mesh"
+    if forms.kin.global_stretch:
+        return "a global axial stretch (a dof of every element)"
+    if forms.intorder % 2:
+        return "an odd integration order (NGSolve's IntegrationRuleSpace takes even ones)"
+    X, mesh = forms.X, forms.mesh
+    types = {e.type for e in mesh.Elements(ng.VOL)}
+    if len(types) > 1:
+        return "a mesh of several element types"
+    el = next(iter(mesh.Elements(ng.VOL)))
+    n = sum(c.dim * (1 + (not isinstance(c, ng.L2)) * mesh.dim) for c in X.components)
+    points = len(ng.IntegrationRule(types.pop(), forms.intorder).points)
+    if mesh.ne * points * n * len(X.GetDofNrs(el)) > MAX_POINT_VALUES:
+        return "a mesh whose point values exceed the budget (MAX_POINT_VALUES)"
+    return None
+
+
+class PointwiseAssembly:
+    """Residual and matrix of a :class:`ngsgel.forms.GelForms` step at its integration points.
+
+    ``compile``: the forms' ``_c`` (realcompile). Built once per mesh: the point values of the
+    proxies (Bₑ, ne × points × components × element dofs), the quadrature weights and where
+    each element entry goes in the step form's sparse matrix (on the first :meth:`matrix`).
+    """
+
+    def __init__(self, forms, compile):
+        X, mesh = forms.X, forms.mesh
+        self.state = ng.GridFunction(X)
+        fields, tests, state_vars, test_vars, proxies = [], [], [], [], []
+        self._field_comps = []                 # each field's range of proxy components
+        for comp, trial in zip(self.state.components, X.TrialFunction()):
+            shape = tuple(comp.dims) if comp.dim > 1 else ()
+            value = _variable(shape, comp)
+            has_grad = not isinstance(comp.space, ng.L2)
+            grad = ng.Grad(comp).MakeVariable() if has_grad else None
+            t_value = _variable(shape)
+            t_grad = _variable(tuple(grad.dims)) if has_grad else None
+            fields.append(_Field(value, grad))
+            tests.append(_Field(t_value, t_grad))
+            state_vars += [value] + ([grad] if has_grad else [])
+            test_vars += [t_value] + ([t_grad] if has_grad else [])
+            proxies += [trial] + ([ng.Grad(trial)] if has_grad else [])
+            start = self._field_comps[-1][1] if self._field_comps else 0
+            self._field_comps.append((start, start + comp.dim * (1 + has_grad * mesh.dim)))
+        energy, flux = forms._integrands(fields, tests)
+        g = []
+        for sv, tv in zip(state_vars, test_vars):
+            d = energy.Diff(sv)
+            g += _flat(d + flux.Diff(tv) if flux is not None else d)
+        self.n = n = len(g)
+        H = [h for gi in g for sv in state_vars for h in _flat(gi.Diff(sv))]
+        # Ŵ itself rides along: the derivatives are finite where Ŵ is not (an inverted
+        # element: ln J differentiates to 1/J), and Newton's damping rejects such a state
+        # by a non-finite residual
+        self.g_cf = compile(ng.CF(tuple(g) + (energy,)))
+        self.H_cf = compile(ng.CF(tuple(H)))
+        q = forms.intorder
+        self.points = IntegrationRuleSpace(mesh, order=q // 2)
+        rules = self.points.GetIntegrationRules()
+        for et, rule in rules.items():
+            own = ng.IntegrationRule(et, q)
+            if [tuple(p) for p in rule.points] != [tuple(p) for p in own.points]:
+                raise ValueError(f"IntegrationRuleSpace's rule on {et} is not the forms' rule")
+        # the points of every element in one array (element by element, in the rule's order)
+        self.mip = mesh.MapToAllElements(rules, ng.VOL)
+        self._point_values(X, mesh, proxies, rules)
+        self._positions = None
+
+    def _point_values(self, X, mesh, proxies, rules):
+        """Bₑ (the proxies' values at each element's points, unweighted) and the weights."""
+        irs, v = self.points, self.points.TestFunction()
+        dx = ng.dx(intrules=rules)
+        weights = ng.LinearForm(irs)
+        weights += v * dx
+        weights.Assemble()
+        w = weights.vec.FV().NumPy().copy()
+        els = list(mesh.Elements(ng.VOL))
+        self.dofs = np.array([X.GetDofNrs(el) for el in els], dtype=np.int64)
+        pts = np.array([irs.GetDofNrs(el) for el in els], dtype=np.int64)
+        ne, nq = pts.shape
+        nde = self.dofs.shape[1]
+        element_of, local_point = np.empty(irs.ndof, np.int64), np.empty(irs.ndof, np.int64)
+        element_of[pts.ravel()] = np.repeat(np.arange(ne), nq)
+        local_point[pts.ravel()] = np.tile(np.arange(nq), ne)
+        B = np.zeros((ne, nq, self.n, nde))
+        c = 0
+        for proxy in proxies:
+            for component in _flat(proxy):
+                form = ng.BilinearForm(trialspace=X, testspace=irs)
+                form += component * v * dx
+                form.Assemble()
+                rows, cols, vals = form.mat.COO()
+                rows, cols = np.asarray(rows, np.int64), np.asarray(cols, np.int64)
+                e = element_of[rows]
+                local = np.argmax(self.dofs[e] == cols[:, None], axis=1)
+                np.add.at(B, (e, local_point[rows], c, local), np.asarray(vals) / w[rows])
+                c += 1
+        # each field's block: its proxy components act on its own element dofs only
+        field_of = np.zeros(X.ndof, np.int64)
+        for k in range(len(self._field_comps)):
+            field_of[X.Range(k).start:X.Range(k).stop] = k
+        local_field = field_of[self.dofs]
+        if np.any(local_field != local_field[0]) or np.any(np.diff(local_field[0]) < 0):
+            raise ValueError("the element dofs are not ordered field by field")
+        self.blocks = []
+        for k, (c0, c1) in enumerate(self._field_comps):
+            j = np.nonzero(local_field[0] == k)[0]
+            Bk = np.ascontiguousarray(B[:, :, c0:c1, j[0]:j[-1] + 1])
+            BkT_w = np.ascontiguousarray((Bk * w[pts][:, :, None, None]).transpose(0, 3, 1, 2)
+                                         .reshape(ne, len(j), nq * (c1 - c0)))
+            self.blocks.append((slice(c0, c1), slice(j[0], j[-1] + 1), Bk, BkT_w))
+        # the residual Σₑ Bₑᵀ w g as one sparse matrix acting on the points' values
+        rows, cols, vals = [], [], []
+        for cs, js, _, BkT_w in self.blocks:
+            ca = cs.stop - cs.start
+            col = ((np.arange(ne)[:, None, None] * nq + np.arange(nq)[None, :, None]) * self.n
+                   + cs.start + np.arange(ca)[None, None, :]).reshape(ne, 1, nq * ca)
+            rows.append(np.broadcast_to(self.dofs[:, js, None], BkT_w.shape).ravel())
+            cols.append(np.broadcast_to(col, BkT_w.shape).ravel())
+            vals.append(BkT_w.ravel())
+        self.residual_map = sp.csr_matrix(
+            (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+            shape=(X.ndof, ne * nq * self.n))
+        self.shape = (ne, nq)
+
+    def _evaluate(self, state_vec, cf):
+        """cf at every integration point: (elements, points, components)."""
+        self.state.vec.data = state_vec
+        return np.asarray(cf(self.mip)).reshape(*self.shape, -1)
+
+    def gradient(self, state_vec, out):
+        """out = the step form's gradient at ``state_vec`` (potentials relative to the bath);
+        NaN where Ŵ is not finite at some point."""
+        values = self._evaluate(state_vec, self.g_cf)
+        res = out.FV().NumPy()
+        res[:] = self.residual_map @ np.ascontiguousarray(values[:, :, :self.n]).ravel()
+        if not np.isfinite(values[:, :, self.n]).all():
+            res[:] = np.nan
+        return out
+
+    def matrix(self, state_vec, mat):
+        """Write Newton's matrix at ``state_vec`` into ``mat`` (the step form's, whose pattern
+        holds every element's couplings) and return it."""
+        if self._positions is None:
+            self._positions = self._csr_positions(mat)
+        ne, nq = self.shape
+        n, nde = self.n, self.dofs.shape[1]
+        H = self._evaluate(state_vec, self.H_cf).reshape(ne, nq, n, n)
+        K = np.empty((ne, nde, nde))
+        for ca, ja, _, BaT_w in self.blocks:                   # K_ab = Σ_q B_aᵀ w H_ab B_b
+            for cb, jb, Bb, _ in self.blocks:
+                HB = (H[:, :, ca, cb] @ Bb).reshape(ne, -1, jb.stop - jb.start)
+                K[:, ja, jb] = BaT_w @ HB
+        data = np.asarray(mat.CSR()[0])
+        data[:] = np.bincount(self._positions, weights=K.ravel(), minlength=len(data))
+        return mat
+
+    def _csr_positions(self, mat):
+        data, cols, rowptr = (np.asarray(a) for a in mat.CSR())
+        N = len(rowptr) - 1
+        rows = np.repeat(np.arange(N, dtype=np.int64), np.diff(rowptr.astype(np.int64)))
+        keys = rows * N + cols.astype(np.int64)
+        order = np.argsort(keys, kind="stable")
+        nde = self.dofs.shape[1]
+        wanted = (np.repeat(self.dofs, nde, axis=1) * N + np.tile(self.dofs, (1, nde))).ravel()
+        at = np.minimum(np.searchsorted(keys[order], wanted), len(keys) - 1)
+        if np.any(keys[order][at] != wanted):
+            raise ValueError("the step form's matrix lacks an element coupling")
+        return order[at]
