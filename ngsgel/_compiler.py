@@ -46,8 +46,11 @@ def compile_object(args):
     rc = subprocess.call([REAL] + args)
     if rc == 0:
         tmp = "%s.%d.tmp" % (kept, os.getpid())
-        shutil.copyfile(out, tmp)
-        os.replace(tmp, kept)
+        try:
+            shutil.copyfile(out, tmp)
+            os.replace(tmp, kept)
+        except OSError:                      # a full disk: compiled, just not kept
+            pass
     sys.exit(rc)
 
 
@@ -106,8 +109,13 @@ def use_cached_compiler():
     with open(real_cxx, "rb") as f:
         key = hashlib.sha256(f.read() + ngsolve.__version__.encode()).hexdigest()
     objects, bindir = os.path.join(cache_dir(), "objects"), _bin_dir()
-    os.makedirs(objects, exist_ok=True)
-    os.makedirs(bindir, exist_ok=True)
+    here = os.path.dirname(os.path.abspath(sys.executable))
+    try:
+        os.makedirs(objects, exist_ok=True)
+        os.makedirs(bindir, exist_ok=True)
+    except OSError:                       # no cache folder: the wheel's scripts, uncached
+        os.environ["PATH"] = here + os.pathsep + os.environ.get("PATH", "")
+        return True
     link = config.get_link_lib_args().split()
     for name, real in (("ngscxx", real_cxx), ("ngsld", real_ld)):
         text = _WRAPPER.format(python=sys.executable, name=name, real=real, cache=objects,
@@ -119,7 +127,6 @@ def use_cached_compiler():
                 f.write(text)
             os.chmod(tmp, os.stat(tmp).st_mode | stat.S_IXUSR | stat.S_IXGRP | stat.S_IXOTH)
             os.replace(tmp, path)
-    here = os.path.dirname(os.path.abspath(sys.executable))
     parts = [p for p in os.environ.get("PATH", "").split(os.pathsep) if p not in (bindir, here)]
     os.environ["PATH"] = os.pathsep.join([bindir, here] + parts)
     return True

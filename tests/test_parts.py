@@ -625,3 +625,23 @@ def test_compiler_wrappers_keep_the_generated_objects(tmp_path, monkeypatch):
     assert link == " ".join(["c++"] + ngsolve.config.get_link_lib_args().split()
                             + ["-shared", "code_0.o", "-o", "library.so"])
     assert "real-ngsld" not in log.read_text()
+
+
+def test_compiler_without_a_cache_folder_uses_the_wheels_scripts(tmp_path, monkeypatch):
+    """Where the cache folder cannot be made (here: a file is in its place), the wheel's own
+    ngscxx and ngsld serve, found beside the interpreter, without caching."""
+    import sys
+    from ngsgel import _compiler
+    blocked = tmp_path / "cache"
+    blocked.write_text("a file, not a folder")
+    monkeypatch.setenv("NGSGEL_CACHE_DIR", str(blocked))
+    monkeypatch.setenv("PATH", os.environ["PATH"])
+    tools = [tmp_path / "ngscxx", tmp_path / "ngsld"]
+    for tool in tools:
+        tool.write_text("#!/bin/sh\n")
+    monkeypatch.setattr(_compiler, "_real_tools", lambda: [str(t) for t in tools])
+    monkeypatch.setattr(_compiler, "_cxx", lambda: "c++")
+    assert _compiler.use_cached_compiler()
+    path = os.environ["PATH"].split(os.pathsep)
+    assert path[0] == os.path.dirname(os.path.abspath(sys.executable))
+    assert not any(p.startswith(str(blocked)) for p in path)
