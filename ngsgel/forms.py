@@ -142,7 +142,7 @@ class GelForms:
         q = self.intorder = 2 * order_u if intorder is None else int(intorder)
         self.dx = dx(intrules={et: ng.IntegrationRule(et, q) for et in _ELEMENT_TYPES})
         # with realcompile, the step's residual and matrix at the integration points
-        # (ngsgel.pointwise: 1.6-2x faster Jacobians); the Variation then serves the
+        # (ngsgel.pointwise: 3.6-6x faster per call); the Variation then serves the
         # energy, the matrix's pattern and the other paths, and is not compiled to C++
         self.pointwise_skipped = (pointwise.applicable(self) if self._compile == "real"
                                   else "needs compile='real'")
