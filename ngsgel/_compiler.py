@@ -73,16 +73,17 @@ def cache_dir():
     return os.path.join(base, "ngsgel")
 
 
+def _interpreter_dir():
+    """The folder of this Python (a venv's bin, where the wheel puts ngscxx and ngsld)."""
+    return os.path.dirname(os.path.abspath(sys.executable))
+
+
 def _real_tools():
-    """The wheel's ngscxx and ngsld (on PATH or beside the interpreter), or None."""
-    here = os.path.dirname(os.path.abspath(sys.executable))
-    found = []
-    for name in ("ngscxx", "ngsld"):
-        path = shutil.which(name, path=os.pathsep.join([here, os.environ.get("PATH", "")]))
-        if path is None or os.path.dirname(os.path.abspath(path)) == _bin_dir():
-            path = os.path.join(here, name) if os.path.exists(os.path.join(here, name)) \
-                else None
-        found.append(path)
+    """The wheel's ngscxx and ngsld (beside the interpreter or on PATH, never the wrappers
+    that :func:`use_cached_compiler` writes), or None."""
+    search = [_interpreter_dir()] + [p for p in os.environ.get("PATH", "").split(os.pathsep)
+                                     if os.path.abspath(p) != os.path.abspath(_bin_dir())]
+    found = [shutil.which(name, path=os.pathsep.join(search)) for name in ("ngscxx", "ngsld")]
     return found if all(found) else None
 
 
@@ -109,7 +110,7 @@ def use_cached_compiler():
     with open(real_cxx, "rb") as f:
         key = hashlib.sha256(f.read() + ngsolve.__version__.encode()).hexdigest()
     objects, bindir = os.path.join(cache_dir(), "objects"), _bin_dir()
-    here = os.path.dirname(os.path.abspath(sys.executable))
+    here = _interpreter_dir()
     try:
         os.makedirs(objects, exist_ok=True)
         os.makedirs(bindir, exist_ok=True)

@@ -67,6 +67,17 @@ def _variable(shape, value=None):
     return value.MakeVariable()
 
 
+def _has_gradient(space):
+    """H1 fields enter the integrand with their gradient, L2 ones (φ) by value only."""
+    return not isinstance(space, ng.L2)
+
+
+def _n_components(field, space, mesh_dim):
+    """How many proxy components a field (a GridFunction component or a proxy of ``space``)
+    has: its value's, and its gradient's (``space.dim`` is 1 for a VectorH1)."""
+    return field.dim * (1 + _has_gradient(space) * mesh_dim)
+
+
 def applicable(forms):
     """Why the pointwise assembly cannot serve ``forms``, or None where it can."""
     if forms.mesh.dim == 1:
@@ -82,7 +93,7 @@ def applicable(forms):
     if len(types) > 1:
         return "a mesh of several element types"
     el = next(iter(mesh.Elements(ng.VOL)))
-    n = sum(c.dim * (1 + (not isinstance(c, ng.L2)) * mesh.dim) for c in X.components)
+    n = sum(_n_components(f, c, mesh.dim) for f, c in zip(X.TrialFunction(), X.components))
     points = len(ng.IntegrationRule(types.pop(), forms.intorder).points)
     if mesh.ne * points * n * len(X.GetDofNrs(el)) > MAX_POINT_VALUES:
         return "a mesh whose point values exceed the budget (MAX_POINT_VALUES)"
@@ -105,7 +116,7 @@ class PointwiseAssembly:
         for comp, trial in zip(self.state.components, X.TrialFunction()):
             shape = tuple(comp.dims) if comp.dim > 1 else ()
             value = _variable(shape, comp)
-            has_grad = not isinstance(comp.space, ng.L2)
+            has_grad = _has_gradient(comp.space)
             grad = ng.Grad(comp).MakeVariable() if has_grad else None
             t_value = _variable(shape)
             t_grad = _variable(tuple(grad.dims)) if has_grad else None
@@ -115,7 +126,7 @@ class PointwiseAssembly:
             test_vars += [t_value] + ([t_grad] if has_grad else [])
             proxies += [trial] + ([ng.Grad(trial)] if has_grad else [])
             start = self._field_comps[-1][1] if self._field_comps else 0
-            self._field_comps.append((start, start + comp.dim * (1 + has_grad * mesh.dim)))
+            self._field_comps.append((start, start + _n_components(comp, comp.space, mesh.dim)))
         energy, flux = forms._integrands(fields, tests)
         g = []
         for sv, tv in zip(state_vars, test_vars):
@@ -230,14 +241,16 @@ class PointwiseAssembly:
         return mat
 
     def _csr_positions(self, mat):
-        data, cols, rowptr = (np.asarray(a) for a in mat.CSR())
+        """Where each element entry (row-major Kₑ) lies in ``mat``'s CSR values."""
+        _, cols, rowptr = (np.asarray(a) for a in mat.CSR())
         N = len(rowptr) - 1
         rows = np.repeat(np.arange(N, dtype=np.int64), np.diff(rowptr.astype(np.int64)))
         keys = rows * N + cols.astype(np.int64)
         order = np.argsort(keys, kind="stable")
+        keys = keys[order]
         nde = self.dofs.shape[1]
         wanted = (np.repeat(self.dofs, nde, axis=1) * N + np.tile(self.dofs, (1, nde))).ravel()
-        at = np.minimum(np.searchsorted(keys[order], wanted), len(keys) - 1)
-        if np.any(keys[order][at] != wanted):
+        at = np.minimum(np.searchsorted(keys, wanted), len(keys) - 1)
+        if np.any(keys[at] != wanted):
             raise ValueError("the step form's matrix lacks an element coupling")
         return order[at]
