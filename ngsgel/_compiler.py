@@ -14,6 +14,10 @@ scripts that start ``python3`` (NGSolve's config) on every call, ~0.5 s each.
 - the address file (no ``#include``) is compiled with the plain C++ compiler, in milliseconds;
 - ``ngsld`` links with NGSolve's link arguments, found once here, without starting Python.
 
+A model structure whose pointwise forms compiled is marked by the fingerprint of its
+expression trees (:func:`mark_compiled`): ``compile="auto"``, the default, takes the
+compiled path where that mark is found.
+
 The cache folder is ``NGSGEL_CACHE_DIR``, else ``$XDG_CACHE_HOME/ngsgel`` or
 ``~/.cache/ngsgel``. Objects are written to a temporary name and renamed, so that two runs
 compiling at once never see a half-written object.
@@ -71,6 +75,40 @@ def cache_dir():
         return env
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
     return os.path.join(base, "ngsgel")
+
+
+def _forms_dir():
+    return os.path.join(cache_dir(), "forms")
+
+
+def compiled_forms():
+    """True where some realcompiled forms are marked in the cache folder (a quick test
+    before a fingerprint is computed)."""
+    try:
+        return bool(os.listdir(_forms_dir()))
+    except OSError:
+        return False
+
+
+def is_compiled(fingerprint):
+    """True where forms of this fingerprint were compiled here (:func:`mark_compiled`)."""
+    return os.path.exists(os.path.join(_forms_dir(), fingerprint))
+
+
+def mark_compiled(fingerprint):
+    """Mark the forms of ``fingerprint`` as compiled (their objects in the cache); a cache
+    folder that cannot be written marks nothing."""
+    path = os.path.join(_forms_dir(), fingerprint)
+    if os.path.exists(path):
+        return
+    try:
+        os.makedirs(_forms_dir(), exist_ok=True)
+        tmp = f"{path}.{os.getpid()}.tmp"
+        with open(tmp, "w") as f:
+            f.write("compiled\n")
+        os.replace(tmp, path)
+    except OSError:
+        pass
 
 
 def _interpreter_dir():

@@ -325,13 +325,15 @@ def build_parser():
     r.add_argument("--max-steps", type=_positive_int, metavar="N", help="stop each run after "
                    "N accepted steps in this session, as interrupted (checkpoint written; "
                    "continue with --resume)")
-    r.add_argument("--compile", choices=("1", "0", "real"), help="how the forms' integrands "
-                   "are compiled: 1 Compile() (default), 0 not at all, real C++ code via "
-                   "NGSolve's ngscxx with the residual and matrix assembled at the "
-                   "integration points (3.6-6x faster per call on 2D meshes, after minutes "
-                   "of compiling in a model's first run; the objects are kept in "
-                   "NGSGEL_CACHE_DIR, default ~/.cache/ngsgel, for later runs); the "
-                   "environment's NGSGEL_COMPILE sets the default")
+    r.add_argument("--compile", choices=("auto", "1", "0", "real"), help="how the forms' "
+                   "integrands are compiled: real C++ code via NGSolve's ngscxx with the "
+                   "residual and matrix assembled at the integration points (2D/3D meshes: "
+                   "2-6x faster per call, after 0.5-3 min of compiling in a model "
+                   "structure's first run; the objects are kept in NGSGEL_CACHE_DIR, "
+                   "default ~/.cache/ngsgel, for every later run and parameter value); auto "
+                   "(default) that code where this machine has compiled it, else 1; 1 "
+                   "Compile(); 0 not at all; the environment's NGSGEL_COMPILE sets the "
+                   "default")
     r.add_argument("--linear-solver", choices=("direct", "krylov"), help="Newton's linear "
                    "solver: direct (UMFPACK; default) or krylov (GMRES with BDDC of a "
                    "fixed-stress block preconditioner: meshes too large to factorise, "

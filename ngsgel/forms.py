@@ -27,27 +27,29 @@ from . import material, boundary, pointwise
 from ._cores import shares_cores
 from .distributed import Reduction, master_mask
 from .kinematics import make_kinematics
-from ._compiler import use_cached_compiler
+from ._compiler import use_cached_compiler, compiled_forms, is_compiled, mark_compiled
 
 _ELEMENT_TYPES = (ng.ET.SEGM, ng.ET.TRIG, ng.ET.QUAD, ng.ET.TET, ng.ET.PRISM, ng.ET.PYRAMID,
                   ng.ET.HEX)
 
 
-COMPILE_MODES = (True, False, "real")
+COMPILE_MODES = ("auto", True, False, "real")
 
 
 def compile_mode(value=None):
-    """The compile mode of :class:`GelForms` (``compile``): None reads ``NGSGEL_COMPILE``;
-    "real" needs NGSolve's compiler wrapper ``ngscxx`` (looked for on PATH and beside the
-    Python interpreter, whose folder is then put on PATH) and becomes True without it."""
+    """The compile mode of :class:`GelForms` (``compile``): None reads ``NGSGEL_COMPILE``
+    (default "auto"); "real" needs NGSolve's compiler wrapper ``ngscxx`` (looked for on PATH
+    and beside the Python interpreter, whose folder is then put on PATH) and becomes True
+    without it."""
     if value is None:
-        env = os.environ.get("NGSGEL_COMPILE", "1").strip().lower()
-        choices = {"real": "real", "1": True, "true": True, "0": False, "false": False}
+        env = os.environ.get("NGSGEL_COMPILE", "auto").strip().lower()
+        choices = {"auto": "auto", "real": "real", "1": True, "true": True, "0": False,
+                   "false": False}
         if env not in choices:
-            raise ValueError(f"NGSGEL_COMPILE must be 'real', '1' or '0', got {env!r}")
+            raise ValueError(f"NGSGEL_COMPILE must be 'auto', 'real', '1' or '0', got {env!r}")
         value = choices[env]
     if value not in COMPILE_MODES:
-        raise ValueError(f"compile must be True, False or 'real', got {value!r}")
+        raise ValueError(f"compile must be 'auto', True, False or 'real', got {value!r}")
     if value == "real" and not _find_compiler():
         warnings.warn("compile='real' needs NGSolve's compiler wrapper ngscxx (and a C++ "
                       "compiler), found neither on PATH nor beside the Python interpreter: "
@@ -60,6 +62,27 @@ def _find_compiler():
     """NGSolve's compiler wrappers, with compiled objects kept between runs (found on PATH or
     beside the interpreter: :func:`ngsgel._compiler.use_cached_compiler`)."""
     return use_cached_compiler()
+
+
+class ParameterModel:
+    """A model as realcompiled forms see it: its material constants (NΩ, χ, C_f, τ, Ka, the
+    diffusivity ratios d_m and the tied species' d and ln K) as ``ng.Parameter``, everything
+    else the model's own. NGSolve's generated code reads a Parameter through the process's
+    address file, not as a literal, so a model structure compiles once and its objects
+    (:mod:`ngsgel._compiler`) serve every value of the constants: a parameter study
+    compiles nothing after its first case."""
+
+    def __init__(self, model):
+        self.model = model
+        for name in ("N_Omega", "chi", "C_f", "tau", "Ka"):
+            value = getattr(model, name)
+            setattr(self, name, None if value is None else ng.Parameter(value))
+        self.d = tuple(ng.Parameter(d) for d in model.d)
+        self.tied = tuple((name, z, ng.Parameter(d), ng.Parameter(ln_K))
+                          for name, z, d, ln_K in model.tied)
+
+    def __getattr__(self, name):
+        return getattr(self.model, name)
 
 
 @contextlib.contextmanager
@@ -95,17 +118,19 @@ class GelForms:
     Kinematics. bcs: boundary name -> condition (``ngsgel.boundary``). intorder: quadrature
     order of every integral (default 2·order_u; one explicit rule per element type, shared by
     the forms and every reported integral, so that the discrete balances hold exactly).
-    compile: how the integrands are compiled: True (``Compile()``), False (not at all) or
+    compile: how the integrands are compiled: True (``Compile()``), False (not at all),
     "real" (``Compile(realcompile=True)``: C++ code built by NGSolve's ``ngscxx``, and the
     residual and matrix assembled at the integration points, :mod:`ngsgel.pointwise`, where
-    it serves the mesh: 3.6-6x faster per call, after minutes of compiling in the first run
-    of a model; :mod:`ngsgel._compiler` keeps the compiled objects for later runs). None: the
-    environment's ``NGSGEL_COMPILE`` ("real", "1" or "0"), else True. "real" falls back to
+    it serves the mesh: 2-6x faster per call, after 0.5-3 min of compiling in the first run
+    of a model structure; :mod:`ngsgel._compiler` keeps the compiled objects, which serve
+    every value of the material constants) or "auto" (the pointwise assembly where this
+    machine compiled the model structure before, else True). None: the environment's
+    ``NGSGEL_COMPILE`` ("auto", "real", "1" or "0"), else "auto". "real" falls back to
     ``Compile()``, with a warning, where no compiler is found.
     """
 
     def __init__(self, mesh, model, kinematics, bcs, *, order_u=2, order_mu=1,
-                 mobility="implicit", intorder=None, compile=True, threads=None):
+                 mobility="implicit", intorder=None, compile=None, threads=None):
         if mobility not in ("lagged", "implicit"):
             raise ValueError(f"mobility must be 'lagged' or 'implicit', got {mobility!r}")
         self.mesh, self.model = mesh, model
@@ -113,7 +138,9 @@ class GelForms:
         if self.kin.mesh_dim != mesh.dim:
             raise ValueError(f"kinematics '{self.kin.name}' needs a {self.kin.mesh_dim}D mesh, "
                              f"got a {mesh.dim}D mesh")
-        self.mobility, self._compile = mobility, compile_mode(compile)
+        self.mobility, self._mode = mobility, compile_mode(compile)
+        #: how the forms are compiled ("auto": as "real" where the pointwise assembly serves)
+        self._compile = True if self._mode == "auto" else self._mode
         #: reductions over the ranks of a distributed mesh (serially the identity)
         self.reduce = Reduction(mesh)
         if self.reduce.parallel and self.kin.global_stretch:
@@ -142,10 +169,16 @@ class GelForms:
         q = self.intorder = 2 * order_u if intorder is None else int(intorder)
         self.dx = dx(intrules={et: ng.IntegrationRule(et, q) for et in _ELEMENT_TYPES})
         # with realcompile, the step's residual and matrix at the integration points
-        # (ngsgel.pointwise: 3.6-6x faster per call); the Variation then serves the
+        # (ngsgel.pointwise: 3-5x faster per call); the Variation then serves the
         # energy, the matrix's pattern and the other paths, and is not compiled to C++
-        self.pointwise_skipped = (pointwise.applicable(self) if self._compile == "real"
-                                  else "needs compile='real'")
+        self._pointwise, self.pointwise_skipped = self._pointwise_assembly(self._mode)
+        if self._pointwise is not None:
+            # "auto" with the compiled structure: its other forms are those of the
+            # compile='real' run that compiled it (their objects are kept as well)
+            self._compile = "real"
+        #: the model the integrands are written in (its constants Parameters where compiled
+        #: to C++, so that the code does not change with them)
+        self.cf_model = ParameterModel(model) if self._compile == "real" else model
         with _symbolic_derivatives():
             self.a = self._step_form()
             # the residual as a load vector pays where the Variation holds Φ(Grad μ) (lagged
@@ -155,8 +188,6 @@ class GelForms:
                              and self.pointwise_skipped is not None else None)
             self.history = self._history_form()
             self.flux_form = self._flux_form()
-        self._pointwise = (pointwise.PointwiseAssembly(self, self._c)
-                           if self.pointwise_skipped is None else None)
         self._masks = self._boundary_masks()
         self._diag_mu = [ng.Parameter(0.0) for _ in range(self.n_mu)]
         self._diag_cf = None
@@ -195,15 +226,43 @@ class GelForms:
         self._cumulated = None
 
     def _c(self, cf):
+        """``cf`` compiled as the forms' mode says."""
         if self._compile == "real":
-            return cf.Compile(realcompile=True, wait=True)
+            return self._realcompile(cf)
         return cf.Compile() if self._compile else cf
 
-    def _integrands(self, fields, tests):
+    @staticmethod
+    def _realcompile(cf, maxderiv=2):
+        """``cf`` as C++ code (NGSolve's ``ngscxx``) that evaluates its derivatives up to
+        ``maxderiv`` (NGSolve's AD of the integrators takes 2)."""
+        return cf.Compile(realcompile=True, maxderiv=maxderiv, wait=True)
+
+    def _pointwise_assembly(self, mode):
+        """(the pointwise assembly or None, why not or None). "real" compiles it (minutes in
+        a model structure's first run: the objects and the structure's fingerprint are
+        kept, :mod:`ngsgel._compiler`); "auto" takes it where this machine has compiled
+        the structure before, and NGSolve's assembly otherwise."""
+        if mode not in ("real", "auto"):
+            return None, "needs compile='real' or 'auto'"
+        why = pointwise.applicable(self)
+        if why is None and mode == "auto" and not (compiled_forms() and _find_compiler()):
+            why = "not compiled on this machine yet (compile='real' compiles it once)"
+        if why is not None:
+            return None, why
+        assembly = pointwise.PointwiseAssembly(self)
+        if mode == "auto" and not is_compiled(assembly.fingerprint):
+            return None, "not compiled on this machine yet (compile='real' compiles it once)"
+        # the pointwise derivatives are symbolic: their code needs no AD (maxderiv=0)
+        assembly.build(lambda cf: self._realcompile(cf, maxderiv=0))
+        mark_compiled(assembly.fingerprint)
+        return assembly, None
+
+    def _integrands(self, fields, tests, model=None):
         """The step's integrands at ``fields`` (the trial functions, or a state's components),
         weighted by w: the energy Ŵ − β Δt Φ (lagged) or Ŵ, and the implicit flux term
-        −β Δt B(Grad μ, Grad s) in the test functions ``tests`` (None when lagged)."""
-        model, kin = self.model, self.kin
+        −β Δt B(Grad μ, Grad s) in the test functions ``tests`` (None when lagged); the
+        constants ``model``'s (default: ``cf_model``)."""
+        model, kin = (self.cf_model if model is None else model), self.kin
         u, dmu, phi, w = self._split(fields)
         # the step forms take the potentials relative to the bath's, μ_k − μ̄_k
         # (:meth:`relative_to_bath`): Grad μ of nearly uniform potentials near ln c ~ −10 then
@@ -214,7 +273,7 @@ class GelForms:
         grads = [kin.grad(d) for d in dmu]
         energy = material.grand_energy(I1, J, mu, model, phi)
         if self.mobility == "lagged":
-            st = self.state_cf(self.gf_mob)
+            st = self.state_cf(self.gf_mob, model)
             energy = energy - self.beta_dt * material.dissipation_potential(
                 grads, st["C_mob_weights"], st["Minv"], model, C_tied=st["C_tied"])
             return energy * self.w, None
@@ -279,7 +338,7 @@ class GelForms:
         tests = [self.kin.grad(s) for s in self._split(self.X.TestFunction())[1]]
         f = BilinearForm(self.X, symmetric=False, nonassemble=True)
         f += material.mobility_form(grads, tests, st_src["C_mob_weights"], st_src["Minv"],
-                                    self.model, C_tied=st_src["C_tied"]) * self.w * self.dx
+                                    self.cf_model, C_tied=st_src["C_tied"]) * self.w * self.dx
         return f
 
     def _freedofs(self):
@@ -380,15 +439,16 @@ class GelForms:
         r = self.X.Range(self._w_block)
         return 1.0 + float(self.gf.vec.FV().NumPy()[r.start])
 
-    def state_cf(self, gf=None):
+    def state_cf(self, gf=None, model=None):
         """Derived fields of a state as CoefficientFunctions: u, μ, I1, J, C_k (amounts, the
         bound protons included), C_mobile (free), c_k (free, true), φ, Π, Cg⁻¹, Grad μ and,
-        with weak groups, α (charged fraction) and pH (default: the unknown state)."""
+        with weak groups, α (charged fraction) and pH (default: the unknown state; the
+        constants ``model``'s, default ``cf_model``)."""
         gf = self.gf if gf is None else gf
         u, mu, phi, w = self._split(gf.components)
         arg = self._kin_arg(u, w)
         I1, J = self.kin.invariants(arg)
-        m = self.model
+        m = self.cf_model if model is None else model
         C = material.nominal_concentrations(J, mu, m, phi)
         C_mob = material.mobile_concentrations(J, mu, m, phi)
         st = {"u": u, "mu": mu, "I1": I1, "J": J, "C": C, "C_mobile": C_mob,
@@ -401,9 +461,9 @@ class GelForms:
               "C_tied": material.tied_concentrations(J, mu, m, phi) if m.tied else None,
               "phi_field": phi,
               "lambda_z": None if w is None else 1.0 + w}
-        if m.tau > 0:
+        if m.has_weak_groups:
             st["alpha"] = material.dissociation_degree(mu[1 + m.i_H], phi, m)
-        if m.tau > 0 or m.tied:
+        if m.has_weak_groups or m.tied:
             # c_H in mol/L: dimensionless c / (Ω N_A) is mol/m³ = mM
             st["pH"] = -ng.log(st["c"][1 + m.i_H] / m.scales.conc_from_mM(1000.0)) / np.log(10.0)
         return st
@@ -544,7 +604,7 @@ class GelForms:
         the potentials to a local dilation F → (1 + s) F, c_k = ∂C_k/∂s, over its stiffness
         w'' = ∂²Ŵ/∂s² at fixed μ. Its potential blocks are negative like the step matrix's;
         BDDC treats each block on its own."""
-        model, kin = self.model, self.kin
+        model, kin = self.cf_model, self.kin
         self._pre_state = GridFunction(self.X)
         u, dmu, _, _ = self._split(self.X.TrialFunction())
         u0, dmu0, _, _ = self._split(self._pre_state.components)
@@ -565,7 +625,9 @@ class GelForms:
                        zip(material.nominal_concentrations(J_s, mu0, model), dmu, dmu0))
         energy = energy - ng.IfPos(stiffness, 0.5 * coupling * coupling / stiffness, 0.0)
         a = BilinearForm(self.X, symmetric=False)
-        a += Variation(self._c(energy * self.w) * self.dx)
+        # (built on demand: "auto" compiles nothing that its compile='real' run may not have)
+        a += Variation((self._c(energy * self.w) if self._mode != "auto"
+                        else (energy * self.w).Compile()) * self.dx)
         return a
 
     def boundary_layer_thickness(self):
@@ -750,7 +812,7 @@ class GelForms:
         if self._diag_cf is None:
             st = self.state_cf(self.gf)
             G = material.grand_potential_density(st["I1"], st["J"], st["mu"], self._diag_mu,
-                                                 self.model, st["phi_field"])
+                                                 self.cf_model, st["phi_field"])
             parts = [st["J"]] + st["C"] + [Ck * self._phi_bnd for Ck in st["C"]] + [G]
             self._diag_cf = (ng.CoefficientFunction(tuple(parts)) * self.w).Compile()
         for par, value in zip(self._diag_mu, mu_bar):

@@ -280,6 +280,8 @@ class Model:
                                "Omega (solvent molecule volume, m^3): sqrt(Kw) [mM] times N_A "
                                "Omega", math.sqrt(KW_MM2), conc(math.sqrt(KW_MM2)))))
                           for s in tied)
+        #: which terms the free energy has (its structure; the constants are numbers)
+        self.has_strong_groups, self.has_weak_groups = self.C_f != 0.0, self.tau > 0
         if self.tau > 0 and self.i_H is None:
             raise ValueError(f"weak fixed groups (ionizable_mM > 0) exchange protons: the "
                              f"species need a '{PROTON}' (z = +1; species: {list(names)})")

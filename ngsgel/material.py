@@ -84,7 +84,7 @@ def _mu_H(mu, model):
 def fixed_charge(mu, phi, model):
     """Nominal charge of the network per dry volume, z_f (C_f + τ α)."""
     Q = model.z_f * model.C_f
-    if model.tau > 0:
+    if model.has_weak_groups:
         Q = Q + model.z_f * model.tau * dissociation_degree(_mu_H(mu, model), phi, model)
     return Q
 
@@ -125,7 +125,7 @@ def _charge_slope(J, mu, phi, model):
     for z, C in _all_ions(J, mu, phi, model):
         if z:
             slope = slope - z * z * C
-    if model.tau > 0:
+    if model.has_weak_groups:
         alpha = dissociation_degree(_mu_H(mu, model), phi, model)
         slope = slope - model.tau * alpha * (1.0 - alpha)
     return slope
@@ -180,7 +180,7 @@ def ion_energy_hat(J, mu, model, phi=None):
         x, s = donnan_factor(J, mu, model)
         _, _, n = _ion_sums(mu, model)
         w = -J * s
-        if x is not None and model.C_f != 0.0:
+        if x is not None and model.has_strong_groups:
             w = w - model.z_f * model.C_f * op.log(x)
         if n is not None:
             w = w - J * n
@@ -189,7 +189,7 @@ def ion_energy_hat(J, mu, model, phi=None):
     w = model.z_f * model.C_f * phi
     for _, C in _all_ions(J, mu, phi, model):
         w = w - C
-    if model.tau > 0:
+    if model.has_weak_groups:
         w = w + dissociation_energy_hat(_mu_H(mu, model), phi, model)
     return w
 
@@ -235,7 +235,7 @@ def nominal_concentrations(J, mu, model, phi=None):
         return mobile_concentrations(J, mu, model)
     phi = _phi(J, mu, model, phi)
     C = mobile_concentrations(J, mu, model, phi)
-    if model.tau > 0:
+    if model.has_weak_groups:
         C[1 + model.i_H] = C[1 + model.i_H] + bound_protons(mu, phi, model)
     for C_t in (tied_concentrations(J, mu, model, phi) if model.tied else ()):
         C[1 + model.i_H] = C[1 + model.i_H] - C_t

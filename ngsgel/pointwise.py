@@ -18,10 +18,14 @@ compiled pass (the way generated element kernels do):
   field block, scattered into the step form's sparse matrix in place.
 
 The same residual and matrix as the ``Variation`` (tests/test_parts.py). With realcompile,
-per call on 9-11k dofs in plane strain, 3.6-3.8x (neutral gel) and 6x (charged gel, NaCl)
+per call on 9-11k dofs in plane strain, 3-4x (neutral gel) and 5-5.5x (charged gel, NaCl)
 faster than the ``Compile()`` forms (benchmarks/peer.md). Interpreted (``Compile()``), the
-symbolic Hessian is slower than NGSolve's AD, so this is the realcompile path only.
+symbolic Hessian is slower than NGSolve's AD, so this is the realcompile path only. The
+material constants enter as Parameters (:class:`ngsgel.forms.ParameterModel`): one compiled
+code per model structure, whatever the values (:attr:`PointwiseAssembly.fingerprint`).
 """
+import hashlib
+
 import numpy as np
 import ngsolve as ng
 import scipy.sparse as sp
@@ -89,13 +93,15 @@ def applicable(forms):
     if forms.intorder % 2:
         return "an odd integration order (NGSolve's IntegrationRuleSpace takes even ones)"
     X, mesh = forms.X, forms.mesh
-    types = {e.type for e in mesh.Elements(ng.VOL)}
-    if len(types) > 1:
-        return "a mesh of several element types"
-    el = next(iter(mesh.Elements(ng.VOL)))
     n = sum(_n_components(f, c, mesh.dim) for f, c in zip(X.TrialFunction(), X.components))
-    points = len(ng.IntegrationRule(types.pop(), forms.intorder).points)
-    if mesh.ne * points * n * len(X.GetDofNrs(el)) > MAX_POINT_VALUES:
+    count, per_element = {}, {}          # elements of each type; its points × its dofs
+    for el in mesh.Elements(ng.VOL):
+        if el.type not in count:
+            count[el.type] = 0
+            per_element[el.type] = (len(ng.IntegrationRule(el.type, forms.intorder).points)
+                                    * len(X.GetDofNrs(el)))
+        count[el.type] += 1
+    if sum(count[t] * per_element[t] for t in count) * n > MAX_POINT_VALUES:
         return "a mesh whose point values exceed the budget (MAX_POINT_VALUES)"
     return None
 
@@ -103,13 +109,16 @@ def applicable(forms):
 class PointwiseAssembly:
     """Residual and matrix of a :class:`ngsgel.forms.GelForms` step at its integration points.
 
-    ``compile``: the forms' ``_c`` (realcompile). Built once per mesh: the point values of the
-    proxies (Bₑ, ne × points × components × element dofs), the quadrature weights and where
-    each element entry goes in the step form's sparse matrix (on the first :meth:`matrix`).
+    Its expression trees are built here; :meth:`build` compiles them (realcompile) and
+    sets up, once per mesh, the point values of the proxies (Bₑ, ne × points × components ×
+    element dofs), the quadrature weights and (on the first :meth:`matrix`) where each
+    element entry goes in the step form's sparse matrix.
     """
 
-    def __init__(self, forms, compile):
-        X, mesh = forms.X, forms.mesh
+    def __init__(self, forms):
+        from .forms import ParameterModel
+        X = forms.X
+        self._forms = forms
         self.state = ng.GridFunction(X)
         fields, tests, state_vars, test_vars, proxies = [], [], [], [], []
         self._field_comps = []                 # each field's range of proxy components
@@ -126,20 +135,36 @@ class PointwiseAssembly:
             test_vars += [t_value] + ([t_grad] if has_grad else [])
             proxies += [trial] + ([ng.Grad(trial)] if has_grad else [])
             start = self._field_comps[-1][1] if self._field_comps else 0
-            self._field_comps.append((start, start + _n_components(comp, comp.space, mesh.dim)))
-        energy, flux = forms._integrands(fields, tests)
+            self._field_comps.append((start, start + _n_components(comp, comp.space,
+                                                                   forms.mesh.dim)))
+        # the constants as Parameters: one code serves every value of them
+        energy, flux = forms._integrands(fields, tests, ParameterModel(forms.model))
         g = []
         for sv, tv in zip(state_vars, test_vars):
             d = energy.Diff(sv)
             g += _flat(d + flux.Diff(tv) if flux is not None else d)
-        self.n = n = len(g)
+        self.n = len(g)
         H = [h for gi in g for sv in state_vars for h in _flat(gi.Diff(sv))]
         # Ŵ itself rides along: the derivatives are finite where Ŵ is not (an inverted
         # element: ln J differentiates to 1/J), and Newton's damping rejects such a state
         # by a non-finite residual
-        self.g_cf = compile(ng.CF(tuple(g) + (energy,)))
-        self.H_cf = compile(ng.CF(tuple(H)))
-        q = forms.intorder
+        self.g_tree, self.H_tree = ng.CF(tuple(g) + (energy,)), ng.CF(tuple(H))
+        self._proxies = proxies
+        self.g_cf = self.H_cf = None
+
+    @property
+    def fingerprint(self):
+        """What the generated code depends on: g's expression tree (H is derived from it
+        here; a Parameter prints without its value), this module and NGSolve's version."""
+        with open(__file__, "rb") as f:
+            source = f.read()
+        text = str(self.g_tree).encode() + source + ng.__version__.encode()
+        return hashlib.sha256(text).hexdigest()
+
+    def build(self, compile):
+        """Compile g and H with ``compile`` and set up the point values (once)."""
+        X, mesh, q = self._forms.X, self._forms.mesh, self._forms.intorder
+        self.g_cf, self.H_cf = compile(self.g_tree), compile(self.H_tree)
         self.points = IntegrationRuleSpace(mesh, order=q // 2)
         rules = self.points.GetIntegrationRules()
         for et, rule in rules.items():
@@ -148,11 +173,12 @@ class PointwiseAssembly:
                 raise ValueError(f"IntegrationRuleSpace's rule on {et} is not the forms' rule")
         # the points of every element in one array (element by element, in the rule's order)
         self.mip = mesh.MapToAllElements(rules, ng.VOL)
-        self._point_values(X, mesh, proxies, rules)
+        self._point_values(X, mesh, self._proxies, rules)
         self._positions = None
 
     def _point_values(self, X, mesh, proxies, rules):
-        """Bₑ (the proxies' values at each element's points, unweighted) and the weights."""
+        """Bₑ (the proxies' values at each element's points, unweighted) and the weights,
+        element type by element type (each its own points and element dofs)."""
         irs, v = self.points, self.points.TestFunction()
         dx = ng.dx(intrules=rules)
         weights = ng.LinearForm(irs)
@@ -160,14 +186,36 @@ class PointwiseAssembly:
         weights.Assemble()
         w = weights.vec.FV().NumPy().copy()
         els = list(mesh.Elements(ng.VOL))
-        self.dofs = np.array([X.GetDofNrs(el) for el in els], dtype=np.int64)
-        pts = np.array([irs.GetDofNrs(el) for el in els], dtype=np.int64)
-        ne, nq = pts.shape
-        nde = self.dofs.shape[1]
-        element_of, local_point = np.empty(irs.ndof, np.int64), np.empty(irs.ndof, np.int64)
-        element_of[pts.ravel()] = np.repeat(np.arange(ne), nq)
-        local_point[pts.ravel()] = np.tile(np.arange(nq), ne)
-        B = np.zeros((ne, nq, self.n, nde))
+        types = [el.type for el in els]
+        counts = np.array([len(rules[t].points) for t in types], dtype=np.int64)
+        first = np.concatenate([[0], np.cumsum(counts)[:-1]])   # each element's first point
+        self.n_points = int(counts.sum())
+        field_of = np.zeros(X.ndof, np.int64)
+        for k in range(len(self._field_comps)):
+            field_of[X.Range(k).start:X.Range(k).stop] = k
+        group_of, local_element = np.empty(irs.ndof, np.int64), np.empty(irs.ndof, np.int64)
+        local_point = np.empty(irs.ndof, np.int64)
+        self.groups = []
+        for g, et in enumerate(dict.fromkeys(types)):
+            idx = np.array([i for i, t in enumerate(types) if t == et], dtype=np.int64)
+            dofs = np.array([X.GetDofNrs(els[i]) for i in idx], dtype=np.int64)
+            pts = np.array([irs.GetDofNrs(els[i]) for i in idx], dtype=np.int64)
+            ne, nq = pts.shape
+            group_of[pts.ravel()] = g
+            local_element[pts.ravel()] = np.repeat(np.arange(ne), nq)
+            local_point[pts.ravel()] = np.tile(np.arange(nq), ne)
+            local_field = field_of[dofs]
+            if np.any(local_field != local_field[0]) or np.any(np.diff(local_field[0]) < 0):
+                raise ValueError("the element dofs are not ordered field by field")
+            rows = first[idx][:, None] + np.arange(nq)
+            # the group's points in one run of the values (one element type): a view of them
+            run = rows.ravel()
+            run = (slice(run[0], run[-1] + 1) if np.array_equal(run, np.arange(run[0],
+                                                                              run[-1] + 1))
+                   else run)
+            self.groups.append({"dofs": dofs, "pts": pts, "rows": rows, "run": run,
+                                "B": np.zeros((ne, nq, self.n, dofs.shape[1])),
+                                "field": local_field[0]})
         c = 0
         for proxy in proxies:
             for component in _flat(proxy):
@@ -176,50 +224,48 @@ class PointwiseAssembly:
                 form.Assemble()
                 rows, cols, vals = form.mat.COO()
                 rows, cols = np.asarray(rows, np.int64), np.asarray(cols, np.int64)
-                e = element_of[rows]
-                local = np.argmax(self.dofs[e] == cols[:, None], axis=1)
-                np.add.at(B, (e, local_point[rows], c, local), np.asarray(vals) / w[rows])
+                vals = np.asarray(vals) / w[rows]
+                for g, group in enumerate(self.groups):
+                    at = group_of[rows] == g
+                    e = local_element[rows[at]]
+                    local = np.argmax(group["dofs"][e] == cols[at][:, None], axis=1)
+                    np.add.at(group["B"], (e, local_point[rows[at]], c, local), vals[at])
                 c += 1
-        # each field's block: its proxy components act on its own element dofs only
-        field_of = np.zeros(X.ndof, np.int64)
-        for k in range(len(self._field_comps)):
-            field_of[X.Range(k).start:X.Range(k).stop] = k
-        local_field = field_of[self.dofs]
-        if np.any(local_field != local_field[0]) or np.any(np.diff(local_field[0]) < 0):
-            raise ValueError("the element dofs are not ordered field by field")
-        self.blocks = []
-        for k, (c0, c1) in enumerate(self._field_comps):
-            j = np.nonzero(local_field[0] == k)[0]
-            Bk = np.ascontiguousarray(B[:, :, c0:c1, j[0]:j[-1] + 1])
-            BkT_w = np.ascontiguousarray((Bk * w[pts][:, :, None, None]).transpose(0, 3, 1, 2)
-                                         .reshape(ne, len(j), nq * (c1 - c0)))
-            self.blocks.append((slice(c0, c1), slice(j[0], j[-1] + 1), Bk, BkT_w))
-        # the residual Σₑ Bₑᵀ w g as one sparse matrix acting on the points' values
-        rows, cols, vals = [], [], []
-        for cs, js, _, BkT_w in self.blocks:
-            ca = cs.stop - cs.start
-            col = ((np.arange(ne)[:, None, None] * nq + np.arange(nq)[None, :, None]) * self.n
-                   + cs.start + np.arange(ca)[None, None, :]).reshape(ne, 1, nq * ca)
-            rows.append(np.broadcast_to(self.dofs[:, js, None], BkT_w.shape).ravel())
-            cols.append(np.broadcast_to(col, BkT_w.shape).ravel())
-            vals.append(BkT_w.ravel())
+        # each field's block: its proxy components act on its own element dofs only; the
+        # residual Σₑ Bₑᵀ w g as one sparse matrix acting on the points' values
+        res_rows, res_cols, res_vals = [], [], []
+        for group in self.groups:
+            B, pts, ne, nq = group.pop("B"), group["pts"], *group["pts"].shape
+            group["blocks"] = []
+            for k, (c0, c1) in enumerate(self._field_comps):
+                j = np.nonzero(group["field"] == k)[0]
+                Bk = np.ascontiguousarray(B[:, :, c0:c1, j[0]:j[-1] + 1])
+                BkT_w = np.ascontiguousarray((Bk * w[pts][:, :, None, None])
+                                             .transpose(0, 3, 1, 2)
+                                             .reshape(ne, len(j), nq * (c1 - c0)))
+                cs, js = slice(c0, c1), slice(j[0], j[-1] + 1)
+                group["blocks"].append((cs, js, Bk, BkT_w))
+                col = (group["rows"][:, :, None] * self.n + c0
+                       + np.arange(c1 - c0)[None, None, :]).reshape(ne, 1, nq * (c1 - c0))
+                res_rows.append(np.broadcast_to(group["dofs"][:, js, None], BkT_w.shape).ravel())
+                res_cols.append(np.broadcast_to(col, BkT_w.shape).ravel())
+                res_vals.append(BkT_w.ravel())
         self.residual_map = sp.csr_matrix(
-            (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-            shape=(X.ndof, ne * nq * self.n))
-        self.shape = (ne, nq)
+            (np.concatenate(res_vals), (np.concatenate(res_rows), np.concatenate(res_cols))),
+            shape=(X.ndof, self.n_points * self.n))
 
     def _evaluate(self, state_vec, cf):
-        """cf at every integration point: (elements, points, components)."""
+        """cf at every integration point: (points, components), element by element."""
         self.state.vec.data = state_vec
-        return np.asarray(cf(self.mip)).reshape(*self.shape, -1)
+        return np.asarray(cf(self.mip)).reshape(self.n_points, -1)
 
     def gradient(self, state_vec, out):
         """out = the step form's gradient at ``state_vec`` (potentials relative to the bath);
         NaN where Ŵ is not finite at some point."""
         values = self._evaluate(state_vec, self.g_cf)
         res = out.FV().NumPy()
-        res[:] = self.residual_map @ np.ascontiguousarray(values[:, :, :self.n]).ravel()
-        if not np.isfinite(values[:, :, self.n]).all():
+        res[:] = self.residual_map @ np.ascontiguousarray(values[:, :self.n]).ravel()
+        if not np.isfinite(values[:, self.n]).all():
             res[:] = np.nan
         return out
 
@@ -227,29 +273,37 @@ class PointwiseAssembly:
         """Write Newton's matrix at ``state_vec`` into ``mat`` (the step form's, whose pattern
         holds every element's couplings) and return it."""
         if self._positions is None:
-            self._positions = self._csr_positions(mat)
-        ne, nq = self.shape
-        n, nde = self.n, self.dofs.shape[1]
-        H = self._evaluate(state_vec, self.H_cf).reshape(ne, nq, n, n)
-        K = np.empty((ne, nde, nde))
-        for ca, ja, _, BaT_w in self.blocks:                   # K_ab = Σ_q B_aᵀ w H_ab B_b
-            for cb, jb, Bb, _ in self.blocks:
-                HB = (H[:, :, ca, cb] @ Bb).reshape(ne, -1, jb.stop - jb.start)
-                K[:, ja, jb] = BaT_w @ HB
+            self._positions = np.concatenate([self._csr_positions(mat, group["dofs"])
+                                              for group in self.groups])
+        n = self.n
+        H_all = self._evaluate(state_vec, self.H_cf)
+        parts = []
+        for group in self.groups:
+            (ne, nq), nde = group["rows"].shape, group["dofs"].shape[1]
+            H = H_all[group["run"]].reshape(ne, nq, n, n)
+            K = np.empty((ne, nde, nde))
+            for ca, ja, _, BaT_w in group["blocks"]:           # K_ab = Σ_q B_aᵀ w H_ab B_b
+                for cb, jb, Bb, _ in group["blocks"]:
+                    HB = (H[:, :, ca, cb] @ Bb).reshape(ne, -1, jb.stop - jb.start)
+                    K[:, ja, jb] = BaT_w @ HB
+            parts.append(K.ravel())
         data = np.asarray(mat.CSR()[0])
-        data[:] = np.bincount(self._positions, weights=K.ravel(), minlength=len(data))
+        data[:] = np.bincount(self._positions, weights=np.concatenate(parts) if len(parts) > 1
+                              else parts[0], minlength=len(data))
         return mat
 
-    def _csr_positions(self, mat):
-        """Where each element entry (row-major Kₑ) lies in ``mat``'s CSR values."""
+    @staticmethod
+    def _csr_positions(mat, dofs):
+        """Where each entry (row-major Kₑ) of the elements of ``dofs`` lies in ``mat``'s CSR
+        values."""
         _, cols, rowptr = (np.asarray(a) for a in mat.CSR())
         N = len(rowptr) - 1
         rows = np.repeat(np.arange(N, dtype=np.int64), np.diff(rowptr.astype(np.int64)))
         keys = rows * N + cols.astype(np.int64)
         order = np.argsort(keys, kind="stable")
         keys = keys[order]
-        nde = self.dofs.shape[1]
-        wanted = (np.repeat(self.dofs, nde, axis=1) * N + np.tile(self.dofs, (1, nde))).ravel()
+        nde = dofs.shape[1]
+        wanted = (np.repeat(dofs, nde, axis=1) * N + np.tile(dofs, (1, nde))).ravel()
         at = np.minimum(np.searchsorted(keys, wanted), len(keys) - 1)
         if np.any(keys[at] != wanted):
             raise ValueError("the step form's matrix lacks an element coupling")

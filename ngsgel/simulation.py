@@ -228,8 +228,8 @@ class Simulation:
     grand potential by more than this fraction of |G| is redone with backward Euler (None: off).
     observers: further :class:`ngsgel.observers.Observer` (e.g. snapshots for figures).
     summary: write summary.json when a run ends (a scene that adds to it writes its own).
-    compile: how the forms are compiled (:class:`ngsgel.forms.GelForms`: True, False, "real";
-    None: the environment's NGSGEL_COMPILE).
+    compile: how the forms are compiled (:class:`ngsgel.forms.GelForms`: "auto", True, False,
+    "real"; None: the environment's NGSGEL_COMPILE, else "auto").
     linear_solver: "direct" (NGSolve's ``inverse``, default), "krylov" (GMRES + BDDC of a
     block-diagonal fixed-stress approximation, :class:`ngsgel.solvers.KrylovSolver`: for meshes
     too large to factorise, and distributed runs), a solver instance, or None (the

@@ -1,5 +1,8 @@
 """Shared models for the foundation tests (THEORY.md §2–5, §8)."""
+import atexit
 import os
+import shutil
+import tempfile
 
 import pytest
 
@@ -8,6 +11,13 @@ import pytest
 # the two 3D cylinder tests took 101 s side by side instead of 38 s). Subprocesses inherit it.
 if int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1")) > 1:
     os.environ.setdefault("NGSGEL_SHARED_CORES", "1")
+
+# compile="auto" (the default) takes the realcompiled forms where the user's cache marks
+# them as compiled: the suite runs the same code on every machine, with a cache of its own
+# (empty, and its marks never reach the user's). Subprocesses inherit it.
+_CACHE = tempfile.mkdtemp(prefix="ngsgel-test-cache-")
+os.environ["NGSGEL_CACHE_DIR"] = _CACHE
+atexit.register(shutil.rmtree, _CACHE, ignore_errors=True)
 
 from ngsgel import Gel, Model, Species, nacl, table1_gel
 

@@ -336,6 +336,9 @@ def _state_forms(case, mobility="implicit"):
     kin, bcs = case, disk
     if case in ("plane_strain", "axisymmetric"):
         mesh = geo.quarter_disk(1.0, maxh=0.5)
+    elif case == "layers":                    # quadrilateral layers at the arc, triangles inside
+        mesh = geo.quarter_disk(1.0, maxh=0.5, boundary_layer=[0.02, 0.05])
+        kin = "plane_strain"
     elif case == "3d":
         mesh = geo.column(0.25, 1.0, maxh=0.5)
         bcs = {"top": "permeable", "bottom": "fix_z", "left": "fix_x", "front": "fix_y"}
@@ -498,13 +501,15 @@ def test_compile_mode_from_the_environment_and_without_a_compiler(monkeypatch):
     without NGSolve's compiler wrapper falls back to Compile() with a warning."""
     from ngsgel import forms
     monkeypatch.delenv("NGSGEL_COMPILE", raising=False)
-    assert forms.compile_mode() is True
+    assert forms.compile_mode() == "auto"
     monkeypatch.setenv("NGSGEL_COMPILE", "0")
     assert forms.compile_mode() is False
+    monkeypatch.setenv("NGSGEL_COMPILE", "1")
+    assert forms.compile_mode() is True
     monkeypatch.setenv("NGSGEL_COMPILE", "fast")
-    with pytest.raises(ValueError, match="NGSGEL_COMPILE must be 'real', '1' or '0'"):
+    with pytest.raises(ValueError, match="NGSGEL_COMPILE must be 'auto', 'real', '1' or '0'"):
         forms.compile_mode()
-    with pytest.raises(ValueError, match="compile must be True, False or 'real'"):
+    with pytest.raises(ValueError, match="compile must be 'auto', True, False or 'real'"):
         forms.compile_mode("yes")
     monkeypatch.setattr(forms, "_find_compiler", lambda: False)
     with pytest.warns(RuntimeWarning, match="needs NGSolve's compiler wrapper ngscxx"):
@@ -514,7 +519,7 @@ def test_compile_mode_from_the_environment_and_without_a_compiler(monkeypatch):
 # ------------------------------------------------------------ assembly at the points
 POINTWISE_CASES = [("plane_strain", "implicit"), ("axisymmetric", "implicit"),
                    ("3d", "implicit"), ("ph", "implicit"), ("plane_strain", "lagged"),
-                   ("3d", "lagged")]
+                   ("3d", "lagged"), ("layers", "implicit")]
 
 
 def _matrix_times(K, d):
@@ -526,12 +531,15 @@ def test_pointwise_assembly_is_the_step_forms(case, mobility):
     """ngsgel.pointwise (the integrand's derivatives at the integration points, scattered by
     the proxies' point values) gives NGSolve's residual and Newton matrix of the same step to
     round-off: charged gel in plane strain, axisymmetric and 3D, weak acid groups with φ a
-    field, implicit and lagged mobility (interpreted here: realcompile changes only how the
-    same CoefficientFunctions are evaluated)."""
+    field, implicit and lagged mobility, a mesh of quadrilaterals and triangles (interpreted
+    here: realcompile changes only how the same CoefficientFunctions are evaluated)."""
     from ngsgel.pointwise import PointwiseAssembly, applicable
     forms, free = _state_forms(case, mobility)
     assert applicable(forms) is None
-    pw = PointwiseAssembly(forms, lambda cf: cf.Compile())
+    types = {el.type for el in forms.mesh.Elements(ng.VOL)}
+    assert len(types) == (2 if case == "layers" else 1)
+    pw = PointwiseAssembly(forms)
+    pw.build(lambda cf: cf.Compile())
     x = forms.x
     ref = forms._gradient(x).FV().NumPy().copy()
     res = pw.gradient(forms.relative_to_bath(x), x.CreateVector()).FV().NumPy()
@@ -553,7 +561,8 @@ def test_realcompile_forms_assemble_pointwise(monkeypatch):
     from ngsgel import forms as forms_module
     ref, free = _state_forms("plane_strain", "implicit")
     monkeypatch.setattr(forms_module, "compile_mode", lambda value=None: "real")
-    monkeypatch.setattr(forms_module.GelForms, "_c", lambda self, cf: cf.Compile())
+    monkeypatch.setattr(forms_module.GelForms, "_realcompile",
+                        staticmethod(lambda cf, maxderiv=2: cf.Compile()))
     pw, _ = _state_forms("plane_strain", "implicit")
     assert pw._pointwise is not None and pw.pointwise_skipped is None
     assert ref._pointwise is None
@@ -576,6 +585,94 @@ def test_realcompile_forms_assemble_pointwise(monkeypatch):
     assert not np.isfinite(r_pw.FV().NumPy()).all()
     one_d, _ = _state_forms("long_cylinder", "implicit")
     assert one_d._pointwise is None and "1D" in one_d.pointwise_skipped
+
+
+def test_auto_takes_the_pointwise_forms_where_this_machine_compiled_them(tmp_path, monkeypatch):
+    """compile="auto" (the default): NGSolve's assembly until a compile='real' run has marked
+    the model structure as compiled in the cache folder; then the pointwise forms, for other
+    values of the constants too (the residual the default forms'; its other forms those of
+    the compile='real' run), and a structure not compiled (lagged mobility here) keeps
+    NGSolve's assembly."""
+    from ngsgel import forms as forms_module
+    monkeypatch.setenv("NGSGEL_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(forms_module, "_find_compiler", lambda: True)
+    monkeypatch.setattr(forms_module.GelForms, "_realcompile",
+                        staticmethod(lambda cf, maxderiv=2: cf.Compile()))
+    mesh = geo.quarter_disk(1.0, maxh=0.5)
+    bcs = {"outer": "permeable", "xsym": "fix_y", "ysym": "fix_x"}
+
+    def forms(model, compile, mobility="implicit"):
+        return forms_module.GelForms(mesh, model, "plane_strain", bcs, mobility=mobility,
+                                     compile=compile)
+
+    from ngsgel.inputs import table1_model
+    first, other = table1_model(1e-2), table1_model(3e-1)
+    before = forms(first, "auto")
+    assert before._pointwise is None and "not compiled" in before.pointwise_skipped
+    assert forms(first, "real")._pointwise is not None          # compiles and marks
+    assert len(list((tmp_path / "forms").iterdir())) == 1
+    after, ref = forms(other, "auto"), forms(other, True)
+    assert after._pointwise is not None and after.pointwise_skipped is None
+    # the other forms as the compile='real' run's (whose objects that run kept)
+    assert isinstance(after.cf_model, forms_module.ParameterModel)
+    assert after.cf_model.chi.Get() == other.chi and after._compile == "real"
+    for f in (after, ref):
+        f.gf.components[0].Set(ng.CF((0.3 * ng.x, 0.2 * ng.y)))
+        f.gf.components[1].Set(-0.01 * ng.x)
+        f.set_step((1.0, 0.0, 0.3))
+    r_after, r_ref = after.x.CreateVector(), ref.x.CreateVector()
+    after.residual(after.x, r_after)
+    ref.residual(ref.x, r_ref)
+    a, b = r_ref.FV().NumPy(), r_after.FV().NumPy()
+    assert np.abs(a).max() > 1e-3 and np.abs(a - b).max() < 1e-13 * np.abs(a).max()
+    assert "not compiled" in forms(other, "auto", "lagged").pointwise_skipped
+
+
+def test_realcompiled_code_is_the_same_for_every_value_of_the_constants(monkeypatch):
+    """With compile='real' the integrands hold the material constants as Parameters
+    (forms.ParameterModel): two models that differ in every constant (NΩ, χ, τ, pKa, the
+    diffusivities; C_f for the charged gel) give the same expression trees, so one compiled
+    code serves both (a Parameter prints without its value, a constant with it: with numbers
+    the trees differ). The values are the model's: a Parameter holds each constant."""
+    import ngsgel as g
+    from ngsgel import forms as forms_module
+    from ngsgel.inputs import table1_gel
+    monkeypatch.setattr(forms_module, "compile_mode", lambda value=None: value)
+    monkeypatch.setattr(forms_module.GelForms, "_realcompile",
+                        staticmethod(lambda cf, maxderiv=2: cf))
+    mesh = geo.quarter_disk(1.0, maxh=0.5)
+    bcs = {"outer": "permeable", "xsym": "fix_y", "ysym": "fix_x"}
+
+    def ph(chi, N_Omega, tau, pKa, D):
+        gel = g.Gel(N_Omega=N_Omega, chi=chi, ionizable_mM=tau, pKa=pKa, z_f=-1, D1=1e-9)
+        return g.Model(gel, (g.Species("H", 1, 9.3e-9 * D), g.Species("Na", 1, 1e-10 * D),
+                             g.Species("Cl", -1, 2e-10 * D), g.Species("OH", -1, 5e-10 * D)))
+
+    def charged(C_f, D):
+        gel = table1_gel()
+        gel = g.Gel(N_Omega=gel.N_Omega, chi=gel.chi, C_f_mM=C_f, z_f=-1, D1=gel.D1)
+        return g.Model(gel, (g.Species("Na", 1, 1e-10 * D), g.Species("Cl", -1, 2e-10 * D)))
+
+    def trees(model, mobility, compile):
+        forms = forms_module.GelForms(mesh, model, "plane_strain", bcs, mobility=mobility,
+                                      compile=compile)
+        if compile == "real":
+            assert forms._pointwise is not None
+            for name in ("N_Omega", "chi", "C_f", "tau", "Ka"):
+                if getattr(model, name) is not None:
+                    assert getattr(forms.cf_model, name).Get() == getattr(model, name)
+            assert [d.Get() for d in forms.cf_model.d] == list(model.d)
+            parts = [forms._pointwise.g_tree, forms._pointwise.H_tree]
+        else:
+            parts = list(forms._integrands(forms.X.TrialFunction(), forms.X.TestFunction()))
+        return [str(cf) for cf in parts + forms.state_cf(forms.gf_old)["C"] if cf is not None]
+
+    pairs = [(ph(0.3, 0.01, 500.0, 4.5, 1.0), ph(0.35, 0.02, 400.0, 5.0, 2.0), "lagged"),
+             (charged(120.0, 1.0), charged(80.0, 3.0), "implicit")]
+    for a, b, mobility in pairs:
+        assert trees(a, mobility, "real") == trees(b, mobility, "real")
+        numbers_a, numbers_b = trees(a, mobility, True), trees(b, mobility, True)
+        assert numbers_a[0] != numbers_b[0]         # the integrand's literals
 
 
 def test_compiler_wrappers_keep_the_generated_objects(tmp_path, monkeypatch):
