@@ -99,7 +99,7 @@ def measure(maxh):
 
 def write(rows, out):
     os.makedirs(os.path.join(out, "plots"), exist_ok=True)
-    write_csv(os.path.join(out, "assembly.csv"), rows, ".4g")
+    rows = write_csv(os.path.join(out, "assembly.csv"), rows, ".4g")
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

@@ -185,7 +185,7 @@ def median_run(results):
 
 def write(rows, out, problem):
     os.makedirs(os.path.join(out, "plots"), exist_ok=True)
-    write_csv(os.path.join(out, "peer.csv"), rows, ".6g")
+    rows = write_csv(os.path.join(out, "peer.csv"), rows, ".6g")
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
