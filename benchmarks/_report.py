@@ -34,15 +34,14 @@ def write_csv(path, rows, fmt=None):
     """Rows (dicts with the same keys) as a CSV; ``fmt`` formats the float values. Returns
     the rows as written (the floats rounded by ``fmt``): tables made from them show the
     CSV's numbers, not a second rounding of the unrounded ones."""
-    written = [{k: (float(format(v, fmt)) if fmt and isinstance(v, float) else v)
-                for k, v in r.items()} for r in rows]
+    texts = [{k: (format(v, fmt) if fmt and isinstance(v, float) else v) for k, v in r.items()}
+             for r in rows]
     with open(path, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
-        for r in rows:
-            w.writerow({k: (format(v, fmt) if fmt and isinstance(v, float) else v)
-                        for k, v in r.items()})
-    return written
+        w.writerows(texts)
+    return [{k: (float(t[k]) if isinstance(v, float) else v) for k, v in r.items()}
+            for r, t in zip(rows, texts)]
 
 
 def e(x, digits=2):

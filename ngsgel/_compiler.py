@@ -103,12 +103,20 @@ def mark_compiled(fingerprint):
         return
     try:
         os.makedirs(_forms_dir(), exist_ok=True)
-        tmp = f"{path}.{os.getpid()}.tmp"
-        with open(tmp, "w") as f:
-            f.write("compiled\n")
-        os.replace(tmp, path)
+        _write_atomic(path, "compiled\n")
     except OSError:
         pass
+
+
+def _write_atomic(path, text, executable=False):
+    """Write ``text`` to a temporary name and rename it: a concurrent reader sees the old
+    file or the whole new one."""
+    tmp = f"{path}.{os.getpid()}.tmp"
+    with open(tmp, "w") as f:
+        f.write(text)
+    if executable:
+        os.chmod(tmp, os.stat(tmp).st_mode | stat.S_IXUSR | stat.S_IXGRP | stat.S_IXOTH)
+    os.replace(tmp, path)
 
 
 def _interpreter_dir():
@@ -161,11 +169,7 @@ def use_cached_compiler():
                                cxx=cxx, key=key, link=link)
         path = os.path.join(bindir, name)
         if not os.path.exists(path) or open(path).read() != text:
-            tmp = f"{path}.{os.getpid()}.tmp"
-            with open(tmp, "w") as f:
-                f.write(text)
-            os.chmod(tmp, os.stat(tmp).st_mode | stat.S_IXUSR | stat.S_IXGRP | stat.S_IXOTH)
-            os.replace(tmp, path)
+            _write_atomic(path, text, executable=True)
     parts = [p for p in os.environ.get("PATH", "").split(os.pathsep) if p not in (bindir, here)]
     os.environ["PATH"] = os.pathsep.join([bindir, here] + parts)
     return True

@@ -58,7 +58,7 @@ def _chemistry_equilibrium(args, out):
         eq = solve_equilibrium(model, bath, "3d")
         row = {"J": eq.J, "stretch": eq.free_stretch, "phi": eq.phi, "Pi": eq.Pi}
         row.update({f"c_{n}_mM": v for n, v in eq.true_mM(model).items() if n != "solvent"})
-        if model.tau > 0:
+        if model.has_weak_groups:
             row["alpha"] = eq.alpha(model)
             row["pH_inside"] = float(-np.log10(eq.true_mM(model)["H"] / 1000.0))
         return row

@@ -38,7 +38,7 @@ class Equilibrium:
 
     def alpha(self, model):
         """Charged fraction α of the weak groups (docs/theory.md §4b); None without them."""
-        if model.tau == 0:
+        if not model.has_weak_groups:
             return None
         return float(material.dissociation_degree(self.mu[1 + model.i_H], self.phi, model))
 

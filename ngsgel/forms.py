@@ -244,17 +244,19 @@ class GelForms:
         the structure before, and NGSolve's assembly otherwise."""
         if mode not in ("real", "auto"):
             return None, "needs compile='real' or 'auto'"
+        not_compiled = "not compiled on this machine yet (compile='real' compiles it once)"
         why = pointwise.applicable(self)
         if why is None and mode == "auto" and not (compiled_forms() and _find_compiler()):
-            why = "not compiled on this machine yet (compile='real' compiles it once)"
+            why = not_compiled
         if why is not None:
             return None, why
         assembly = pointwise.PointwiseAssembly(self)
-        if mode == "auto" and not is_compiled(assembly.fingerprint):
-            return None, "not compiled on this machine yet (compile='real' compiles it once)"
+        fingerprint = assembly.fingerprint
+        if mode == "auto" and not is_compiled(fingerprint):
+            return None, not_compiled
         # the pointwise derivatives are symbolic: their code needs no AD (maxderiv=0)
         assembly.build(lambda cf: self._realcompile(cf, maxderiv=0))
-        mark_compiled(assembly.fingerprint)
+        mark_compiled(fingerprint)
         return assembly, None
 
     def _integrands(self, fields, tests, model=None):

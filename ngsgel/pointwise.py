@@ -273,8 +273,7 @@ class PointwiseAssembly:
         """Write Newton's matrix at ``state_vec`` into ``mat`` (the step form's, whose pattern
         holds every element's couplings) and return it."""
         if self._positions is None:
-            self._positions = np.concatenate([self._csr_positions(mat, group["dofs"])
-                                              for group in self.groups])
+            self._positions = self._csr_positions(mat, [group["dofs"] for group in self.groups])
         n = self.n
         H_all = self._evaluate(state_vec, self.H_cf)
         parts = []
@@ -293,17 +292,18 @@ class PointwiseAssembly:
         return mat
 
     @staticmethod
-    def _csr_positions(mat, dofs):
-        """Where each entry (row-major Kₑ) of the elements of ``dofs`` lies in ``mat``'s CSR
-        values."""
+    def _csr_positions(mat, groups):
+        """Where each entry (row-major Kₑ) of the elements of each group's ``dofs`` (the
+        groups one after another) lies in ``mat``'s CSR values."""
         _, cols, rowptr = (np.asarray(a) for a in mat.CSR())
         N = len(rowptr) - 1
         rows = np.repeat(np.arange(N, dtype=np.int64), np.diff(rowptr.astype(np.int64)))
         keys = rows * N + cols.astype(np.int64)
         order = np.argsort(keys, kind="stable")
         keys = keys[order]
-        nde = dofs.shape[1]
-        wanted = (np.repeat(dofs, nde, axis=1) * N + np.tile(dofs, (1, nde))).ravel()
+        wanted = np.concatenate([(np.repeat(dofs, dofs.shape[1], axis=1) * N
+                                  + np.tile(dofs, (1, dofs.shape[1]))).ravel()
+                                 for dofs in groups])
         at = np.minimum(np.searchsorted(keys, wanted), len(keys) - 1)
         if np.any(keys[at] != wanted):
             raise ValueError("the step form's matrix lacks an element coupling")

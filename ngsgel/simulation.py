@@ -775,7 +775,7 @@ class Simulation:
             "gel": {"N_Omega": m.N_Omega, "chi": m.chi, "C_f_mM": m.gel.C_f_mM, "z_f": m.z_f,
                     "D1_m2_s": m.gel.D1, "Omega_m3": m.gel.Omega, "T_K": m.gel.T,
                     **({"ionizable_mM": m.gel.ionizable_mM, "pKa": m.gel.pKa}
-                       if m.tau > 0 else {})},
+                       if m.has_weak_groups else {})},
             **({"electroneutrality": "field"} if self.forms.has_phi else {}),
             "L0_m": m.scales.L0, "time_scale_s": m.scales.time_scale_s,
             "mesh": {"dim": self.mesh.dim, "elements": self.forms.reduce.sum(self.mesh.ne),

@@ -90,7 +90,7 @@ def f_prime(J, chi):
 
 
 def _check_neutral(model):
-    if model.n_solutes or model.C_f != 0.0:
+    if model.n_solutes or model.has_strong_groups:
         raise ValueError("the linear analytic solutions are for a neutral gel without solutes "
                          "(C_f = 0, species = ())")
 
