@@ -261,9 +261,11 @@ class GelForms:
 
     def _integrands(self, fields, tests, model=None):
         """The step's integrands at ``fields`` (the trial functions, or a state's components),
-        weighted by w: the energy Ŵ − β Δt Φ (lagged) or Ŵ, and the implicit flux term
-        −β Δt B(Grad μ, Grad s) in the test functions ``tests`` (None when lagged); the
-        constants ``model``'s (default: ``cf_model``)."""
+        weighted by w: the energy Ŵ; the implicit flux term −β Δt B(Grad μ, Grad s) in the
+        test functions ``tests`` (None when lagged); the lagged dissipation −β Δt Φ(Grad μ),
+        quadratic in Grad μ with the mobilities of a known state (None when implicit). The
+        step's energy is the sum of the first and the last; the constants ``model``'s
+        (default: ``cf_model``)."""
         model, kin = (self.cf_model if model is None else model), self.kin
         u, dmu, phi, w = self._split(fields)
         # the step forms take the potentials relative to the bath's, μ_k − μ̄_k
@@ -276,20 +278,21 @@ class GelForms:
         energy = material.grand_energy(I1, J, mu, model, phi)
         if self.mobility == "lagged":
             st = self.state_cf(self.gf_mob, model)
-            energy = energy - self.beta_dt * material.dissipation_potential(
+            lagged = -self.beta_dt * material.dissipation_potential(
                 grads, st["C_mob_weights"], st["Minv"], model, C_tied=st["C_tied"])
-            return energy * self.w, None
+            return energy * self.w, None, lagged * self.w
         s = [kin.grad(si) for si in self._split(tests)[1]]
         C = material.mobility_weights(J, material.mobile_concentrations(J, mu, model, phi), model)
         C_tied = material.tied_concentrations(J, mu, model, phi) if model.tied else None
         Minv = material.mobility_metric(kin.metric_inv(self._kin_arg(u, w)), model)
         flux = material.mobility_form(grads, s, C, Minv, model, C_tied=C_tied)
-        return energy * self.w, -self.beta_dt * flux * self.w
+        return energy * self.w, -self.beta_dt * flux * self.w, None
 
     def _step_form(self):
         """Π_n without its history term: Ŵ − β Δt Φ (lagged), or Ŵ and the flux residual; its
         linearisation is Newton's matrix (``Energy`` the incremental potential)."""
-        energy, flux = self._integrands(self.X.TrialFunction(), self.X.TestFunction())
+        energy, flux, lagged = self._integrands(self.X.TrialFunction(), self.X.TestFunction())
+        energy = energy if lagged is None else energy + lagged
         c = (lambda cf: cf.Compile()) if self.pointwise_skipped is None else self._c
         a = BilinearForm(self.X, symmetric=False)
         a += Variation(c(energy) * self.dx)
@@ -305,7 +308,8 @@ class GelForms:
         component, which costs most where Φ(Grad μ) is part of it (benchmarks/peer.md)."""
         self._arg = GridFunction(self.X)      # the state the form is assembled at
         fields, tests = list(self._arg.components), list(self.X.TestFunction())
-        energy, flux = self._integrands(fields, tests)
+        energy, flux, lagged = self._integrands(fields, tests)
+        energy = energy if lagged is None else energy + lagged
         gradient = sum(energy.Diff(f, t) for f, t in zip(fields, tests))
         # the derivative alone is finite where the energy is not (an inverted element: ln J
         # differentiates to 1/J), and Newton's damping rejects a state by a non-finite

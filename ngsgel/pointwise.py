@@ -12,6 +12,10 @@ compiled pass (the way generated element kernels do):
   linear in them) and H = ∂g/∂q (by the state's) are CoefficientFunctions of the state,
   compiled to C++ and evaluated at all points of the mesh in one call (``MapToAllElements``
   on the forms' own rule);
+- the lagged dissipation −β Δt Φ(Grad μ) is quadratic in Grad μ with the mobilities of a known
+  state: its Hessian A (per point) is evaluated once per step, where that state or β Δt
+  has changed, and adds A Grad μ to g and A to H (the state's Grad u then enters neither
+  code: the residual's evaluation is a third cheaper for the lagged neutral gel);
 - with Bₑ the values of the proxies q(φⱼ) at an element's points (from NGSolve's
   ``IntegrationRuleSpace``, once per mesh) and w the quadrature weights, the residual is
   Σₑ Bₑᵀ w g (one sparse matrix acting on g) and the matrix Σₑ Bₑᵀ w H Bₑ, field block by
@@ -122,13 +126,16 @@ class PointwiseAssembly:
         self.state = ng.GridFunction(X)
         fields, tests, state_vars, test_vars, proxies = [], [], [], [], []
         self._field_comps = []                 # each field's range of proxy components
-        for comp, trial in zip(self.state.components, X.TrialFunction()):
+        grad_var = {}                          # field → the index of its gradient's variable
+        for k, (comp, trial) in enumerate(zip(self.state.components, X.TrialFunction())):
             shape = tuple(comp.dims) if comp.dim > 1 else ()
             value = _variable(shape, comp)
             has_grad = _has_gradient(comp.space)
             grad = ng.Grad(comp).MakeVariable() if has_grad else None
             t_value = _variable(shape)
             t_grad = _variable(tuple(grad.dims)) if has_grad else None
+            if has_grad:
+                grad_var[k] = len(state_vars) + 1
             fields.append(_Field(value, grad))
             tests.append(_Field(t_value, t_grad))
             state_vars += [value] + ([grad] if has_grad else [])
@@ -138,10 +145,11 @@ class PointwiseAssembly:
             self._field_comps.append((start, start + _n_components(comp, comp.space,
                                                                    forms.mesh.dim)))
         # the constants as Parameters: one code serves every value of them
-        energy, flux = forms._integrands(fields, tests, ParameterModel(forms.model))
-        g = []
+        energy, flux, lagged = forms._integrands(fields, tests, ParameterModel(forms.model))
+        g, columns = [], []
         for sv, tv in zip(state_vars, test_vars):
             d = energy.Diff(sv)
+            columns.append(np.arange(len(g), len(g) + len(_flat(d))))
             g += _flat(d + flux.Diff(tv) if flux is not None else d)
         self.n = len(g)
         H = [h for gi in g for sv in state_vars for h in _flat(gi.Diff(sv))]
@@ -149,22 +157,33 @@ class PointwiseAssembly:
         # element: ln J differentiates to 1/J), and Newton's damping rejects such a state
         # by a non-finite residual
         self.g_tree, self.H_tree = ng.CF(tuple(g) + (energy,)), ng.CF(tuple(H))
+        self.A_tree = self.quad_columns = None
+        if lagged is not None:
+            # the potentials' gradients: the variables of the lagged dissipation
+            grads = [state_vars[grad_var[k]] for k in range(1, 1 + forms.n_mu)]
+            self.quad_columns = np.concatenate([columns[grad_var[k]]
+                                                for k in range(1, 1 + forms.n_mu)])
+            self.A_tree = ng.CF(tuple(a for gv in grads for d in _flat(lagged.Diff(gv))
+                                      for hv in grads for a in _flat(d.Diff(hv))))
         self._proxies = proxies
-        self.g_cf = self.H_cf = None
+        self.g_cf = self.H_cf = self.A_cf = None
+        self._A = self._A_key = None
 
     @property
     def fingerprint(self):
-        """What the generated code depends on: g's expression tree (H is derived from it
+        """What the generated code depends on: the trees of g and A (H is derived from g
         here; a Parameter prints without its value), this module and NGSolve's version."""
         with open(__file__, "rb") as f:
             source = f.read()
-        text = str(self.g_tree).encode() + source + ng.__version__.encode()
+        text = (str(self.g_tree) + str(self.A_tree)).encode() + source + ng.__version__.encode()
         return hashlib.sha256(text).hexdigest()
 
     def build(self, compile):
         """Compile g and H with ``compile`` and set up the point values (once)."""
         X, mesh, q = self._forms.X, self._forms.mesh, self._forms.intorder
         self.g_cf, self.H_cf = compile(self.g_tree), compile(self.H_tree)
+        if self.A_tree is not None:
+            self.A_cf = compile(self.A_tree)
         self.points = IntegrationRuleSpace(mesh, order=q // 2)
         rules = self.points.GetIntegrationRules()
         for et, rule in rules.items():
@@ -233,9 +252,10 @@ class PointwiseAssembly:
                 c += 1
         # each field's block: its proxy components act on its own element dofs only; the
         # residual Σₑ Bₑᵀ w g as one sparse matrix acting on the points' values
-        res_rows, res_cols, res_vals = [], [], []
+        res_rows, res_cols, res_vals, Bs = [], [], [], []
         for group in self.groups:
             B, pts, ne, nq = group.pop("B"), group["pts"], *group["pts"].shape
+            Bs.append(B)
             group["blocks"] = []
             for k, (c0, c1) in enumerate(self._field_comps):
                 j = np.nonzero(group["field"] == k)[0]
@@ -245,26 +265,58 @@ class PointwiseAssembly:
                                              .reshape(ne, len(j), nq * (c1 - c0)))
                 cs, js = slice(c0, c1), slice(j[0], j[-1] + 1)
                 group["blocks"].append((cs, js, Bk, BkT_w))
-                col = (group["rows"][:, :, None] * self.n + c0
+                col = (group["rows"][:, :, None] * (self.n + 1) + c0
                        + np.arange(c1 - c0)[None, None, :]).reshape(ne, 1, nq * (c1 - c0))
                 res_rows.append(np.broadcast_to(group["dofs"][:, js, None], BkT_w.shape).ravel())
                 res_cols.append(np.broadcast_to(col, BkT_w.shape).ravel())
                 res_vals.append(BkT_w.ravel())
         self.residual_map = sp.csr_matrix(
             (np.concatenate(res_vals), (np.concatenate(res_rows), np.concatenate(res_cols))),
-            shape=(X.ndof, self.n_points * self.n))
+            shape=(X.ndof, self.n_points * (self.n + 1)))     # g's rows with Ŵ (no entries)
+        if self.quad_columns is not None:
+            # the lagged dissipation's variables (Grad μ) at the points from the state,
+            # component by component (n_q, points)
+            rows, cols, vals = [], [], []
+            for group, B in zip(self.groups, Bs):
+                Bq = B[:, :, self.quad_columns, :]
+                at = np.nonzero(Bq)
+                rows.append(at[2] * self.n_points + group["rows"][at[0], at[1]])
+                cols.append(group["dofs"][at[0], at[3]])
+                vals.append(Bq[at])
+            self.quad_map = sp.csr_matrix(
+                (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                shape=(len(self.quad_columns) * self.n_points, X.ndof))
 
     def _evaluate(self, state_vec, cf):
         """cf at every integration point: (points, components), element by element."""
         self.state.vec.data = state_vec
         return np.asarray(cf(self.mip)).reshape(self.n_points, -1)
 
+    def _lagged_hessian(self):
+        """A, the lagged dissipation's Hessian in Grad μ at every point (n_q, n_q, points:
+        each entry contiguous over the points): evaluated anew where the state of the
+        mobilities or the step's β Δt has changed."""
+        forms = self._forms
+        mob = forms.gf_mob.vec.FV().NumPy()
+        key = forms.beta_dt.Get()
+        if self._A is None or key != self._A_key[0] or not np.array_equal(mob, self._A_key[1]):
+            n_q = len(self.quad_columns)
+            A = np.asarray(self.A_cf(self.mip)).reshape(self.n_points, n_q, n_q)
+            self._A = np.ascontiguousarray(A.transpose(1, 2, 0))
+            self._A_key = (key, mob.copy())
+        return self._A
+
     def gradient(self, state_vec, out):
         """out = the step form's gradient at ``state_vec`` (potentials relative to the bath);
         NaN where Ŵ is not finite at some point."""
         values = self._evaluate(state_vec, self.g_cf)
+        if self.quad_columns is not None:
+            grads = (self.quad_map @ state_vec.FV().NumPy()).reshape(-1, self.n_points)
+            lagged = np.einsum("ijp,jp->ip", self._lagged_hessian(), grads)
+            for i, column in enumerate(self.quad_columns):
+                values[:, column] += lagged[i]
         res = out.FV().NumPy()
-        res[:] = self.residual_map @ np.ascontiguousarray(values[:, :self.n]).ravel()
+        res[:] = self.residual_map @ values.ravel()
         if not np.isfinite(values[:, self.n]).all():
             res[:] = np.nan
         return out
@@ -276,6 +328,10 @@ class PointwiseAssembly:
             self._positions = self._csr_positions(mat, [group["dofs"] for group in self.groups])
         n = self.n
         H_all = self._evaluate(state_vec, self.H_cf)
+        if self.quad_columns is not None:
+            qc = self.quad_columns
+            H_all.reshape(self.n_points, n, n)[:, qc[:, None], qc[None, :]] += \
+                self._lagged_hessian().transpose(2, 0, 1)
         parts = []
         for group in self.groups:
             (ne, nq), nde = group["rows"].shape, group["dofs"].shape[1]

@@ -52,7 +52,8 @@ def test_quick_constrained_ladder_converges_to_the_scipy_solver(quick):
         assert list(next(csv.reader(f))) == bench.COLUMNS
     # the files hold the rows that produced them (floats to 6 digits)
     for back, r in zip(bench.read_csv(str(out / "bench.csv")), rows, strict=True):
-        for k in ("dofs", "steps", "rejected", "newton", "default", "solver", "setting"):
+        for k in ("dofs", "assembly", "steps", "rejected", "newton", "default", "solver",
+                  "setting"):
             assert back[k] == r[k], k
         for k in ("wall_s", "cpu_s", "error_ref", "peak_err", "peak_t_err", "peak_err_ref",
                   "peak_t_err_ref"):
@@ -63,7 +64,9 @@ def test_quick_constrained_ladder_converges_to_the_scipy_solver(quick):
     md = out / "R.md"
     bench.results_md(str(out), str(md))
     text = md.read_text()
-    assert "| ngsgel implicit | 120 cells g 50, atol_u 3e-05\\|u∞\\| ★ |" in text
+    # 1D: NGSolve's assembly (ngsgel.pointwise serves 2D/3D meshes)
+    assert {r["assembly"] for r in rows} == {"NGSolve", "scipy"}
+    assert "| ngsgel implicit | 120 cells g 50, atol_u 3e-05\\|u∞\\| ★ | 604 | NGSolve |" in text
     assert "## Default presets against the targets (issue 19)" in text
 
 

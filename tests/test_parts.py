@@ -541,16 +541,32 @@ def test_pointwise_assembly_is_the_step_forms(case, mobility):
     pw = PointwiseAssembly(forms)
     pw.build(lambda cf: cf.Compile())
     x = forms.x
-    ref = forms._gradient(x).FV().NumPy().copy()
-    res = pw.gradient(forms.relative_to_bath(x), x.CreateVector()).FV().NumPy()
-    assert np.abs(ref).max() > 0.1
-    assert np.abs(res - ref).max() < 1e-14 * np.abs(ref).max()
-    K = forms.linearization(x)
     d = x.CreateVector()
     d.FV().NumPy()[:] = np.random.default_rng(7).standard_normal(len(x))
-    Kd = _matrix_times(K, d)
-    pw.matrix(forms.relative_to_bath(x), K)
-    assert np.abs(_matrix_times(K, d) - Kd).max() < 1e-14 * np.abs(Kd).max()
+
+    def agree():
+        ref = forms._gradient(x).FV().NumPy().copy()
+        res = pw.gradient(forms.relative_to_bath(x), x.CreateVector()).FV().NumPy()
+        assert np.abs(ref).max() > 0.1
+        assert np.abs(res - ref).max() < 1e-14 * np.abs(ref).max()
+        K = forms.linearization(x)
+        Kd = _matrix_times(K, d)
+        pw.matrix(forms.relative_to_bath(x), K)
+        assert np.abs(_matrix_times(K, d) - Kd).max() < 1e-14 * np.abs(Kd).max()
+        return res
+
+    before = agree()
+    if mobility == "lagged":
+        # the lagged dissipation's Hessian is re-evaluated with the step's β Δt and with
+        # the state of the mobilities (here no longer homogeneous)
+        forms.set_step((1.0, 0.0, 0.7))
+        after_dt = agree()
+        old = forms.gf_old.vec.FV().NumPy()
+        old[:] += 1e-2 * np.random.default_rng(9).standard_normal(len(old)) * free
+        forms.set_step((1.0, 0.0, 0.7))
+        after_mob = agree()
+        assert np.abs(after_dt - before).max() > 1e-6 * np.abs(before).max()
+        assert np.abs(after_mob - after_dt).max() > 1e-9 * np.abs(before).max()   # ≫ round-off
 
 
 def test_realcompile_forms_assemble_pointwise(monkeypatch):
@@ -662,9 +678,10 @@ def test_realcompiled_code_is_the_same_for_every_value_of_the_constants(monkeypa
                 if getattr(model, name) is not None:
                     assert getattr(forms.cf_model, name).Get() == getattr(model, name)
             assert [d.Get() for d in forms.cf_model.d] == list(model.d)
-            parts = [forms._pointwise.g_tree, forms._pointwise.H_tree]
+            parts = [forms._pointwise.g_tree, forms._pointwise.H_tree, forms._pointwise.A_tree]
         else:
             parts = list(forms._integrands(forms.X.TrialFunction(), forms.X.TestFunction()))
+            parts = [parts[0] if parts[2] is None else parts[0] + parts[2], parts[1]]
         return [str(cf) for cf in parts + forms.state_cf(forms.gf_old)["C"] if cf is not None]
 
     pairs = [(ph(0.3, 0.01, 500.0, 4.5, 1.0), ph(0.35, 0.02, 400.0, 5.0, 2.0), "lagged"),

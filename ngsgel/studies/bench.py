@@ -36,7 +36,8 @@ import numpy as np
 
 from .._blas import single_blas_thread
 
-COLUMNS = ["scene", "solver", "setting", "default", "dofs", "steps", "rejected", "newton",
+COLUMNS = ["scene", "solver", "setting", "default", "dofs", "assembly", "steps", "rejected",
+           "newton",
            "wall_s", "cpu_s", "error", "error_ref", "peak_err", "peak_t_err", "peak_err_ref",
            "peak_t_err_ref"]
 FLOAT_COLUMNS = ("wall_s", "cpu_s", "error", "error_ref", "peak_err", "peak_t_err",
@@ -63,6 +64,7 @@ class Outcome:
     steps: int = 0
     rejected: int = 0
     newton: int = 0
+    assembly: str = "scipy"    # "pointwise" (compiled, ngsgel.pointwise) or "NGSolve"
     wall_s: float = 0.0
     cpu_s: float = 0.0
     row: dict = field(default_factory=dict)
@@ -88,7 +90,8 @@ def _from_sim(sim, t, y):
     st = sim.stats
     return Outcome(t=np.asarray(t, float), y=np.asarray(y, float), dofs=sim.forms.ndof,
                    steps=st.accepted, rejected=st.rejected_error + st.rejected_newton,
-                   newton=st.newton_iterations)
+                   newton=st.newton_iterations,
+                   assembly="NGSolve" if sim.forms.pointwise_skipped else "pointwise")
 
 
 def _from_scipy(res, y):
@@ -399,7 +402,8 @@ def run_scene(name, quick=False, quiet=True, repeats=3):
         row = {"scene": name, "solver": case.solver, "setting": case.label,
                "peak_err": pe, "peak_t_err": pt, "peak_err_ref": pe_ref,
                "peak_t_err_ref": pt_ref,
-               "default": case.default, "dofs": o.dofs, "steps": o.steps, "rejected": o.rejected,
+               "default": case.default, "dofs": o.dofs, "assembly": o.assembly,
+               "steps": o.steps, "rejected": o.rejected,
                "newton": o.newton, "wall_s": o.wall_s, "cpu_s": o.cpu_s,
                "error": np.nan if o is finest else bench.error(o, finest),
                "error_ref": (np.nan if independent is None or o is independent
@@ -721,13 +725,14 @@ def _md_scene(name, sr, sm, out):
     """A scene's section: its plot (redrawn from the CSV), table and findings."""
     L = [f"## {name}", "", f"Probe and norm: {sm.get('note', '')}.", "",
          f"![{name}](plots/bench_{name}.png)", "",
-         "| solver | setting | dofs | steps | rejected | Newton | Newton/step | wall s | "
-         "CPU s | error | error_ref | peak err | peak t err | peak err_ref | peak t err_ref |",
-         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+         "| solver | setting | dofs | assembly | steps | rejected | Newton | Newton/step | "
+         "wall s | CPU s | error | error_ref | peak err | peak t err | peak err_ref | "
+         "peak t err_ref |",
+         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in sr:
         star = " ★" if r["default"] else ""
         L.append(f"| {r['solver']} | {_cell(r['setting'])}{star} | {r['dofs']} | "
-                 f"{r['steps']} | "
+                 f"{r.get('assembly', '')} | {r['steps']} | "
                  f"{r['rejected']} | {r['newton']} | {r['newton'] / max(1, r['steps']):.2f}"
                  f" | {r['wall_s']:.2f} | {r['cpu_s']:.2f} | {_e(r['error'])} | "
                  f"{_e(r['error_ref'])} | " + " | ".join(
