@@ -10,8 +10,13 @@ scripts that start ``python3`` (NGSolve's config) on every call, ~0.5 s each.
 
 - ``ngscxx`` keeps each object of the generated code in a cache folder, under a hash of the
   source, the arguments and the real script (which holds the flags), and the NGSolve version:
-  a later run of the same forms copies the object instead of compiling it (tens of seconds);
-- the address file (no ``#include``) is compiled with the plain C++ compiler, in milliseconds;
+  a later run of the same forms copies the object instead of compiling it (tens of seconds).
+  The code names the addresses ``compiled_code_pointerN``, numbered on over the process's
+  earlier realcompiles: both files are renumbered from 0 first, so that the same forms have
+  the same code in every process (not only as a process's first forms);
+- the address file (no ``#include``) is compiled with the plain C++ compiler, in milliseconds,
+  its names hidden: each library then reads its own addresses, however many libraries of
+  the same code a process loads;
 - ``ngsld`` links with NGSolve's link arguments, found once here, without starting Python.
 
 A model structure whose pointwise forms compiled is marked by the fingerprint of its
@@ -30,17 +35,32 @@ import sys
 
 _WRAPPER = '''#!{python}
 # written by ngsgel._compiler: NGSolve's {name} with a cache of compiled objects
-import hashlib, os, shutil, subprocess, sys
+import hashlib, os, re, shutil, subprocess, sys
 REAL, CACHE, CXX = {real!r}, {cache!r}, {cxx!r}
 KEY, LINK = {key!r}, {link!r}
+
+
+def canonical(code):
+    """The code with its pointers numbered from 0: NGSolve numbers them on from every
+    earlier realcompile of the process, which would make the same forms' code differ."""
+    numbers = [int(n) for n in re.findall(rb"compiled_code_pointer(\\d+)", code)]
+    if not numbers:
+        return code
+    first = min(numbers)
+    return re.sub(rb"compiled_code_pointer(\\d+)",
+                  lambda m: b"compiled_code_pointer%d" % (int(m.group(1)) - first), code)
 
 
 def compile_object(args):
     src, out = args[args.index("-c") + 1], args[args.index("-o") + 1]
     with open(src, "rb") as f:
-        code = f.read()
-    if b"#include" not in code:          # the addresses of this process: nothing to cache
-        sys.exit(subprocess.call([CXX, "-fPIC", "-c", src, "-o", out]))
+        code = canonical(f.read())
+    with open(src, "wb") as f:
+        f.write(code)
+    if b"#include" not in code:
+        # the addresses of this process (the same numbers as its code): nothing to cache;
+        # hidden, so that another library's pointers of the same names never stand in
+        sys.exit(subprocess.call([CXX, "-fPIC", "-fvisibility=hidden", "-c", src, "-o", out]))
     rest = [a for a in args if a not in (src, out)]
     digest = hashlib.sha256(code + repr(rest).encode() + KEY.encode()).hexdigest()
     kept = os.path.join(CACHE, digest + ".o")

@@ -172,10 +172,13 @@ class PointwiseAssembly:
     @property
     def fingerprint(self):
         """What the generated code depends on: the trees of g and A (H is derived from g
-        here; a Parameter prints without its value), this module and NGSolve's version."""
+        here; a Parameter prints without its value), this module, NGSolve's version and the
+        compiler wrapper that keeps the objects (:mod:`ngsgel._compiler`)."""
+        from ._compiler import _WRAPPER
         with open(__file__, "rb") as f:
             source = f.read()
-        text = (str(self.g_tree) + str(self.A_tree)).encode() + source + ng.__version__.encode()
+        text = ((str(self.g_tree) + str(self.A_tree) + _WRAPPER).encode() + source
+                + ng.__version__.encode())
         return hashlib.sha256(text).hexdigest()
 
     def build(self, compile):

@@ -692,6 +692,31 @@ def test_realcompiled_code_is_the_same_for_every_value_of_the_constants(monkeypa
         assert numbers_a[0] != numbers_b[0]         # the integrand's literals
 
 
+def test_compiled_objects_serve_the_same_code_later_in_a_process(tmp_path, monkeypatch):
+    """NGSolve numbers the addresses in realcompiled code on over the process's earlier
+    realcompiles; ngsgel._compiler renumbers them, so that the same CoefficientFunction's
+    code, compiled after others, is the kept object (one object here, not one per compile),
+    and each compiled copy reads its own Parameters and GridFunctions (real compiler)."""
+    from ngsgel import _compiler
+    if _compiler._real_tools() is None or _compiler._cxx() is None:
+        pytest.skip("no NGSolve compiler (ngscxx) here")
+    monkeypatch.setenv("NGSGEL_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setenv("PATH", os.environ["PATH"])
+    assert _compiler.use_cached_compiler()
+    mesh = geo.quarter_disk(1.0, maxh=0.5)
+    V = ng.H1(mesh, order=1)
+    other = ng.GridFunction(V)
+    other.Set(1.0)
+    (ng.sin(other) * ng.x).Compile(realcompile=True, wait=True)    # the numbers go on
+    point = mesh(0.5, 0.25)
+    for value in (2.0, 3.0, 5.0):
+        p, q, gf = ng.Parameter(value), ng.Parameter(10 * value), ng.GridFunction(V)
+        gf.Set(value)
+        cf = (p * ng.x + q * ng.y + gf * gf).Compile(realcompile=True, wait=True)
+        assert cf(point) == pytest.approx(0.5 * value + 2.5 * value + value ** 2, rel=1e-13)
+    assert len(os.listdir(tmp_path / "cache" / "objects")) == 2
+
+
 def test_compiler_wrappers_keep_the_generated_objects(tmp_path, monkeypatch):
     """ngsgel._compiler's ngscxx compiles a generated file once and copies it in a later run,
     compiles the address file (no #include) with the plain compiler, and ngsld links with
