@@ -146,11 +146,6 @@ class GelForms:
         if self.reduce.parallel and self.kin.global_stretch:
             raise ValueError(f"kinematics '{self.kin.name}' (a global axial stretch) does not "
                              "run on a distributed mesh yet: run it without mpirun")
-        # NGSolve's TaskManager pays only where an assembly takes far longer than its entry
-        # cost (3D P2, large 2D meshes; benchmarks/RESULTS.md), and not in a process that
-        # shares the cores with other runs; None: decide so
-        self.threads = ((mesh.dim == 3 or mesh.ne > 3000) and not shares_cores()) \
-            if threads is None else bool(threads)
         self.permeable, fixed, fixed_bb = boundary.parse(bcs, mesh)
         self.n_mu = 1 + model.n_solutes
         #: φ is a field (an L2 block after the potentials) where it has no closed form
@@ -176,6 +171,12 @@ class GelForms:
             # "auto" with the compiled structure: its other forms are those of the
             # compile='real' run that compiled it (their objects are kept as well)
             self._compile = "real"
+        # NGSolve's TaskManager pays only where an assembly takes far longer than its entry
+        # cost (3D P2, large 2D meshes; benchmarks/RESULTS.md), and not in a process that
+        # shares the cores with other runs; None: decide so. The pointwise assembly takes
+        # it around its evaluations only (1.6-1.8x faster there, ~0.1 ms a call)
+        self.threads = ((mesh.dim == 3 or mesh.ne > 3000) and not shares_cores()) \
+            if threads is None else bool(threads)
         #: the model the integrands are written in (its constants Parameters where compiled
         #: to C++, so that the code does not change with them)
         self.cf_model = ParameterModel(model) if self._compile == "real" else model
@@ -526,6 +527,14 @@ class GelForms:
     def x(self):
         """The unknown (state n+1), updated in place by the nonlinear solver."""
         return self.gf.vec
+
+    @property
+    def newton_threads(self):
+        """Whether Newton's solve runs inside NGSolve's TaskManager: NGSolve's assembly with
+        :attr:`threads`; the pointwise assembly takes the threads for its evaluations only
+        (numpy and UMFPACK run slower beside the TaskManager's spinning threads: the peer's
+        Jacobian 27 against 18 ms, the LU 107 against 86 ms)."""
+        return self.threads and self._pointwise is None
 
     def matrix_scale(self):
         """β Δt: the step's matrix changes with it (a kept factorisation is checked on it)."""

@@ -28,6 +28,7 @@ symbolic Hessian is slower than NGSolve's AD, so this is the realcompile path on
 material constants enter as Parameters (:class:`ngsgel.forms.ParameterModel`): one compiled
 code per model structure, whatever the values (:attr:`PointwiseAssembly.fingerprint`).
 """
+import contextlib
 import hashlib
 
 import numpy as np
@@ -291,9 +292,12 @@ class PointwiseAssembly:
                 shape=(len(self.quad_columns) * self.n_points, X.ndof))
 
     def _evaluate(self, state_vec, cf):
-        """cf at every integration point: (points, components), element by element."""
+        """cf at every integration point: (points, components), element by element; on
+        NGSolve's threads where the forms take them (:attr:`GelForms.threads`)."""
         self.state.vec.data = state_vec
-        return np.asarray(cf(self.mip)).reshape(self.n_points, -1)
+        with ng.TaskManager() if self._forms.threads else contextlib.nullcontext():
+            values = cf(self.mip)
+        return np.asarray(values).reshape(self.n_points, -1)
 
     def _lagged_hessian(self):
         """A, the lagged dissipation's Hessian in Grad μ at every point (n_q, n_q, points:

@@ -114,7 +114,7 @@ class _Transient:
         return self.forms.block_norms(vec)
 
     def newton(self):
-        with ng.TaskManager() if self.forms.threads else contextlib.nullcontext():
+        with ng.TaskManager() if self.forms.newton_threads else contextlib.nullcontext():
             return self.solver.solve(self.forms)
 
     def solve(self, step):

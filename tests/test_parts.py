@@ -596,6 +596,14 @@ def test_realcompile_forms_assemble_pointwise(monkeypatch):
     for _ in range(2):                   # the first call allocates, the second is pointwise
         Kd_ref, Kd_pw = _matrix_times(ref.linearization(x), d), _matrix_times(pw.linearization(x), d)
         assert np.abs(Kd_ref - Kd_pw).max() < 1e-14 * np.abs(Kd_ref).max()
+    # with threads: NGSolve's TaskManager around the pointwise evaluations only (not the
+    # Newton solve), the same residual and matrix
+    pw.threads = ref.threads = True
+    assert ref.newton_threads and not pw.newton_threads
+    r_threads = x.CreateVector()
+    pw.residual(x, r_threads)
+    assert np.abs(r_threads.FV().NumPy() - b).max() < 1e-15 * terms
+    assert np.abs(_matrix_times(pw.linearization(x), d) - Kd_pw).max() < 1e-15 * np.abs(Kd_pw).max()
     pw.gf.components[0].Set(ng.CF((-2 * ng.x, 0 * ng.y)))      # J = −1: inverted
     pw.residual(pw.x, r_pw)
     assert not np.isfinite(r_pw.FV().NumPy()).all()
