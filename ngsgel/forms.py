@@ -324,14 +324,18 @@ class GelForms:
     def _history_form(self):
         """The history term Σ μ_k (c_old C_k^n + c_older C_k^{n−1}) of Π_n is linear in μ: its
         gradient is a load vector, assembled once per solve instead of being carried (with its
-        zero Hessian) through every linearisation (half the assembly time)."""
+        zero Hessian) through every linearisation (half the assembly time). Interpreted
+        (``Compile()``) in every mode: a realcompiled integrand costs 2.5 s of the forms'
+        setup (NGSolve compiles more code for the linear form's integrator as it is added),
+        and the load is assembled once per step."""
         C_old = self.state_cf(self.gf_old)["C"]
         C_older = self.state_cf(self.gf_older)["C"]
         tests = self._split(self.X.TestFunction())[1]
         load = sum((self.c_old * C_old[k] + self.c_older * C_older[k]) * tests[k]
                    for k in range(self.n_mu))
         f = ng.LinearForm(self.X)
-        f += self._c(load * self.w) * self.dx
+        load = load * self.w
+        f += (load.Compile() if self._compile else load) * self.dx
         return f
 
     def _flux_form(self):
