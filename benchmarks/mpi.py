@@ -65,8 +65,7 @@ def peak_mib():
 
 def worker(k, path, solvers, repeats):
     """Under mpiexec: measure one size with ``solvers`` (in this order) and write the row."""
-    import contextlib
-    import ngsolve as ng
+    from ngsgel._cores import task_manager
     from ngsgel.distributed import Reduction, activate
     from ngsgel.solvers import factor, make_linear_solver
     activate()
@@ -96,7 +95,7 @@ def worker(k, path, solvers, repeats):
 
     row = {"k": k, "dofs": f.ndof_global, "ranks": red.size}
     du = {}
-    with ng.TaskManager() if f.threads else contextlib.nullcontext():  # as a run: 1 rank only
+    with task_manager(f.newton_threads):              # as a run: 1 rank only
         row["residual_s"], _ = timed(lambda: f.residual(x, rhs))
         row["assemble_s"], mat = timed(lambda: f.linearization(x))
         for name in solvers:

@@ -1,5 +1,6 @@
 """Where this process runs: one of several MPI ranks, or a worker beside other run processes
 (then its assembly stays on one thread: the cores are taken by its siblings)."""
+import contextlib
 import os
 
 #: environment variables by which MPI launchers (MPICH/hydra, Open MPI, PMIx) tell a
@@ -41,3 +42,11 @@ def shares_cores():
     """True in a worker process of a pool or a job, and in an MPI rank (several ranks): its
     NGSolve assembly then runs on one thread (TaskManager threads would oversubscribe)."""
     return os.environ.get(_SHARED) == "1" or mpi_comm() is not None
+
+
+def task_manager(on):
+    """NGSolve's TaskManager (its threads on every core) where ``on``, else nothing."""
+    if not on:
+        return contextlib.nullcontext()
+    import ngsolve
+    return ngsolve.TaskManager()

@@ -232,6 +232,10 @@ class GelForms:
             return self._realcompile(cf)
         return cf.Compile() if self._compile else cf
 
+    def _interpreted(self, cf):
+        """``cf`` with ``Compile()`` (not at all with compile=0), in every other mode."""
+        return cf.Compile() if self._compile else cf
+
     @staticmethod
     def _realcompile(cf, maxderiv=2):
         """``cf`` as C++ code (NGSolve's ``ngscxx``) that evaluates its derivatives up to
@@ -289,12 +293,17 @@ class GelForms:
         flux = material.mobility_form(grads, s, C, Minv, model, C_tied=C_tied)
         return energy * self.w, -self.beta_dt * flux * self.w, None
 
+    def _step_integrands(self, fields, tests):
+        """(the step's energy Ŵ − β Δt Φ (lagged) or Ŵ, the implicit flux term or None) of
+        :meth:`_integrands`."""
+        energy, flux, lagged = self._integrands(fields, tests)
+        return (energy if lagged is None else energy + lagged), flux
+
     def _step_form(self):
         """Π_n without its history term: Ŵ − β Δt Φ (lagged), or Ŵ and the flux residual; its
         linearisation is Newton's matrix (``Energy`` the incremental potential)."""
-        energy, flux, lagged = self._integrands(self.X.TrialFunction(), self.X.TestFunction())
-        energy = energy if lagged is None else energy + lagged
-        c = (lambda cf: cf.Compile()) if self.pointwise_skipped is None else self._c
+        energy, flux = self._step_integrands(self.X.TrialFunction(), self.X.TestFunction())
+        c = self._interpreted if self.pointwise_skipped is None else self._c
         a = BilinearForm(self.X, symmetric=False)
         a += Variation(c(energy) * self.dx)
         if flux is not None:
@@ -309,8 +318,7 @@ class GelForms:
         component, which costs most where Φ(Grad μ) is part of it (benchmarks/peer.md)."""
         self._arg = GridFunction(self.X)      # the state the form is assembled at
         fields, tests = list(self._arg.components), list(self.X.TestFunction())
-        energy, flux, lagged = self._integrands(fields, tests)
-        energy = energy if lagged is None else energy + lagged
+        energy, flux = self._step_integrands(fields, tests)
         gradient = sum(energy.Diff(f, t) for f, t in zip(fields, tests))
         # the derivative alone is finite where the energy is not (an inverted element: ln J
         # differentiates to 1/J), and Newton's damping rejects a state by a non-finite
@@ -334,8 +342,7 @@ class GelForms:
         load = sum((self.c_old * C_old[k] + self.c_older * C_older[k]) * tests[k]
                    for k in range(self.n_mu))
         f = ng.LinearForm(self.X)
-        load = load * self.w
-        f += (load.Compile() if self._compile else load) * self.dx
+        f += self._interpreted(load * self.w) * self.dx
         return f
 
     def _flux_form(self):
@@ -646,7 +653,7 @@ class GelForms:
         a = BilinearForm(self.X, symmetric=False)
         # (built on demand: "auto" compiles nothing that its compile='real' run may not have)
         a += Variation((self._c(energy * self.w) if self._mode != "auto"
-                        else (energy * self.w).Compile()) * self.dx)
+                        else self._interpreted(energy * self.w)) * self.dx)
         return a
 
     def boundary_layer_thickness(self):

@@ -15,7 +15,7 @@ compiled pass (the way generated element kernels do):
 - the lagged dissipation −β Δt Φ(Grad μ) is quadratic in Grad μ with the mobilities of a known
   state: its Hessian A (per point) is evaluated once per step, where that state or β Δt
   has changed, and adds A Grad μ to g and A to H (the state's Grad u then enters neither
-  code: the residual's evaluation is a third cheaper for the lagged neutral gel);
+  code: the residual 4.3 -> 3.5 ms for the lagged neutral gel of benchmarks/peer.md);
 - with Bₑ the values of the proxies q(φⱼ) at an element's points (from NGSolve's
   ``IntegrationRuleSpace``, once per mesh) and w the quadrature weights, the residual is
   Σₑ Bₑᵀ w g (one sparse matrix acting on g) and the matrix Σₑ Bₑᵀ w H Bₑ, field block by
@@ -28,13 +28,14 @@ symbolic Hessian is slower than NGSolve's AD, so this is the realcompile path on
 material constants enter as Parameters (:class:`ngsgel.forms.ParameterModel`): one compiled
 code per model structure, whatever the values (:attr:`PointwiseAssembly.fingerprint`).
 """
-import contextlib
 import hashlib
 
 import numpy as np
 import ngsolve as ng
 import scipy.sparse as sp
 from ngsolve.comp import IntegrationRuleSpace
+
+from ._cores import task_manager
 
 #: Bₑ's size above which the forms keep NGSolve's assembly (doubles: 8 bytes each)
 MAX_POINT_VALUES = 5e7
@@ -161,9 +162,9 @@ class PointwiseAssembly:
         self.A_tree = self.quad_columns = None
         if lagged is not None:
             # the potentials' gradients: the variables of the lagged dissipation
-            grads = [state_vars[grad_var[k]] for k in range(1, 1 + forms.n_mu)]
-            self.quad_columns = np.concatenate([columns[grad_var[k]]
-                                                for k in range(1, 1 + forms.n_mu)])
+            potentials = [grad_var[k] for k in range(1, 1 + forms.n_mu)]
+            grads = [state_vars[i] for i in potentials]
+            self.quad_columns = np.concatenate([columns[i] for i in potentials])
             self.A_tree = ng.CF(tuple(a for gv in grads for d in _flat(lagged.Diff(gv))
                                       for hv in grads for a in _flat(d.Diff(hv))))
         self._proxies = proxies
@@ -256,10 +257,18 @@ class PointwiseAssembly:
                 c += 1
         # each field's block: its proxy components act on its own element dofs only; the
         # residual Σₑ Bₑᵀ w g as one sparse matrix acting on the points' values
-        res_rows, res_cols, res_vals, Bs = [], [], [], []
+        res_rows, res_cols, res_vals = [], [], []
+        # the lagged dissipation's variables (Grad μ) at the points from the state,
+        # component by component (n_q, points)
+        q_rows, q_cols, q_vals = [], [], []
         for group in self.groups:
             B, pts, ne, nq = group.pop("B"), group["pts"], *group["pts"].shape
-            Bs.append(B)
+            if self.quad_columns is not None:
+                Bq = B[:, :, self.quad_columns, :]
+                at = np.nonzero(Bq)
+                q_rows.append(at[2] * self.n_points + group["rows"][at[0], at[1]])
+                q_cols.append(group["dofs"][at[0], at[3]])
+                q_vals.append(Bq[at])
             group["blocks"] = []
             for k, (c0, c1) in enumerate(self._field_comps):
                 j = np.nonzero(group["field"] == k)[0]
@@ -278,24 +287,15 @@ class PointwiseAssembly:
             (np.concatenate(res_vals), (np.concatenate(res_rows), np.concatenate(res_cols))),
             shape=(X.ndof, self.n_points * (self.n + 1)))     # g's rows with Ŵ (no entries)
         if self.quad_columns is not None:
-            # the lagged dissipation's variables (Grad μ) at the points from the state,
-            # component by component (n_q, points)
-            rows, cols, vals = [], [], []
-            for group, B in zip(self.groups, Bs):
-                Bq = B[:, :, self.quad_columns, :]
-                at = np.nonzero(Bq)
-                rows.append(at[2] * self.n_points + group["rows"][at[0], at[1]])
-                cols.append(group["dofs"][at[0], at[3]])
-                vals.append(Bq[at])
             self.quad_map = sp.csr_matrix(
-                (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                (np.concatenate(q_vals), (np.concatenate(q_rows), np.concatenate(q_cols))),
                 shape=(len(self.quad_columns) * self.n_points, X.ndof))
 
     def _evaluate(self, state_vec, cf):
         """cf at every integration point: (points, components), element by element; on
         NGSolve's threads where the forms take them (:attr:`GelForms.threads`)."""
         self.state.vec.data = state_vec
-        with ng.TaskManager() if self._forms.threads else contextlib.nullcontext():
+        with task_manager(self._forms.threads):
             values = cf(self.mip)
         return np.asarray(values).reshape(self.n_points, -1)
 

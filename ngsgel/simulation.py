@@ -34,6 +34,7 @@ import zipfile
 import numpy as np
 import ngsolve as ng
 
+from ._cores import task_manager
 from .distributed import Point, master_mask
 from .equilibrium import solve_equilibrium
 from .files import FolderLock, OutputError, atomic_file, fault
@@ -114,7 +115,7 @@ class _Transient:
         return self.forms.block_norms(vec)
 
     def newton(self):
-        with ng.TaskManager() if self.forms.newton_threads else contextlib.nullcontext():
+        with task_manager(self.forms.newton_threads):
             return self.solver.solve(self.forms)
 
     def solve(self, step):
