@@ -162,7 +162,8 @@ class GelForms:
         self.bath_mu = [ng.Parameter(0.0) for _ in range(self.n_mu)]
         self.w = self.kin.weight(mesh)
         q = self.intorder = 2 * order_u if intorder is None else int(intorder)
-        self.dx = dx(intrules={et: ng.IntegrationRule(et, q) for et in _ELEMENT_TYPES})
+        self._rules = {et: ng.IntegrationRule(et, q) for et in _ELEMENT_TYPES}
+        self.dx = dx(intrules=self._rules)
         # with realcompile, the step's residual and matrix at the integration points
         # (ngsgel.pointwise: 3-5x faster per call); the Variation then serves the
         # energy, the matrix's pattern and the other paths, and is not compiled to C++
@@ -187,13 +188,15 @@ class GelForms:
             # for the implicit forms and in 1D (docs/theory.md §6)
             self.res_form = (self._residual_form() if mobility == "lagged" and mesh.dim > 1
                              and self.pointwise_skipped is not None else None)
+            self._masks = self._boundary_masks()
             self.history = self._history_form()
             self.flux_form = self._flux_form()
-        self._masks = self._boundary_masks()
         self._diag_mu = [ng.Parameter(0.0) for _ in range(self.n_mu)]
         self._diag_cf = None
         self._res = self.gf.vec.CreateVector()
         self._rel_vec = None
+        # the low digits of Newton's iterate (:meth:`move`) and the stored state they belong to
+        self._low = self._low_of = None
         self._pre = None          # the Krylov preconditioner's form and BDDC (on demand)
         self._has_matrix = False  # the step form's matrix is allocated
 
@@ -355,9 +358,22 @@ class GelForms:
         grads = [self.kin.grad(d) for d in self._split(self._relative.components)[1]]
         tests = [self.kin.grad(s) for s in self._split(self.X.TestFunction())[1]]
         f = BilinearForm(self.X, symmetric=False, nonassemble=True)
+        # only the elements at the bath add to its dofs' rows: one Apply over the whole
+        # mesh per step cost ~10 % of a 1D run
+        at_bath = dx(intrules=self._rules, definedonelements=self._elements_at_bath())
         f += material.mobility_form(grads, tests, st_src["C_mob_weights"], st_src["Minv"],
-                                    self.cf_model, C_tied=st_src["C_tied"]) * self.w * self.dx
+                                    self.cf_model, C_tied=st_src["C_tied"]) * self.w * at_bath
         return f
+
+    def _elements_at_bath(self):
+        """The volume elements that touch a permeable face, where its hat function φ_Γ
+        (:meth:`_boundary_masks`) is not zero (a BitArray)."""
+        share = np.asarray(ng.Integrate(self._phi_bnd * dx, self.mesh, element_wise=True))
+        near = ng.BitArray(self.mesh.ne)
+        near.Clear()
+        for i in np.nonzero(share > 0.0)[0]:
+            near.Set(int(i))
+        return near
 
     def _freedofs(self):
         free = self.X.FreeDofs()
@@ -443,10 +459,10 @@ class GelForms:
             rhs[:] = 0.0
             rhs[r] = force
             du = solve(rhs)
-            x.data -= du
+            self.move(du)
             new = self.axial_force()
             if not abs(new) < abs(force):      # at round-off: keep the better state
-                x.data += du
+                self.move(du, -1.0)
                 return
             force = new
 
@@ -554,7 +570,10 @@ class GelForms:
     def begin_solve(self):
         """Assemble the step's history load; return the size of the residual's terms (the
         storage load ∫ C_k s_i): rows are differences of terms of that size, so ||R|| below
-        ~1e-12 of it is round-off."""
+        ~1e-12 of it is round-off. A solve begins on the stored state: the low digits of an
+        earlier solve's updates (:meth:`move`) are dropped, so that a run resumed from its
+        checkpoint (which stores the state alone) repeats the uninterrupted run bit for bit."""
+        self._low = self._low_of = None
         self.history.Assemble()
         h = self.history.vec
         self._species_loads = [self.free_norm(h, rows) for rows in self._species_rows]
@@ -581,7 +600,7 @@ class GelForms:
     def relative_to_bath(self, vec):
         """A state with its potentials relative to the bath's, μ_k − μ̄_k (the values of
         :meth:`set_bath`), as the step forms take it (a work vector, valid until the next
-        call)."""
+        call); for the unknown, with the low digits of Newton's updates (:meth:`move`)."""
         if self._rel_vec is None:
             self._rel_vec = vec.CreateVector()
         out = self._rel_vec
@@ -590,7 +609,37 @@ class GelForms:
         for k in range(self.n_mu):
             r = self.X.Range(1 + k)
             values[r.start:r.stop] -= self.bath_mu[k].Get()
+        if vec is self.gf.vec:
+            low = self._low_digits()
+            if low is not None:
+                values += low
         return out
+
+    def move(self, du, alpha=1.0):
+        """x −= α du for the unknown x, in compensated (two-sum) arithmetic: the sum's rounding
+        error is kept (:meth:`relative_to_bath` adds it). A potential is stored absolute
+        (|μ| ~ 10 near ln c), so one ulp of it is ~2e-15 kT, and the flux rows of a step of
+        Δt D/h² ~ 1e10 see ~1e-5 of the storage per ulp: the mass balance could not be solved
+        below ~1e-7 (issue 23's stress sample: 1.6e-8 – 2.2e-7 of an ion lost over a run).
+        The kept digits serve the solve that made them and what is computed from its result
+        (the inflow): the next solve (:meth:`begin_solve`), or setting the unknown otherwise,
+        drops them."""
+        x = self.gf.vec.FV().NumPy()
+        low = self._low_digits()
+        b = -alpha * du.FV().NumPy() + (0.0 if low is None else low)
+        s = x + b
+        bb = s - x
+        self._low = (x - (s - bb)) + (b - bb)
+        x[:] = s
+        self._low_of = s.copy()
+
+    def _low_digits(self):
+        """The kept low digits of the unknown, or None where it was set since :meth:`move`."""
+        if self._low is None:
+            return None
+        if not np.array_equal(self.gf.vec.FV().NumPy(), self._low_of):
+            self._low = self._low_of = None
+        return self._low
 
     def linearization(self, vec):
         """Newton's matrix at ``vec`` (assembled; factorise it on :attr:`freedofs`)."""

@@ -199,7 +199,11 @@ class _Transient:
 
     def energy(self):
         """Grand potential of the current iterate with the bath of the step (a Lyapunov
-        functional while the bath is constant); its diagnostics are reused by the row."""
+        functional while the bath is constant); its diagnostics are reused by the row. None
+        where the step's bath is not the last state's (a jump, or a step within a ramp,
+        :meth:`Simulation.bath_changes`): two states under different baths do not compare."""
+        if self.mu_target != self.mu_from:
+            return None
         self.diagnostics = self.forms.diagnostics(self.mu_target)
         return self.diagnostics["grand_potential"]
 
@@ -338,6 +342,15 @@ class Simulation:
             return mu
         before = self._baths[k - 1].mu
         return [a + max(s, 0.0) * (b - a) for a, b in zip(before, mu)]
+
+    def bath_changes(self):
+        """Where the bath changes, [(start, end)] (L0²/D1): a jump as (t, t), a ramped one
+        (:meth:`_ramp_jump`) over its ramp. Between them the grand potential must not rise."""
+        changes = []
+        for k, t in enumerate(self.protocol.jump_times, start=1):
+            ramp = self.bath_ramps.get(k)
+            changes.append((t, t + ramp["duration"]) if ramp else (t, t))
+        return changes
 
     def _ramp_jump(self, t):
         """The jump before the step to t could not be taken even at tiny steps (the mesh

@@ -196,6 +196,16 @@ def factor(linear, mat, system):
 LINEAR_SOLVERS = ("direct", "krylov")
 
 
+def _move(system, du, alpha):
+    """x −= α du for the system's unknown x: its own ``move`` where it keeps the update's
+    low digits (:meth:`ngsgel.forms.GelForms.move`)."""
+    move = getattr(system, "move", None)
+    if move is None:
+        system.x.data -= alpha * du
+    else:
+        move(du, alpha)
+
+
 def make_linear_solver(value=None, inverse="umfpack"):
     """The linear solver of a run: an instance as it is; "direct" (:class:`DirectSolver` with
     ``inverse``) or "krylov" (:class:`KrylovSolver`); None reads ``NGSGEL_LINEAR_SOLVER``
@@ -327,12 +337,12 @@ class NewtonSolver:
         """x -= α du with the first α = 1, 1/2, … that gives an admissible state and a
         decreasing ||R||. Returns (α, new ||R||, noise): ``noise`` when the full update only
         adds round-off at the residual's floor (then the state is kept, not the update)."""
-        x, res = system.x, self._res
+        res = self._res
         imbalance = system.balance_norm(res)                 # before the update
         alpha = 1.0
         for _ in range(16):
-            x.data -= alpha * du
-            system.residual(x, res)
+            _move(system, du, alpha)
+            system.residual(system.x, res)
             new = system.free_norm(res)
             if alpha == 1.0 and math.isfinite(new) and new > (1 - 1e-4) * rnorm and (
                     rnorm <= floor or (dmax < 1e3 * self.tol and new < 10 * rnorm)):
@@ -342,12 +352,12 @@ class NewtonSolver:
                     return alpha, new, False
                 # at the round-off floor ||R|| cannot decrease any more: the update is noise
                 # along a nearly singular direction (seen at tiny Δt on coarse meshes)
-                x.data += du
+                _move(system, du, -1.0)
                 return alpha, new, True
             if math.isfinite(new) and (new <= (1 - 1e-4 * alpha) * rnorm or alpha < 1e-3
                                        or dmax * alpha < self.tol):
                 return alpha, new, False
-            x.data += alpha * du
+            _move(system, du, -alpha)
             alpha *= 0.5
             self.damped += 1
         raise NewtonFailure(f"no admissible Newton update at iteration {it} (J <= 1 or a "

@@ -6,7 +6,8 @@ NGSolve BaseVectors), ``n_blocks``, ``block_norms(vec)`` (a norm per block),
 ``solve(step)`` (a :class:`Step`; raises one of ``failures`` when it cannot converge),
 ``set_boundary(t)`` (Dirichlet data of the step that ends at t), and optionally
 ``energy()``: a Lyapunov functional of the state that must not increase while the boundary
-data are constant (for a gradient flow, its free energy).
+data are constant (for a gradient flow, its free energy); None for a step whose boundary data
+differ from the last state's (no comparison then).
 
 Scheme: backward Euler for the first two steps after a jump (the first carries the
 instantaneous response to the new boundary data and must not be extrapolated), then
@@ -244,7 +245,7 @@ class Stepper:
         energy = None
         if self.energy_rtol is not None:
             energy = p.energy()
-            if order == 2 and self._energy is not None and \
+            if order == 2 and self._energy is not None and energy is not None and \
                     energy > self._energy + self.energy_rtol * abs(self._energy):
                 redone = self._backward_euler_redo(t_new, dt_try)
                 if redone is None:

@@ -41,10 +41,17 @@ def test_fig9_files_are_the_companion_runs(tmp_path):
     rows = _csv(tmp_path / "fig9.csv")
     table = json.loads((tmp_path / "fig9.json").read_text())
     assert summary["fig9"] == table and len(table) == 2 * len(FIG9_CASES)
+    # the fast preset's own case (200 mM, d = 1e-2, cross-diffusion) is the main run
+    folders = {e["folder"] for e in table}
+    assert len(folders) == len(table) and [e["folder"] for e in table
+                                           if e["c_ion_mM"] == 200.0 and e["d"] == 1e-2
+                                           and e["cross_diffusion"]] == ["."]
+    assert not (tmp_path / "runs" / "fig9_200mM_d0.01_cross").exists()
     for entry in table:
         key = (f"fig9_{entry['c_ion_mM']:g}mM_d{entry['d']:g}_"
                f"{'cross' if entry['cross_diffusion'] else 'nocross'}")
-        s = _series(tmp_path / "runs" / key)
+        assert entry["folder"] in (".", f"runs/{key}")
+        s = _series(tmp_path / entry["folder"])
         mine = [r for r in rows if float(r["c_ion_mM"]) == entry["c_ion_mM"]
                 and float(r["d"]) == entry["d"]
                 and int(r["cross_diffusion"]) == int(entry["cross_diffusion"])]
@@ -53,7 +60,7 @@ def test_fig9_files_are_the_companion_runs(tmp_path):
         np.testing.assert_allclose(t, s["t"], rtol=1e-11)
         np.testing.assert_allclose(u, s["u_top"], rtol=1e-11, atol=1e-14)
         assert entry["max_swell"] == pytest.approx(s["u_top"].max(), rel=1e-11)
-        comp = json.loads((tmp_path / "runs" / key / "summary.json").read_text())
+        comp = json.loads((tmp_path / entry["folder"] / "summary.json").read_text())
         assert entry["steps"] == comp["steps_accepted"] == len(s["t"]) - 1
         assert entry["newton_iterations"] == comp["newton_iterations"]
 

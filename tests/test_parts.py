@@ -279,6 +279,47 @@ def _forms(kinematics, mobility):
     return forms, model
 
 
+def test_newton_updates_keep_the_digits_the_stored_potentials_cannot():
+    """``GelForms.move`` adds an update in two-sum arithmetic: 100 updates of 3e-17, each
+    below half an ulp of μ_Cl ≈ −5.8 (4.4e-16), move the unknown's potentials relative to the
+    bath by their sum, −3e-15, where plain additions leave the stored state as it is; setting
+    the unknown otherwise drops the kept digits."""
+    forms, _ = _forms("confined1d", "implicit")
+    x = forms.gf.vec
+    r = forms.X.Range(forms.n_mu)                            # μ_Cl
+    stored = x.FV().NumPy().copy()
+    assert np.all(np.abs(stored[r.start:r.stop]) > 4.0)
+    rel0 = forms.relative_to_bath(x).FV().NumPy().copy()
+    du = x.CreateVector()
+    du[:] = 0.0
+    du.FV().NumPy()[r.start:r.stop] = 3e-17
+    plain = x.CreateVector()
+    plain.data = x
+    for _ in range(100):
+        plain.data -= du
+        forms.move(du)
+    assert np.array_equal(plain.FV().NumPy(), stored)
+    rel = forms.relative_to_bath(x).FV().NumPy()
+    np.testing.assert_allclose(rel[r.start:r.stop] - rel0[r.start:r.stop], -3e-15, rtol=1e-6)
+    forms.move(du, -100.0)                                  # and back
+    np.testing.assert_allclose(forms.relative_to_bath(x).FV().NumPy(), rel0, rtol=0,
+                               atol=1e-30)
+    for _ in range(10):
+        forms.move(du)
+    copy = x.CreateVector()
+    copy.data = x
+    stored_only = forms.relative_to_bath(copy).FV().NumPy().copy()
+    assert not np.array_equal(forms.relative_to_bath(x).FV().NumPy(), stored_only)
+    forms.begin_solve()                        # the next solve begins on the stored state
+    np.testing.assert_array_equal(forms.relative_to_bath(x).FV().NumPy(), stored_only)
+    for _ in range(10):
+        forms.move(du)
+    x.data = forms.gf_old.vec                  # set to another state: the digits go
+    x.FV().NumPy()[r.start] += 1e-3
+    expected = rel0.copy()
+    expected[r.start] = (stored[r.start] + 1e-3) - forms.bath_mu[forms.n_mu - 1].Get()
+    np.testing.assert_array_equal(forms.relative_to_bath(x).FV().NumPy(), expected)
+
 def _directional_check(forms, energy, beta_dt):
     """R(x)·d against (Π(x + h d) − Π(x − h d))/2h at a perturbed state, d on the free dofs;
     Π = energy(x) + history·x (the history term is linear in μ)."""

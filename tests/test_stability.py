@@ -114,3 +114,20 @@ def test_the_ramp_is_in_the_files_and_a_resume_inside_it_equals_the_uninterrupte
     for name in a.dtype.names:
         if "wall" not in name and "cpu" not in name:
             np.testing.assert_allclose(a[name], b[name], rtol=1e-12, atol=0.0, err_msg=name)
+
+
+def test_within_a_ramp_the_grand_potential_is_not_held_to_decrease(tmp_path):
+    """While a ramp moves the bath, G(t) under the bath of t may rise (here it does): the
+    stepper compares no energies across different baths (no backward-Euler redo for such a
+    rise: there were 55 in a 351-step sample case before), and the stress checks count the
+    ramp as a change of the bath (``Simulation.bath_changes``)."""
+    sim = _collapse_run(tmp_path).run(1e-4)
+    (ramp,) = sim.bath_ramps.values()
+    assert sim.bath_changes() == [(0.0, ramp["duration"])] and ramp["duration"] > 1e-4
+    t, G = sim.series("t"), sim.series("grand_potential")
+    rise = np.diff(G) / np.abs(G).max()
+    assert rise.max() > 1e-6                       # the bath's ramp raises G
+    assert sim.stats.energy_fallbacks == 0
+    assert stress._dissipation(t, G, sim.bath_changes()) == 0.0
+    assert stress._dissipation(t, G, [(0.0, 0.0)]) == pytest.approx(rise.max(), rel=1e-12)
+    assert len(t) > 5

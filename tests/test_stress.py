@@ -314,3 +314,14 @@ def test_sample_case_command_and_its_files(tmp_path):
         return a == b
     assert same(again, summary)
     assert (tmp_path / "s" / "stress_report.md").read_text() == report
+
+
+def test_a_long_run_at_large_steps_keeps_its_ions_beyond_the_stored_digits():
+    """Sample 163 (a long cylinder of a Na₂SO₄ gel swollen 126-fold, Δt up to 2e5 L0²/D1 on
+    cells graded 100): one ulp of the stored potentials moves the ions' mass rows by 1e-8 –
+    1e-6 of their storage there, so Newton could not balance them, and 2.9e-8 of the Na⁺ was
+    lost over the run (for any Newton tolerance). With Newton's updates kept in compensated
+    arithmetic (``GelForms.move``): 1.7e-10."""
+    row = stress.run_case(stress.sample(300, 1)[163], cap=120.0)
+    assert row["outcome"] == "ok" and row["t_reached"] > 1e5
+    assert row["conservation"] < 1e-9 and row["J_eq"] > 100.0

@@ -161,9 +161,13 @@ class Constrained(Scene):
     def run(self, p, out, *, vtk=True, quiet=True, control=None):
         with Job(self, out, control, quiet) as job:
             cases = self.fig9_cases(p) if p["figures"] else []
-            with job.workers(len(cases)) as workers:    # Fig. 9's runs beside the main run
+            # a Fig. 9 case with this run's settings is this run (the defaults' 200 mM,
+            # d = 1e-2 with cross-diffusion): its curve is the main run's, not a ninth run
+            mine = [k for k, (_, q) in enumerate(cases) if q == dict(p, figures=False)]
+            companions = [c for k, c in enumerate(cases) if k not in mine]
+            with job.workers(len(companions)) as workers:    # Fig. 9's runs beside this one
                 curves = [workers.submit(fig9_curve, q, job.folder(key), job.quiet, key)
-                          for key, q in cases]
+                          for key, q in companions]
                 sim, u_inf, lz0 = self.simulate(p, out=out, vtk=vtk, quiet=quiet,
                                                 control=job.control, summary=False)
                 t, u = sim.series("t"), sim.series("u_top")
@@ -175,7 +179,10 @@ class Constrained(Scene):
                                    nonmonotonic=bool(u[i] > SWELL_THRESHOLD), settings=p)
                 self.figure_single(t, u, u_inf, p, os.path.join(out, "u_top.png"))
                 if cases:
-                    job.summary["fig9"] = self.figure9(cases, workers.results(curves), job)
+                    curves = workers.results(curves)
+                    for k in mine:
+                        curves.insert(k, fig9_series(sim, u_inf, "."))
+                    job.summary["fig9"] = self.figure9(cases, curves, job)
             return job.finish(job.summary)
 
     # ------------------------------------------------------------------------------------
@@ -201,7 +208,8 @@ class Constrained(Scene):
         """Fig. 9a: 10 mM (shrinks only) and 200 mM (swells first) at d = 1e-2; Fig. 9b:
         d = 1e-3 (swells first) and 0.5 (shrinks only) at 100 mM; each with and without
         cross-diffusion, the salt tripled at t = 0+. Always these paper cases, at the mesh and
-        tolerances of ``p``: [(key, settings)], the companion runs in ``runs/KEY``."""
+        tolerances of ``p``: [(key, settings)], the companion runs in ``runs/KEY`` (a case
+        with ``p``'s own settings is the main run: fig9.json names each curve's folder)."""
         return [(f"fig9_{c_ion:g}mM_d{d:g}_{'cross' if cross else 'nocross'}",
                  dict(p, c_ion=c_ion, d=d, ratio=3.0, cross_diffusion=cross, figures=False,
                       model="1d"))
@@ -223,7 +231,8 @@ class Constrained(Scene):
             axes[panel].semilogx(t[1:], u[1:], "-" if cross else "--",
                                  color=f"C{(k // 2) % 2}", label=lab)
             table.append({"panel": panel, "c_ion_mM": c_ion, "d": d,
-                          "cross_diffusion": cross, "max_swell": float(u.max()),
+                          "cross_diffusion": cross, "folder": curve.folder,
+                          "max_swell": float(u.max()),
                           "u_inf": curve.u_inf, "steps": curve.stats.accepted,
                           "newton_iterations": curve.stats.newton_iterations,
                           "factorizations": curve.factorizations})
@@ -252,10 +261,16 @@ SCENE = Constrained()
 
 def fig9_curve(q, folder, quiet, key, control):
     """One companion run of Fig. 9 (in a worker process, ``ngsgel.parallel``): its
-    RunSeries, with the run's u∞."""
+    :func:`fig9_series`."""
     sim, u_inf, _ = SCENE.simulate(q, out=folder, quiet=quiet, control=control, name=key)
+    return fig9_series(sim, u_inf, os.path.join("runs", key))
+
+
+def fig9_series(sim, u_inf, folder):
+    """A Fig. 9 curve: the run's RunSeries with its u∞ and its folder (relative to the job's;
+    "." for the main run)."""
     curve = RunSeries(sim)
-    curve.u_inf = u_inf
+    curve.u_inf, curve.folder = u_inf, folder
     return curve
 
 

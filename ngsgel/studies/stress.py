@@ -339,11 +339,12 @@ def _conservation(cols, names):
     return cons
 
 
-def _dissipation(t, G, jumps):
+def _dissipation(t, G, changes):
     """Largest rise of G within one bath, relative to max |G|: the step from row i−1 to row i
-    is within one bath unless a jump lies in [t_{i−1}, t_i)."""
-    same = np.array([not any(t[i - 1] <= tj < t[i] for tj in jumps) for i in range(1, len(t))],
-                    bool)
+    is within one bath unless a change of it (``Simulation.bath_changes``: a jump at s = e, a
+    ramp from s to e) begins in [t_{i−1}, t_i) or goes on after t_{i−1}."""
+    same = np.array([not any(t[i - 1] <= s < t[i] or (t[i - 1] < e and s < t[i])
+                             for s, e in changes) for i in range(1, len(t))], bool)
     rise = np.diff(G)[same] if len(t) > 1 else np.zeros(0)
     return float(max(rise.max(initial=0.0), 0.0) / max(np.abs(G).max(), 1e-300))
 
@@ -369,7 +370,7 @@ def checks(sim, targets):
     nonfinite = int(sum(np.count_nonzero(~np.isfinite(v)) for v in cols.values()))
     cons = _conservation(cols, ["solvent"] + list(sim.model.names))
     t = cols["t"]
-    diss = _dissipation(t, cols["grand_potential"], sim.protocol.jump_times)
+    diss = _dissipation(t, cols["grand_potential"], sim.bath_changes())
     dry = sim.dry_volume
     eq_vol, J_eq = 0.0, targets[-1][1].J
     for t_target, eq in targets:
@@ -394,10 +395,30 @@ def _verdict(row, sim, targets):
                rejected_newton=st.rejected_newton, newton_iterations=st.newton_iterations)
     if nonfinite:
         return "nan"
+    if bad and all(b.startswith("equilibrium") for b in bad):
+        found = _target_stability(sim, targets[-1][1])
+        if found is not None and found[0] > 0:
+            row["message"] = (f"the homogeneous equilibrium of the last bath (J = "
+                              f"{targets[-1][1].J:.6g}) is MECHANICALLY UNSTABLE on this mesh: "
+                              f"{found[0]} negative stiffness mode(s), {found[1]}; the run ends "
+                              f"at a stationary state away from it (volume error {eq_vol:.3g})")
+            return "unstable"
     if bad:
         row["message"] = "fails: " + ", ".join(bad)
         return "inaccurate"
     return "ok"
+
+
+def _target_stability(sim, eq):
+    """``GelForms.stability`` of the homogeneous equilibrium ``eq`` on the run's mesh, at a
+    backward-Euler step of the run's last Δt (its state is overwritten: the run is over)."""
+    from ..stepper import Step
+    f, dt = sim.forms, sim.rows[-1]["dt"] or 1.0
+    f.set_homogeneous(eq)
+    step = Step.make(1, dt, dt)
+    f.set_step(step.coefficients, step.extrapolation)
+    f.begin_solve()
+    return f.stability(f.gf.vec)
 
 
 def run_case(case, cap=60.0):
