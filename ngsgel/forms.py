@@ -623,7 +623,11 @@ class GelForms:
         below ~1e-7 (issue 23's stress sample: 1.6e-8 – 2.2e-7 of an ion lost over a run).
         The kept digits serve the solve that made them and what is computed from its result
         (the inflow): the next solve (:meth:`begin_solve`), or setting the unknown otherwise,
-        drops them."""
+        drops them. On a distributed mesh a plain update (NGSolve's vectors keep their parallel
+        status there)."""
+        if self.reduce.parallel:
+            self.gf.vec.data -= alpha * du
+            return
         x = self.gf.vec.FV().NumPy()
         low = self._low_digits()
         b = -alpha * du.FV().NumPy() + (0.0 if low is None else low)
@@ -769,7 +773,8 @@ class GelForms:
         at its master rank)."""
         if not self.reduce.parallel:
             v = vec.FV().NumPy()[self._free_idx if idx is None else idx]
-            return float(np.sqrt(np.dot(v, v)))
+            with np.errstate(over="ignore"):      # a diverging iterate: inf, which Newton rejects
+                return float(np.sqrt(np.dot(v, v)))
         if self._cumulated is None:
             self._cumulated = vec.CreateVector()
         c = self._cumulated
