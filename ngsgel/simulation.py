@@ -107,6 +107,8 @@ class _Transient:
         self.unstable_modes = None  # negative stiffness modes found after a failure
         #: callable(t) -> True where the jump before t is now ramped (the step is retried)
         self.ramp_jump = None
+        #: callable(t) -> True where the bath of t is inside a ramp
+        self.in_ramp = None
         self.step_t = 0.0
         self.diagnostics = None
         self.mu_from = self.mu_target = list(initial_mu)
@@ -130,7 +132,12 @@ class _Transient:
         try:
             return self.newton()
         except NewtonFailure:
-            if self.mu_target == self.mu_from:
+            # within a ramp the bath moves with t: a shorter step, not a continuation at this
+            # one, changes it less. The continuation's 2 + 4 + 8 + 16 sub-solves after every
+            # rejected step took 3989 factorisations for 119 steps of issue 23's sample 128,
+            # which then reached its wall-time cap
+            if self.mu_target == self.mu_from or (self.in_ramp is not None
+                                                  and self.in_ramp(self.step_t)):
                 raise
         try:
             return self._continuation(start)
@@ -272,6 +279,7 @@ class Simulation:
         self.ramp, self.bath_ramps = bool(ramp), {}
         self._transient = _Transient(self.forms, self.newton, self.bath_mu_at, self._baths[0].mu)
         self._transient.ramp_jump = self._ramp_jump
+        self._transient.in_ramp = self._in_ramp
         self.stepper = Stepper(self._transient, rtol=rtol, atol=(atol_u, atol_mu), dt0=dt0,
                                dt_min=dt_min, dt_max=dt_max, growth=growth, fixed_dt=fixed_dt,
                                failures=(NewtonFailure,), max_order=max_order,
@@ -351,6 +359,11 @@ class Simulation:
             ramp = self.bath_ramps.get(k)
             changes.append((t, t + ramp["duration"]) if ramp else (t, t))
         return changes
+
+    def _in_ramp(self, t):
+        """Is the bath of the step ending at t inside a ramp (:meth:`_ramp_jump`)?"""
+        ramp = self.bath_ramps.get(self.protocol.segment_at(t))
+        return ramp is not None and t < ramp["t"] + ramp["duration"]
 
     def _ramp_jump(self, t):
         """The jump before the step to t could not be taken even at tiny steps (the mesh

@@ -63,7 +63,10 @@ def test_an_unresolvable_jump_is_ramped_and_the_collapse_reported_as_an_instabil
     """CaCl₂ × 17 on the coarsest section (3 cells a side) of a χ = 0.5 gel: the jump cannot
     be taken even at Δt = 1e-12 (a boundary layer far thinner than a cell), so it is spread
     over the solvent's diffusion time across the thinnest cell (h²/D1, h = 0.0393 L0); the run
-    then follows the shrinking until the stiffness loses a mode, and says so."""
+    follows the shrinking inside the ramp until no step converges, and says that the stiffness
+    has lost a mode. (Every accepted state of this run has a negative stiffness mode from the
+    first step on: with the bath continuation inside the ramp, which the ramp no longer takes,
+    the run went on along that unstable branch to 0.93 h².)"""
     q = COLLAPSE
     caught, run = {}, stress._sample_run
 
@@ -81,7 +84,7 @@ def test_an_unresolvable_jump_is_ramped_and_the_collapse_reported_as_an_instabil
     h = nodes[-1] - nodes[-2]
     (ramp,) = err.summary["bath_ramps"]
     assert ramp["t"] == 0.0 and ramp["duration"] == pytest.approx(h * h, rel=1e-12)
-    assert err.summary["steps_accepted"] > 10 and err.summary["t_reached"] > 0.5 * h * h
+    assert err.summary["steps_accepted"] > 10 and 0.0 < err.summary["t_reached"] < h * h
     assert err.unstable_modes >= 1 and "MECHANICALLY UNSTABLE" in str(err)
 
 
