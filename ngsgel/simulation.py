@@ -340,16 +340,22 @@ class Simulation:
     def bath_mu_at(self, t):
         """Bath potentials μ̄ acting at time t (:meth:`ngsgel.protocol.Protocol.segment_at`);
         within a ramp (:meth:`_ramp_jump`), those of the bath before, moved linearly in t."""
-        k = self.protocol.segment_at(t)
+        k, s = self._ramp_fraction(t)
         mu = self._baths[k].mu
-        ramp = self.bath_ramps.get(k)
-        if ramp is None:
-            return mu
-        s = (t - ramp["t"]) / ramp["duration"]
-        if s >= 1.0:
+        if s is None:
             return mu
         before = self._baths[k - 1].mu
-        return [a + max(s, 0.0) * (b - a) for a, b in zip(before, mu)]
+        return [a + s * (b - a) for a, b in zip(before, mu)]
+
+    def _ramp_fraction(self, t):
+        """(the bath segment of t, how far its ramp (:meth:`_ramp_jump`) has got at t, in
+        [0, 1), or None outside a ramp)."""
+        k = self.protocol.segment_at(t)
+        ramp = self.bath_ramps.get(k)
+        if ramp is None:
+            return k, None
+        s = (t - ramp["t"]) / ramp["duration"]
+        return k, (max(s, 0.0) if s < 1.0 else None)
 
     def bath_changes(self):
         """Where the bath changes, [(start, end)] (L0²/D1): a jump as (t, t), a ramped one
@@ -362,8 +368,7 @@ class Simulation:
 
     def _in_ramp(self, t):
         """Is the bath of the step ending at t inside a ramp (:meth:`_ramp_jump`)?"""
-        ramp = self.bath_ramps.get(self.protocol.segment_at(t))
-        return ramp is not None and t < ramp["t"] + ramp["duration"]
+        return self._ramp_fraction(t)[1] is not None
 
     def _ramp_jump(self, t):
         """The jump before the step to t could not be taken even at tiny steps (the mesh
