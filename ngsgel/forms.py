@@ -16,6 +16,7 @@ The time-discretisation coefficients (c_old, c_older, β Δt) come from the step
 (residual, linearisation, norms) and knows nothing of time stepping or linear solvers.
 """
 import contextlib
+import math
 import os
 import warnings
 
@@ -199,6 +200,9 @@ class GelForms:
         self._low = self._low_of = None
         self._pre = None          # the Krylov preconditioner's form and BDDC (on demand)
         self._has_matrix = False  # the step form's matrix is allocated
+        #: η of the network's stabilising viscosity (:meth:`set_viscosity`; 0: none)
+        self.viscosity = self.viscous_power = 0.0
+        self._viscous = None      # its constant matrix (on demand)
 
     # ---------------------------------------------------------------------- construction
     def _spaces(self, order_u, order_mu, fixed, fixed_bb):
@@ -585,6 +589,36 @@ class GelForms:
         if assemble_history:
             self.history.Assemble()
         out.data = self._gradient(vec) + self.history.vec
+        if self.viscosity:
+            vis, bdt = self._viscous, self.beta_dt.Get()
+            v, Kv = vis["v"], vis["Kv"]
+            v.data = vec - self.c_old.Get() * self.gf_old.vec - self.c_older.Get() * self.gf_older.vec
+            Kv.data = vis["K"] * v
+            out.data += (self.viscosity / bdt) * Kv
+            #: the viscosity's dissipation rate η vᵀ K_v v at ``vec`` (v = its rate)
+            self.viscous_power = self.viscosity * v.InnerProduct(Kv) / (bdt * bdt)
+
+    def set_viscosity(self, eta):
+        """Add (η ≥ 0) or remove (0) a viscous stress of the network, η Grad v with v the
+        displacement rate of the step: the incremental potential gains
+        η/(2 β Δt) |Grad(u − c_old u_n − c_older u_{n−1})|² (the hoop term too). It turns a
+        snap-through (a fold where the step has no solution near the last state) into a fast
+        but resolvable transient, on the relaxation time η/NΩ; with Δt ≫ that time it is a
+        negligible load (docs/theory.md §9)."""
+        if not (math.isfinite(eta) and eta >= 0.0):
+            raise ValueError(f"viscosity must be a finite number >= 0, got {eta!r}")
+        self.viscosity = float(eta)
+        if eta and self._viscous is None:
+            # the Hessian of ½ I1 is the constant quadratic form |Grad v|² (+ hoop, + axial)
+            u, _, _, w = self._split(self.X.TrialFunction())
+            I1, _ = self.kin.invariants(self._kin_arg(u, w))
+            k = BilinearForm(self.X, symmetric=False)
+            k += Variation(0.5 * I1 * self.w * self.dx)
+            zero = self.gf.vec.CreateVector()
+            zero[:] = 0.0
+            k.AssembleLinearization(zero)
+            self._viscous = {"form": k, "K": k.mat, "v": self.gf.vec.CreateVector(),
+                             "Kv": self.gf.vec.CreateVector()}
 
     def _gradient(self, vec):
         """The step form's gradient at ``vec`` (the residual without the history load)."""
@@ -648,10 +682,19 @@ class GelForms:
     def linearization(self, vec):
         """Newton's matrix at ``vec`` (assembled; factorise it on :attr:`freedofs`)."""
         if self._pointwise is not None and self._has_matrix:
-            return self._pointwise.matrix(self.relative_to_bath(vec), self.a.mat)
+            return self._with_viscosity(self._pointwise.matrix(self.relative_to_bath(vec),
+                                                               self.a.mat))
         self.a.AssembleLinearization(self.relative_to_bath(vec))   # (first: the pattern)
         self._has_matrix = True
-        return self.a.mat
+        return self._with_viscosity(self.a.mat)
+
+    def _with_viscosity(self, mat):
+        """``mat`` + η/(β Δt) K_v (:meth:`set_viscosity`): both forms' matrices have the
+        space's element graph, so their value arrays add entry by entry."""
+        if self.viscosity:
+            mat.AsVector().data += (self.viscosity / self.beta_dt.Get()) * \
+                self._viscous["K"].AsVector()
+        return mat
 
     def preconditioner(self, vec=None):
         """An approximate inverse of Newton's matrix at ``vec`` (default: the unknown), for a
@@ -739,7 +782,12 @@ class GelForms:
         from .solvers import symmetric_spectrum
         if self.reduce.parallel:
             return None
-        mat = self.linearization(vec)
+        # the gel's own stiffness: without a stabilising viscosity (:meth:`set_viscosity`)
+        eta, self.viscosity = self.viscosity, 0.0
+        try:
+            mat = self.linearization(vec)
+        finally:
+            self.viscosity = eta
         free = self._free_idx
         mech = (free >= self.X.Range(0).start) & (free < self.X.Range(0).stop)
         if self.kin.global_stretch:

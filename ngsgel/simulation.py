@@ -69,6 +69,11 @@ CHECKPOINT = "checkpoint.npz"
 #: column; the checkpoint says how many are its own
 CHECKPOINT_ROWS = "checkpoint.rows"
 CHECKPOINT_VERSION = 3      # 3: the run's fingerprint, the rows in CHECKPOINT_ROWS
+#: the relaxation time of the stabilising viscosity (:meth:`Simulation._stabilize`) as a
+#: fraction of the time since the bath change: 1e-4 and 1e-6 give the same volume history to
+#: 5e-5 on the coarse cylinder section after a 10× jump, and 1e-4 from t = 0 on the scene's
+#: mesh (where no step stalls) moves it by 1.3e-5
+STABILIZE_TIME = 1e-4
 
 
 @dataclass(frozen=True)
@@ -109,6 +114,11 @@ class _Transient:
         self.ramp_jump = None
         #: callable(t) -> True where the bath of t is inside a ramp
         self.in_ramp = None
+        #: callable(t) -> η of the stabilising viscosity of the step ending at t (None: none)
+        self.viscosity_at = None
+        #: callable(t) -> True where failed solves at t engaged a stabilisation (the stepper's
+        #: ``rescue``)
+        self.rescue = None
         self.step_t = 0.0
         self.diagnostics = None
         self.mu_from = self.mu_target = list(initial_mu)
@@ -171,10 +181,11 @@ class _Transient:
         raise NewtonFailure(f"{err} (also with continuation of the bath values in up to 16 "
                             "sub-solves)")
 
-    def stability_note(self):
-        """After the steps failed: whether the state they started from (or the furthest that
-        the continuation of the bath values reached) is mechanically stable
-        (:meth:`ngsgel.forms.GelForms.stability`), as text for the error message."""
+    def stability_of_last_state(self):
+        """Whether the state the failed steps started from (or the furthest that the
+        continuation of the bath values reached) is mechanically stable
+        (:meth:`ngsgel.forms.GelForms.stability`): (extra negative modes, where, as text, which
+        state) or None where the check does not run."""
         f = self.forms
         state, bath = self.furthest or (self.x_old, self.mu_from)
         keep = f.gf.vec.CreateVector()
@@ -188,11 +199,17 @@ class _Transient:
         finally:
             f.gf.vec.data = keep
             f.set_bath(self.mu_target)
-        where = ("the state at the bath values' continuation fraction it reached"
+        which = ("the state at the bath values' continuation fraction it reached"
                  if self.furthest else "the last accepted state")
+        return None if found is None else (found[0], found[1], which)
+
+    def stability_note(self):
+        """After the steps failed: :meth:`stability_of_last_state` as text for the error
+        message."""
+        found = self.stability_of_last_state()
         if found is None:
             return ""
-        extra, text = found
+        extra, text, where = found
         self.unstable_modes = extra
         if not extra:
             return f" The step's problem is stable at {where} (no negative stiffness mode)."
@@ -220,6 +237,8 @@ class _Transient:
         self.step_t = t
         self.mu_target = list(self.bath_mu_at(t))
         self.forms.set_bath(self.mu_target)
+        if self.viscosity_at is not None:
+            self.forms.set_viscosity(self.viscosity_at(t))
 
 
 class Simulation:
@@ -246,6 +265,11 @@ class Simulation:
     block-diagonal fixed-stress approximation, :class:`ngsgel.solvers.KrylovSolver`: for meshes
     too large to factorise, and distributed runs), a solver instance, or None (the
     environment's NGSGEL_LINEAR_SOLVER, else "direct").
+    ramp: spread a jump that no step can take over the diffusion time of the thinnest cell at
+    the bath (:meth:`_ramp_jump`, summary ``bath_ramps``). stabilize: where failed steps would
+    end the run, give the network a small viscosity for the rest of that bath segment
+    (:meth:`_stabilize`, summary ``stabilizations``: when, its relaxation time, the stiffness
+    modes of the state and the share of the energy it dissipated); False: stop there instead.
     """
 
     def __init__(self, mesh, model, kinematics, bcs, protocol, *, probes=None, out=None,
@@ -255,7 +279,7 @@ class Simulation:
                  growth=4.0, fixed_dt=None, quiet=True, newton_tol=1e-9, newton_maxit=25,
                  kinematics_kw=None, equilibrium=None, name="run", intorder=None, max_order=2,
                  energy_rtol=1e-12, jacobian="fresh", observers=(), summary=True,
-                 compile=None, ramp=True):
+                 compile=None, ramp=True, stabilize=True):
         self.name, self.out, self.quiet = name, out, quiet
         self.model, self.protocol, self.mesh = model, protocol, mesh
         kin = make_kinematics(kinematics, **(kinematics_kw or {}))
@@ -280,6 +304,9 @@ class Simulation:
         self._transient = _Transient(self.forms, self.newton, self.bath_mu_at, self._baths[0].mu)
         self._transient.ramp_jump = self._ramp_jump
         self._transient.in_ramp = self._in_ramp
+        self.stabilize, self.stabilizations = bool(stabilize), []
+        self._transient.rescue = self._stabilize
+        self._transient.viscosity_at = self._viscosity_at
         self.stepper = Stepper(self._transient, rtol=rtol, atol=(atol_u, atol_mu), dt0=dt0,
                                dt_min=dt_min, dt_max=dt_max, growth=growth, fixed_dt=fixed_dt,
                                failures=(NewtonFailure,), max_order=max_order,
@@ -384,6 +411,55 @@ class Simulation:
                               "duration": float(duration), "h": float(h)}
         return True
 
+    def _stabilize(self, t):
+        """Failed steps would end the run at t (the stepper's ``rescue``): give the network a
+        viscosity (:meth:`ngsgel.forms.GelForms.set_viscosity`) for the rest of this bath
+        segment, once per segment. Its relaxation time τ is :data:`STABILIZE_TIME` of the time
+        since the bath change (the transient's own time scale), at least 1e-3 of the diffusion
+        time across the thinnest cell at the bath; η = τ NΩ (the network's shear modulus).
+        Recorded in :attr:`stabilizations` (the summary's), with the stiffness modes of the
+        state it starts from: none at a fold of the step (a snap-through), ≥ 1 at a
+        bifurcation (creasing). False when off (``stabilize=False``), already engaged in this
+        segment, or on a distributed mesh."""
+        step_t = self._transient.step_t
+        k = self.protocol.segment_at(step_t)
+        if not self.stabilize or self.forms.reduce.parallel or \
+                any(rec["segment"] == k for rec in self.stabilizations):
+            return False
+        t_ref = self.protocol.jump_times[k - 1] if k > 0 else 0.0
+        h = self.forms.boundary_layer_thickness()
+        tau = max(STABILIZE_TIME * (t - t_ref), 1e-3 * h * h / max((1.0,) + tuple(self.model.d)))
+        found = self._transient.stability_of_last_state()
+        G = self.rows[-1].get("grand_potential") if len(self.rows) else None
+        self.stabilizations.append({
+            "t": float(t), "segment": int(k), "tau": float(tau),
+            "eta": float(tau * self.model.N_Omega),
+            "negative_modes": None if found is None else int(found[0]),
+            "dissipated": 0.0, "G_start": None if G is None else float(G), "G_drop": 0.0})
+        if not self.quiet:
+            print(f"  t = {t:.6g}: steps stall; network viscosity with relaxation time "
+                  f"{tau:.3g} L0²/D1 from here to the next bath change", flush=True)
+        return True
+
+    def _viscosity_at(self, t):
+        """η of the stabilising viscosity for the step ending at t (:meth:`_stabilize`)."""
+        k = self.protocol.segment_at(t)
+        for rec in self.stabilizations:
+            if rec["segment"] == k and t > rec["t"]:
+                return rec["eta"]
+        return 0.0
+
+    def _count_stabilization(self, t, dt):
+        """The energy the viscosity dissipated in the step just accepted, and the fall of the
+        grand potential since it was engaged (its share of that fall: the summary's)."""
+        k = self.protocol.segment_at(t)
+        for rec in self.stabilizations:
+            if rec["segment"] == k and t > rec["t"]:
+                rec["dissipated"] += dt * self.forms.viscous_power
+                G = self.values.get("grand_potential")
+                if G is not None and rec["G_start"] is not None:
+                    rec["G_drop"] = rec["G_start"] - float(G)
+
     @property
     def columns(self):
         """The names of the rows' values (series.csv's columns), once a row is recorded."""
@@ -463,6 +539,8 @@ class Simulation:
                for q, q1, r in zip(inflow["cum"], inflow["prev"], rates)]
         inflow["prev"], inflow["cum"] = inflow["cum"], new
         self._record(t, info)
+        if self.forms.viscosity:
+            self._count_stabilization(t, info["dt"])
         for o in self.observers:
             o.accepted(self)
         return bool(self.stop_condition is not None and self.stop_condition(self))
@@ -657,6 +735,7 @@ class Simulation:
                 "mu_target": self._transient.mu_target,
                 "continuation_steps": self._transient.continuation_steps,
                 "bath_ramps": {str(k): v for k, v in self.bath_ramps.items()},
+                "stabilizations": self.stabilizations,
                 "factorizations": self.newton.linear.factorizations, "totals": self.totals(),
                 "krylov_iterations": getattr(self.newton.linear, "iterations", 0),
                 "mpi_ranks": self.forms.reduce.size,
@@ -739,6 +818,7 @@ class Simulation:
         tr.mu_from, tr.mu_target = meta["mu_from"], meta["mu_target"]
         tr.continuation_steps = meta["continuation_steps"]
         self.bath_ramps = {int(k): v for k, v in meta.get("bath_ramps", {}).items()}
+        self.stabilizations = [dict(rec) for rec in meta.get("stabilizations", [])]
         self.newton.linear.factorizations = meta["factorizations"]
         if hasattr(self.newton.linear, "iterations"):
             self.newton.linear.iterations = meta.get("krylov_iterations", 0)
@@ -822,6 +902,8 @@ class Simulation:
             "continuation_steps": self._transient.continuation_steps,
             # jumps spread over time (t, duration in the run's time L0²/D1, h: thinnest element)
             "bath_ramps": [self.bath_ramps[k] for k in sorted(self.bath_ramps)],
+            # network viscosity engaged where steps stalled (Simulation._stabilize)
+            "stabilizations": [dict(rec) for rec in self.stabilizations],
             "dt_min_used": st.dt_min_used if st.accepted else None,
             "dt_max_used": st.dt_max_used, "wall_s": tot["wall_s"], "cpu_s": tot["cpu_s"],
             "resumes": max(tot["segments"] - 1, 0),

@@ -7,7 +7,10 @@ NGSolve BaseVectors), ``n_blocks``, ``block_norms(vec)`` (a norm per block),
 ``set_boundary(t)`` (Dirichlet data of the step that ends at t), and optionally
 ``energy()``: a Lyapunov functional of the state that must not increase while the boundary
 data are constant (for a gradient flow, its free energy); None for a step whose boundary data
-differ from the last state's (no comparison then).
+differ from the last state's (no comparison then); and optionally ``rescue(t)``: called when
+failed solves stall at t (:data:`RESCUE_AFTER` in a row at negligible steps) or would end the
+run (Δt below dt_min, too many rejections), True if it changed the problem so that they may
+converge (e.g. a regularisation); the failed step is then retried at its Δt.
 
 Scheme: backward Euler for the first two steps after a jump (the first carries the
 instantaneous response to the new boundary data and must not be extrapolated), then
@@ -30,6 +33,11 @@ import math
 import numpy as np
 
 
+#: failed solves in a row at negligible steps (a stall) after which the problem's ``rescue``
+#: is asked for (the run stops after ``max_retries`` of them)
+RESCUE_AFTER = 3
+
+
 class TimeStepError(RuntimeError):
     """The integrator cannot continue (minimum step reached or too many rejections)."""
 
@@ -44,6 +52,7 @@ class StepStats:
     dt_max_used: float = 0.0
     last_failure: str = ""
     energy_fallbacks: int = 0
+    rescues: int = 0
 
 
 def bdf_coefficients(order, dt, dt_prev):
@@ -261,11 +270,26 @@ class Stepper:
         if self.fixed_dt is not None:
             raise TimeStepError(f"fixed step dt = {dt_try:g} failed at t = {t:.6g}: {err}")
         self.loop.dt = dt_try / 4
-        self._check_dt(self.loop.dt, t, err)
-        self._check_stall(dt_try, t, t_ref, err)
-        if st.rejected_newton > self.max_retries * (1 + st.accepted):
-            raise TimeStepError(f"too many rejected steps ({st.rejected_newton}) by "
-                                f"t = {t:.6g}; last: {st.last_failure}")
+        try:
+            self._check_dt(self.loop.dt, t, err)
+            self._check_stall(dt_try, t, t_ref, err)
+            if st.rejected_newton > self.max_retries * (1 + st.accepted):
+                raise TimeStepError(f"too many rejected steps ({st.rejected_newton}) by "
+                                    f"t = {t:.6g}; last: {st.last_failure}")
+        except TimeStepError:
+            if not self._rescued(t):
+                raise
+            self.loop.dt = dt_try
+
+    def _rescued(self, t):
+        """Ask the problem to ``rescue`` the steps that fail at t; True if it did (the stall
+        count restarts)."""
+        rescue = getattr(self.p, "rescue", None)
+        if rescue is None or not rescue(t):
+            return False
+        self.stats.rescues += 1
+        self._stalls = 0
+        return True
 
     def _backward_euler_redo(self, t_new, dt_try):
         """The BDF2 step raised the energy: backward Euler at the same Δt from the BDF2 state
@@ -396,6 +420,10 @@ class Stepper:
             self._stalls += 1
         else:
             self._stalls = 0
+        # a rescue is asked for early: each failed solve costs up to maxit iterations
+        if self._stalls > RESCUE_AFTER and self._rescued(t):
+            self.loop.dt = dt_failed
+            return
         if self._stalls > self.max_retries:
             raise TimeStepError(
                 f"no progress at t = {t:.6g}: {self._stalls} solves in a row failed with steps "

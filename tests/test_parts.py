@@ -109,6 +109,46 @@ def test_stepper_rejects_and_recovers():
     assert 0.5 in seen and 1.25 in seen and seen[-1] == 2.0
 
 
+class Snap(Decay):
+    """Decay whose solves all fail beyond t = 0.5 until ``rescue`` changes the problem (as a
+    regularisation would); ``rescuable=False``: it never does."""
+
+    def __init__(self, rescuable=True):
+        super().__init__(k=1.0)
+        self.rescuable, self.rescued_at = rescuable, []
+
+    def solve(self, step):
+        if self.t_new > 0.5 and not self.rescued_at:
+            raise NewtonFailure("no solution beyond t = 0.5 without the rescue")
+        return super().solve(step)
+
+    def rescue(self, t):
+        if not self.rescuable:
+            return False
+        self.rescued_at.append(t)
+        return True
+
+
+def test_stepper_asks_the_problem_to_rescue_a_stall_before_giving_up():
+    """Every step beyond t = 0.5 fails: the steps shrink until they stall; the stepper asks
+    ``rescue(t)`` once, retries, and reaches t_end as accurately as a
+    run that never failed (3.6e-4 at rtol 1e-5). A problem that cannot be rescued stops with
+    the stall's message."""
+    from ngsgel.stepper import TimeStepError
+    p = Snap()
+    st = Stepper(p, rtol=1e-5, atol=(1e-5,), dt0=1e-3, failures=(NewtonFailure,)).run(2.0)
+    assert st.rescues == 1 and len(p.rescued_at) == 1
+    from ngsgel.stepper import RESCUE_AFTER
+    assert 0.49 < p.rescued_at[0] <= 0.5 and st.rejected_newton > RESCUE_AFTER
+    plain = Decay(k=1.0)
+    Stepper(plain, rtol=1e-5, atol=(1e-5,), dt0=1e-3, failures=(NewtonFailure,)).run(2.0)
+    exact = exact_decay(2.0, k=1.0)
+    assert abs(p.x_old[0] - exact) < 1.2 * abs(plain.x_old[0] - exact) < 5e-4
+    with pytest.raises(TimeStepError, match="no progress at t = 0.5|dt_min"):
+        Stepper(Snap(rescuable=False), rtol=1e-5, atol=(1e-5,), dt0=1e-3,
+                failures=(NewtonFailure,)).run(2.0)
+
+
 def test_stepper_error_rejection():
     """A first step far too long for rtol is rejected by the error estimate, not accepted."""
     p = Decay(k=50.0)

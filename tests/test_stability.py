@@ -134,3 +134,62 @@ def test_within_a_ramp_the_grand_potential_is_not_held_to_decrease(tmp_path):
     assert stress._dissipation(t, G, sim.bath_changes()) == 0.0
     assert stress._dissipation(t, G, [(0.0, 0.0)]) == pytest.approx(rise.max(), rel=1e-12)
     assert len(t) > 5
+
+
+def test_the_stabilising_viscosity_is_the_gradient_of_its_dissipation_potential():
+    """``GelForms.set_viscosity``: the step's residual gains η/(β Δt) K_v (u − u_hist), K_v the
+    Hessian of ½ |Grad v|² (+ the hoop term), and the matrix η/(β Δt) K_v. A uniform dilation
+    rate ε X over one step of the unit section dissipates at η |Grad v|² = 2 η ε² (plane
+    strain, area 1); the matrix is the residual's derivative; the stability check sees the
+    gel's stiffness alone."""
+    f = _equilibrated_section(n=3)
+    dt, eta, eps = 0.3, 0.07, 1e-3
+    st = Step.make(1, dt, dt)
+    f.set_step(st.coefficients, st.extrapolation)
+    f.begin_solve()
+    stable_before = f.stability(f.gf.vec)
+    r0 = f.gf.vec.CreateVector()
+    f.residual(f.gf.vec, r0)
+    k0 = f.linearization(f.gf.vec).CreateMatrix()     # a copy: the next call overwrites it
+    import ngsolve as ng
+    dilation = ng.GridFunction(f.X)
+    dilation.components[0].Set(ng.CF((eps * dt * ng.x, eps * dt * ng.y)))
+    f.gf.vec.data += dilation.vec           # x − x_old = ε Δt X: the rate is ε X
+    f.set_viscosity(eta)
+    r = f.gf.vec.CreateVector()
+    f.residual(f.gf.vec, r)
+    assert f.viscous_power == pytest.approx(2 * eta * eps * eps, rel=1e-12)
+    f.set_viscosity(0.0)
+    r_plain = f.gf.vec.CreateVector()
+    f.residual(f.gf.vec, r_plain)
+    viscous = (r.FV().NumPy() - r_plain.FV().NumPy())[f._free_idx]
+    # the viscous force on the dilation: its work on the rate is the dissipation rate
+    rate = dilation.vec.FV().NumPy()[f._free_idx] / dt
+    assert float(np.dot(viscous, rate)) == pytest.approx(2 * eta * eps * eps, rel=1e-9)
+    mu_rows = f._free_idx >= f.X.Range(1).start
+    assert np.all(viscous[mu_rows] == 0.0)
+    # the matrix: K + η/Δt K_v, the derivative of the residual in any direction
+    f.gf.vec.data -= dilation.vec
+    f.set_viscosity(eta)
+    k = f.linearization(f.gf.vec)
+    rng = np.random.default_rng(3)
+    d = f.gf.vec.CreateVector()
+    d.FV().NumPy()[:] = 0.0
+    d.FV().NumPy()[f._free_idx] = 1e-7 * rng.standard_normal(len(f._free_idx))
+    rp, rm = f.gf.vec.CreateVector(), f.gf.vec.CreateVector()
+    f.gf.vec.data += d
+    f.residual(f.gf.vec, rp)
+    f.gf.vec.data -= 2 * d
+    f.residual(f.gf.vec, rm)
+    f.gf.vec.data += d
+    fd = 0.5 * (rp.FV().NumPy() - rm.FV().NumPy())[f._free_idx]
+    kd_vec, k0d_vec = d.CreateVector(), d.CreateVector()
+    kd_vec.data = k * d
+    k0d_vec.data = k0 * d
+    kd = kd_vec.FV().NumPy()[f._free_idx]
+    assert np.linalg.norm(fd - kd) < 1e-6 * np.linalg.norm(kd)
+    added = kd - k0d_vec.FV().NumPy()[f._free_idx]
+    assert np.linalg.norm(added) > 1e-3 * np.linalg.norm(kd)
+    assert f.stability(f.gf.vec) == stable_before == (0, "")
+    with pytest.raises(ValueError, match="viscosity must be a finite number >= 0"):
+        f.set_viscosity(-1.0)

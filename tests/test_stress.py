@@ -205,16 +205,32 @@ def test_stress_case(name):
 
 
 @pytest.mark.slow
-def test_stress_stall_is_a_clear_error():
-    """50 -> 500 mM on the very coarse cylinder section: every step longer than ~1e-10 fails
-    at t = 6.64, so tiny steps were accepted forever (until the wall cap). Now the stepper
-    stops with a message naming the stall and the remedies."""
+def test_the_coarse_section_stall_is_a_fold_that_the_network_viscosity_gets_past(monkeypatch):
+    """50 -> 500 mM on the very coarse cylinder section: every step beyond t = 6.6437 fails,
+    down to Δt = 7e-9, at a state with no negative stiffness mode (a fold of the step: Newton
+    contracts by θ = 1/2 there). The network's viscosity is engaged there, once
+    (``Simulation._stabilize``), the run reaches its equilibria and passes every check; the
+    viscosity dissipates a negligible share of the fall of G. Before, the run stopped with
+    "no progress at t = 6.64"."""
+    from ngsgel import simulation
     case = next(c for c in stress.design() if c[0] == "cylinder ratio 10x")
-    # a generous wall cap: the stall detection must end the run, not the cap (the outcome
-    # would be "timeout"), however loaded the machine is
+    runs = []
+    original = stress._cylinder
+
+    def keep(case, cap):
+        sim, targets = original(case, cap)
+        runs.append(sim)
+        return sim, targets
+    monkeypatch.setattr(stress, "_cylinder", keep)
+    # a generous wall cap: the run, not the cap, must end it however loaded the machine is
     r = stress.run_case(case, cap=900.0)
-    assert r["outcome"] == "error"
-    assert "no progress at t = 6.64" in r["message"] and "finer mesh" in r["message"]
+    assert r["outcome"] == "ok", r["message"]
+    assert r["eq_volume"] < stress.EQ_TOL and r["conservation"] < stress.CONS_TOL
+    assert r["dissipation"] <= stress.DISS_TOL and r["stabilized"] == 1
+    (rec,) = runs[0].summary["stabilizations"]
+    assert rec["t"] == pytest.approx(6.6437, abs=1e-3) and rec["negative_modes"] == 0
+    assert rec["tau"] == pytest.approx(simulation.STABILIZE_TIME * rec["t"], rel=1e-12)
+    assert 0.0 < rec["dissipated"] < 1e-3 * rec["G_drop"]
 
 
 def test_stress_outputs_read_back(tmp_path):

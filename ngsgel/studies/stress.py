@@ -65,8 +65,8 @@ CHEM_CASES = {
 QUICK = ["base", "c_ion=1", "d=0.0001", "ratio=10", "chi=0.6", "N_Omega=0.1", "dt0=1",
          "corner 1", "3d base", "cylinder base", "chem Ca 0->5 mM"]
 COLUMNS = ["case", "scene", "factor", "value", "outcome", "message", "t_reached", "steps",
-           "rejected_error", "rejected_newton", "newton_iterations", "conservation",
-           "dissipation", "eq_volume", "eq_mu", "J_eq", "nonfinite", "wall_s"]
+           "rejected_error", "rejected_newton", "newton_iterations", "stabilized",
+           "conservation", "dissipation", "eq_volume", "eq_mu", "J_eq", "nonfinite", "wall_s"]
 ONE_D = ("confined1d", "radial", "spherical", "long_cylinder")
 
 
@@ -430,7 +430,7 @@ def run_case(case, cap=60.0):
         row.update({k: overrides[k] for k in SAMPLE_COLUMNS
                     if k != "pH" or overrides["ions"] == "weak acid"})
     w0 = time.perf_counter()
-    sim = None
+    sim = summary = None
     try:
         if scene == "constrained3d":
             sim, targets = _confined(overrides, cap, dim=3)
@@ -439,12 +439,15 @@ def run_case(case, cap=60.0):
                       "chemistry": _chemistry, "sample": _sample_run}[scene]
             sim, targets = runner(overrides, cap)
         outcome = "finished"
+        summary = sim.summary
     except SimulationInterrupted as err:
-        outcome, row["message"] = "timeout", str(err)
+        outcome, row["message"], summary = "timeout", str(err), getattr(err, "summary", None)
     except (SimulationError, ValueError) as err:
-        outcome, row["message"] = "error", str(err)
+        outcome, row["message"], summary = "error", str(err), getattr(err, "summary", None)
         if getattr(err, "unstable_modes", None):
             outcome = "unstable"
+    # failed steps that the network's viscosity got past (Simulation._stabilize)
+    row["stabilized"] = len((summary or {}).get("stabilizations") or [])
     row["wall_s"] = time.perf_counter() - w0
     if outcome == "finished":
         outcome = _verdict(row, sim, targets)
@@ -496,7 +499,8 @@ def stress(out=None, quick=False, workers=1, cap=60.0, cap_cylinder=240.0, quiet
 
 _NUMBERS = {"t_reached", "conservation", "dissipation", "eq_volume", "eq_mu", "J_eq",
             "wall_s"} | set(SAMPLE_FACTORS)
-_INTEGERS = {"steps", "rejected_error", "rejected_newton", "newton_iterations", "nonfinite"}
+_INTEGERS = {"steps", "rejected_error", "rejected_newton", "newton_iterations", "nonfinite",
+             "stabilized"}
 
 
 def read_rows(out):
@@ -581,6 +585,7 @@ def summarize(rows, wall):
             worst[k] = {"case": r["case"], "value": r[k]}
     slow = max(rows, key=lambda r: r["wall_s"])
     return {"cases": len(rows), "counts": counts, "wall_s": wall, "worst": worst,
+            "stabilized": sum(1 for r in rows if r.get("stabilized")),
             "slowest": {"case": slow["case"], "wall_s": slow["wall_s"]},
             "not_ok": [{"case": r["case"], "outcome": r["outcome"], "message": r["message"]}
                        for r in rows if r["outcome"] != "ok"]}
@@ -638,6 +643,8 @@ def write_report(rows, summary, path):
     lines = [f"# Stress sample: {summary['cases']} cases, seed {summary['seed']}", "",
              "| outcome | cases |", "|---|---|"]
     lines += [f"| {k} | {v} |" for k, v in sorted(summary["counts"].items())]
+    lines += ["", f"Cases whose stalled steps a network viscosity got past (`stabilized`): "
+              f"{summary.get('stabilized', 0)}."]
     lines += ["", "| factor | bin | " + " | ".join(COLOURS) + " |",
               "|---|---|" + "---|" * len(COLOURS)]
     for factor, bins in summary["by_factor"].items():
