@@ -70,10 +70,11 @@ CHECKPOINT = "checkpoint.npz"
 CHECKPOINT_ROWS = "checkpoint.rows"
 CHECKPOINT_VERSION = 3      # 3: the run's fingerprint, the rows in CHECKPOINT_ROWS
 #: the relaxation time of the stabilising viscosity (:meth:`Simulation._stabilize`) as a
-#: fraction of the time since the bath change: 1e-4 and 1e-6 give the same volume history to
-#: 5e-5 on the coarse cylinder section after a 10× jump, and 1e-4 from t = 0 on the scene's
-#: mesh (where no step stalls) moves it by 1.3e-5
-STABILIZE_TIME = 1e-4
+#: fraction of the time since the bath change, kept as t grows. Forced from t = 0 on the
+#: cylinder scene's mesh after a 10x jump (where no step stalls), 1e-3 moves the volume
+#: history by 6.5e-5 at most, 1e-4 by 6.5e-6 (benchmarks/stress.md); 1e-3 is below the
+#: default rtol, and a tenfold shorter time costs 2-5x more steps through repeated snaps
+STABILIZE_TIME = 1e-3
 
 
 @dataclass(frozen=True)
@@ -428,25 +429,28 @@ class Simulation:
             return False
         t_ref = self.protocol.jump_times[k - 1] if k > 0 else 0.0
         h = self.forms.boundary_layer_thickness()
-        tau = max(STABILIZE_TIME * (t - t_ref), 1e-3 * h * h / max((1.0,) + tuple(self.model.d)))
+        tau_min = 1e-3 * h * h / max((1.0,) + tuple(self.model.d))
         found = self._transient.stability_of_last_state()
         G = self.rows[-1].get("grand_potential") if len(self.rows) else None
         self.stabilizations.append({
-            "t": float(t), "segment": int(k), "tau": float(tau),
-            "eta": float(tau * self.model.N_Omega),
+            "t": float(t), "segment": int(k), "t_ref": float(t_ref), "tau_min": float(tau_min),
+            "tau": float(max(STABILIZE_TIME * (t - t_ref), tau_min)),
             "negative_modes": None if found is None else int(found[0]),
             "dissipated": 0.0, "G_start": None if G is None else float(G), "G_drop": 0.0})
         if not self.quiet:
             print(f"  t = {t:.6g}: steps stall; network viscosity with relaxation time "
-                  f"{tau:.3g} L0²/D1 from here to the next bath change", flush=True)
+                  f"{STABILIZE_TIME:g} of the time since the bath change from here to the "
+                  "next one", flush=True)
         return True
 
     def _viscosity_at(self, t):
-        """η of the stabilising viscosity for the step ending at t (:meth:`_stabilize`)."""
+        """η of the stabilising viscosity for the step ending at t (:meth:`_stabilize`):
+        NΩ τ with τ = :data:`STABILIZE_TIME` (t − t_ref), at least ``tau_min``."""
         k = self.protocol.segment_at(t)
         for rec in self.stabilizations:
             if rec["segment"] == k and t > rec["t"]:
-                return rec["eta"]
+                tau = max(STABILIZE_TIME * (t - rec["t_ref"]), rec["tau_min"])
+                return tau * self.model.N_Omega
         return 0.0
 
     def _count_stabilization(self, t, dt):
