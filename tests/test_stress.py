@@ -233,6 +233,41 @@ def test_the_coarse_section_stall_is_a_fold_that_the_network_viscosity_gets_past
     assert 0.0 < rec["dissipated"] < 1e-3 * rec["G_drop"]
 
 
+@pytest.mark.slow
+def test_a_run_resumed_after_its_stabilization_repeats_the_uninterrupted_run(tmp_path):
+    """The stabilisation is part of the run's state: the coarse cylinder section of the test
+    above, stopped 5 steps after the network viscosity was engaged and resumed from its
+    checkpoint, gives the series of the run that never stopped; summary.json and the
+    checkpoint hold the run's record of it."""
+    from ngsgel.scenes.cylinder import SCENE as CYLINDER
+    from ngsgel.simulation import CHECKPOINT, read_checkpoint
+    p = CYLINDER.resolve("paper", dict(stress.CYL_COARSE, c_low=50.0, c_high=500.0))
+
+    def run(out, steps, resume=False):
+        with pytest.raises(SimulationInterrupted):
+            CYLINDER.simulate(p, "axisymmetric", out=str(out),
+                              control=RunControl(max_steps=steps, resume=resume))
+        return json.loads((out / "summary.json").read_text())
+    n_whole = 140
+    whole = run(tmp_path / "whole", n_whole)
+    (rec,) = whole["stabilizations"]
+    t = np.genfromtxt(tmp_path / "whole" / "series.csv", delimiter=",", names=True)["t"]
+    n_on = int(np.sum(t[1:] <= rec["t"]))          # the accepted steps before it
+    assert 10 < n_on < n_whole - 20
+    part = run(tmp_path / "part", n_on + 5)
+    assert part["stabilizations"][0]["t"] == rec["t"]
+    meta, _ = read_checkpoint(tmp_path / "part" / CHECKPOINT)
+    assert meta["stabilizations"] == part["stabilizations"]
+    resumed = run(tmp_path / "part", n_whole - n_on - 5, resume=True)
+    assert resumed["stabilizations"] == whole["stabilizations"]
+    a, b = (np.genfromtxt(tmp_path / d / "series.csv", delimiter=",", names=True)
+            for d in ("part", "whole"))
+    assert a.dtype.names == b.dtype.names and len(a) == len(b) == n_whole + 1
+    for name in a.dtype.names:
+        if "wall" not in name and "cpu" not in name:
+            np.testing.assert_allclose(a[name], b[name], rtol=1e-12, atol=0.0, err_msg=name)
+
+
 def test_stress_outputs_read_back(tmp_path):
     """stress.csv and stress_summary.json hold the rows and summary that produced them."""
     import csv
