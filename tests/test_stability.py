@@ -58,34 +58,47 @@ def test_boundary_layer_thickness_is_the_thinnest_cell_at_the_bath():
 
 
 @pytest.mark.slow
-def test_an_unresolvable_jump_is_ramped_and_the_collapse_reported_as_an_instability(
+def test_an_unresolvable_jump_is_ramped_and_the_collapse_passed_with_the_network_viscosity(
         monkeypatch):
     """CaCl₂ × 17 on the coarsest section (3 cells a side) of a χ = 0.5 gel: the jump cannot
     be taken even at Δt = 1e-12 (a boundary layer far thinner than a cell), so it is spread
-    over the solvent's diffusion time across the thinnest cell (h²/D1, h = 0.0393 L0); the run
-    follows the shrinking inside the ramp until no step converges, and says that the stiffness
-    has lost a mode. (Every accepted state of this run has a negative stiffness mode from the
-    first step on: with the bath continuation inside the ramp, which the ramp no longer takes,
-    the run went on along that unstable branch to 0.93 h².)"""
+    over the solvent's diffusion time across the thinnest cell (h²/D1, h = 0.0393 L0). Inside
+    the ramp the steps stall at a state with a negative stiffness mode (every accepted state
+    of this run has one from the first step on: the bath corner creases as the gel
+    collapses). The network's viscosity is engaged there, and the run reaches its
+    equilibrium with every check met. With the rescue off, the run stops inside the ramp,
+    reported unstable with the mode, as it did before the viscosity."""
     q = COLLAPSE
     caught, run = {}, stress._sample_run
 
     def spy(q, cap):
         try:
-            return run(q, cap)
+            caught["run"] = run(q, cap)
+            return caught["run"]
         except SimulationError as err:
             caught["err"] = err
             raise
     monkeypatch.setattr(stress, "_sample_run", spy)
+    nodes = geo.interval_nodes(1.0, 3, 20.0)
+    h = nodes[-1] - nodes[-2]
+    row = stress.run_case(("collapse", "sample", "kinematics", "plane_strain", q), cap=240.0)
+    assert row["outcome"] == "ok", row["message"]
+    assert row["eq_volume"] < stress.EQ_TOL and row["conservation"] < stress.CONS_TOL
+    summary = caught["run"][0].summary
+    (ramp,) = summary["bath_ramps"]
+    assert ramp["t"] == 0.0 and ramp["duration"] == pytest.approx(h * h, rel=1e-12)
+    (rec,) = summary["stabilizations"]
+    assert 0.0 < rec["t"] < h * h and rec["negative_modes"] >= 1 and row["stabilized"] == 1
+    # the rescue off: the instability is the run's end
+    monkeypatch.setattr(Simulation, "_stabilize", lambda self, t: False)
     row = stress.run_case(("unstable", "sample", "kinematics", "plane_strain", q), cap=120.0)
     assert row["outcome"] == "unstable" and "negative mode" in row["message"]
     err = caught["err"]
-    nodes = geo.interval_nodes(1.0, 3, 20.0)
-    h = nodes[-1] - nodes[-2]
     (ramp,) = err.summary["bath_ramps"]
     assert ramp["t"] == 0.0 and ramp["duration"] == pytest.approx(h * h, rel=1e-12)
     assert err.summary["steps_accepted"] > 10 and 0.0 < err.summary["t_reached"] < h * h
     assert err.unstable_modes >= 1 and "MECHANICALLY UNSTABLE" in str(err)
+    assert err.summary["stabilizations"] == []
 
 
 def _collapse_run(out):

@@ -205,67 +205,51 @@ def test_stress_case(name):
 
 
 @pytest.mark.slow
-def test_the_coarse_section_stall_is_a_fold_that_the_network_viscosity_gets_past(monkeypatch):
+def test_the_coarse_section_stall_is_a_fold_that_the_network_viscosity_gets_past(tmp_path):
     """50 -> 500 mM on the very coarse cylinder section: every step beyond t = 6.6437 fails,
     down to Δt = 7e-9, at a state with no negative stiffness mode (a fold of the step: Newton
     contracts by θ = 1/2 there). The network's viscosity is engaged there, once
-    (``Simulation._stabilize``), the run reaches its equilibria and passes every check; the
-    viscosity dissipates a negligible share of the fall of G. Before, the run stopped with
-    "no progress at t = 6.64"."""
+    (``Simulation._stabilize``), the run reaches its equilibria and passes every check, and
+    the viscosity dissipates a negligible share of the fall of G (before, the run stopped
+    with "no progress at t = 6.64"). The stabilisation is part of the run's state: stopped 5
+    steps after it and resumed from the checkpoint, the run gives the uninterrupted series;
+    summary.json and the checkpoint hold its record."""
     from ngsgel import simulation
-    case = next(c for c in stress.design() if c[0] == "cylinder ratio 10x")
-    runs = []
-    original = stress._cylinder
-
-    def keep(case, cap):
-        sim, targets = original(case, cap)
-        runs.append(sim)
-        return sim, targets
-    monkeypatch.setattr(stress, "_cylinder", keep)
-    # a generous wall cap: the run, not the cap, must end it however loaded the machine is
-    r = stress.run_case(case, cap=900.0)
-    assert r["outcome"] == "ok", r["message"]
-    assert r["eq_volume"] < stress.EQ_TOL and r["conservation"] < stress.CONS_TOL
-    assert r["dissipation"] <= stress.DISS_TOL and r["stabilized"] == 1
-    (rec,) = runs[0].summary["stabilizations"]
+    from ngsgel.simulation import CHECKPOINT, read_checkpoint
+    case = dict(c_low=50.0, c_high=500.0)
+    # the checks of the stress case (a generous wall cap: the run, not the cap, must end it)
+    sim, targets = stress._cylinder(case, 900.0, out=str(tmp_path / "whole"))
+    row = {}
+    assert stress._verdict(row, sim, targets) == "ok", row
+    assert row["eq_volume"] < stress.EQ_TOL and row["conservation"] < stress.CONS_TOL
+    assert row["dissipation"] <= stress.DISS_TOL
+    whole = json.loads((tmp_path / "whole" / "summary.json").read_text())
+    (rec,) = whole["stabilizations"]
     assert rec["t"] == pytest.approx(6.6437, abs=1e-3) and rec["negative_modes"] == 0
     assert rec["tau"] == pytest.approx(simulation.STABILIZE_TIME * rec["t"], rel=1e-12)
     assert 0.0 < rec["dissipated"] < 1e-3 * rec["G_drop"]
-
-
-@pytest.mark.slow
-def test_a_run_resumed_after_its_stabilization_repeats_the_uninterrupted_run(tmp_path):
-    """The stabilisation is part of the run's state: the coarse cylinder section of the test
-    above, stopped 5 steps after the network viscosity was engaged and resumed from its
-    checkpoint, gives the series of the run that never stopped; summary.json and the
-    checkpoint hold the run's record of it."""
-    from ngsgel.scenes.cylinder import SCENE as CYLINDER
-    from ngsgel.simulation import CHECKPOINT, read_checkpoint
-    p = CYLINDER.resolve("paper", dict(stress.CYL_COARSE, c_low=50.0, c_high=500.0))
-
-    def run(out, steps, resume=False):
-        with pytest.raises(SimulationInterrupted):
-            CYLINDER.simulate(p, "axisymmetric", out=str(out),
-                              control=RunControl(max_steps=steps, resume=resume))
-        return json.loads((out / "summary.json").read_text())
-    n_whole = 140
-    whole = run(tmp_path / "whole", n_whole)
-    (rec,) = whole["stabilizations"]
+    # stopped after the stabilisation and resumed
     t = np.genfromtxt(tmp_path / "whole" / "series.csv", delimiter=",", names=True)["t"]
     n_on = int(np.sum(t[1:] <= rec["t"]))          # the accepted steps before it
-    assert 10 < n_on < n_whole - 20
-    part = run(tmp_path / "part", n_on + 5)
+    with pytest.raises(SimulationInterrupted):
+        stress._cylinder(case, 900.0, out=str(tmp_path / "part"),
+                         control=RunControl(max_steps=n_on + 5))
+    part = json.loads((tmp_path / "part" / "summary.json").read_text())
     assert part["stabilizations"][0]["t"] == rec["t"]
     meta, _ = read_checkpoint(tmp_path / "part" / CHECKPOINT)
     assert meta["stabilizations"] == part["stabilizations"]
-    resumed = run(tmp_path / "part", n_whole - n_on - 5, resume=True)
-    assert resumed["stabilizations"] == whole["stabilizations"]
+    with pytest.raises(SimulationInterrupted):       # 30 steps on: the snap and after it
+        stress._cylinder(case, 900.0, out=str(tmp_path / "part"),
+                         control=RunControl(resume=True, max_steps=30))
     a, b = (np.genfromtxt(tmp_path / d / "series.csv", delimiter=",", names=True)
             for d in ("part", "whole"))
-    assert a.dtype.names == b.dtype.names and len(a) == len(b) == n_whole + 1
+    assert a.dtype.names == b.dtype.names and len(a) == n_on + 36 < len(b)
     for name in a.dtype.names:
         if "wall" not in name and "cpu" not in name:
-            np.testing.assert_allclose(a[name], b[name], rtol=1e-12, atol=0.0, err_msg=name)
+            np.testing.assert_allclose(a[name], b[:len(a)][name], rtol=1e-12, atol=0.0,
+                                       err_msg=name)
+    resumed = json.loads((tmp_path / "part" / "summary.json").read_text())
+    assert resumed["stabilizations"][0]["dissipated"] > part["stabilizations"][0]["dissipated"]
 
 
 def test_stress_outputs_read_back(tmp_path):

@@ -317,14 +317,16 @@ def stationary(sim):
                rows[i]["dt"] >= 0.25 * rows[i]["t"] for k, eps in tol.items() for i in (-1, -2))
 
 
-def _cylinder(case, cap):
+def _cylinder(case, cap, out=None, control=None):
+    """The cylinder case's run and its equilibrium targets (``out``, ``control``: a test's
+    folder and run control instead of none and the wall-time cap)."""
     from ..scenes.cylinder import SCENE
     from ..inputs import salt_bath
     from ..equilibrium import solve_equilibrium
     p = SCENE.resolve("paper", dict(CYL_COARSE, **case))
     model = SCENE.model(p)
     # with the Fig. 6 snapshots: the steps land on their times, as in the scene's own runs
-    sim = SCENE.simulate(p, "axisymmetric", control=_control(cap))
+    sim = SCENE.simulate(p, "axisymmetric", out=out, control=control or _control(cap))
     t_jump = sim.protocol.jump_times[1]
     return sim, [(t_jump, solve_equilibrium(model, salt_bath(p["c_high"]))),
                  (sim.t, solve_equilibrium(model, salt_bath(p["c_low"])))]
