@@ -432,37 +432,39 @@ class Simulation:
         tau_min = 1e-3 * h * h / max((1.0,) + tuple(self.model.d))
         found = self._transient.stability_of_last_state()
         G = self.rows[-1].get("grand_potential") if len(self.rows) else None
-        self.stabilizations.append({
-            "t": float(t), "segment": int(k), "t_ref": float(t_ref), "tau_min": float(tau_min),
-            "tau": float(max(STABILIZE_TIME * (t - t_ref), tau_min)),
-            "negative_modes": None if found is None else int(found[0]),
-            "dissipated": 0.0, "G_start": None if G is None else float(G), "G_drop": 0.0})
+        rec = {"t": float(t), "segment": int(k), "t_ref": float(t_ref),
+               "tau_min": float(tau_min)}
+        rec.update(tau=float(_stabilization_time(rec, t)),
+                   negative_modes=None if found is None else int(found[0]),
+                   dissipated=0.0, G_start=None if G is None else float(G), G_drop=0.0)
+        self.stabilizations.append(rec)
         if not self.quiet:
             print(f"  t = {t:.6g}: steps stall; network viscosity with relaxation time "
                   f"{STABILIZE_TIME:g} of the time since the bath change from here to the "
                   "next one", flush=True)
         return True
 
-    def _viscosity_at(self, t):
-        """η of the stabilising viscosity for the step ending at t (:meth:`_stabilize`):
-        NΩ τ with τ = :data:`STABILIZE_TIME` (t − t_ref), at least ``tau_min``."""
+    def _stabilization_at(self, t):
+        """The record (:meth:`_stabilize`) acting on the step ending at t, or None."""
         k = self.protocol.segment_at(t)
-        for rec in self.stabilizations:
-            if rec["segment"] == k and t > rec["t"]:
-                tau = max(STABILIZE_TIME * (t - rec["t_ref"]), rec["tau_min"])
-                return tau * self.model.N_Omega
-        return 0.0
+        return next((rec for rec in self.stabilizations
+                     if rec["segment"] == k and t > rec["t"]), None)
+
+    def _viscosity_at(self, t):
+        """η = NΩ τ of the stabilising viscosity for the step ending at t (0: none)."""
+        rec = self._stabilization_at(t)
+        return 0.0 if rec is None else _stabilization_time(rec, t) * self.model.N_Omega
 
     def _count_stabilization(self, t, dt):
         """The energy the viscosity dissipated in the step just accepted, and the fall of the
         grand potential since it was engaged (its share of that fall: the summary's)."""
-        k = self.protocol.segment_at(t)
-        for rec in self.stabilizations:
-            if rec["segment"] == k and t > rec["t"]:
-                rec["dissipated"] += dt * self.forms.viscous_power
-                G = self.values.get("grand_potential")
-                if G is not None and rec["G_start"] is not None:
-                    rec["G_drop"] = rec["G_start"] - float(G)
+        rec = self._stabilization_at(t)
+        if rec is None:
+            return
+        rec["dissipated"] += dt * self.forms.viscous_power
+        G = self.values.get("grand_potential")
+        if G is not None and rec["G_start"] is not None:
+            rec["G_drop"] = rec["G_start"] - float(G)
 
     @property
     def columns(self):
@@ -915,6 +917,12 @@ class Simulation:
             "initial_J": self.eq0.J,
             "final": self.rows[-1] if self.rows else None,
         }
+
+
+def _stabilization_time(rec, t):
+    """τ of a stabilisation record at t: :data:`STABILIZE_TIME` (t − t_ref), at least
+    ``tau_min``."""
+    return max(STABILIZE_TIME * (t - rec["t_ref"]), rec["tau_min"])
 
 
 def _difference(a, b, where=""):

@@ -277,18 +277,18 @@ class Stepper:
                 raise TimeStepError(f"too many rejected steps ({st.rejected_newton}) by "
                                     f"t = {t:.6g}; last: {st.last_failure}")
         except TimeStepError:
-            if not self._rescued(t):
+            if not self._rescued(t, dt_try):
                 raise
-            self.loop.dt = dt_try
 
-    def _rescued(self, t):
+    def _rescued(self, t, dt_failed):
         """Ask the problem to ``rescue`` the steps that fail at t; True if it did (the stall
-        count restarts)."""
+        count restarts, and the failed Δt is tried again)."""
         rescue = getattr(self.p, "rescue", None)
         if rescue is None or not rescue(t):
             return False
         self.stats.rescues += 1
         self._stalls = 0
+        self.loop.dt = dt_failed
         return True
 
     def _backward_euler_redo(self, t_new, dt_try):
@@ -421,8 +421,7 @@ class Stepper:
         else:
             self._stalls = 0
         # a rescue is asked for early: each failed solve costs up to maxit iterations
-        if self._stalls > RESCUE_AFTER and self._rescued(t):
-            self.loop.dt = dt_failed
+        if self._stalls > RESCUE_AFTER and self._rescued(t, dt_failed):
             return
         if self._stalls > self.max_retries:
             raise TimeStepError(
