@@ -19,6 +19,9 @@ scripts that start ``python3`` (NGSolve's config) on every call, ~0.5 s each.
   the same code a process loads;
 - ``ngsld`` links with NGSolve's link arguments, found once here, without starting Python.
 
+The wrappers run Python without ``site`` (``-S``): they need the standard library only, and
+start 10 ms sooner, three times per compile.
+
 A model structure whose pointwise forms compiled is marked by the fingerprint of its
 expression trees (:func:`mark_compiled`): ``compile="auto"``, the default, takes the
 compiled path where that mark is found.
@@ -33,7 +36,7 @@ import shutil
 import stat
 import sys
 
-_WRAPPER = '''#!{python}
+_WRAPPER = '''#!{python} -S
 # written by ngsgel._compiler: NGSolve's {name} with a cache of compiled objects
 import hashlib, os, re, shutil, subprocess, sys
 REAL, CACHE, CXX = {real!r}, {cache!r}, {cxx!r}

@@ -327,8 +327,8 @@ def build_parser():
                    "continue with --resume)")
     r.add_argument("--compile", choices=("auto", "1", "0", "real"), help="how the forms' "
                    "integrands are compiled: real C++ code via NGSolve's ngscxx with the "
-                   "residual and matrix assembled at the integration points (2D/3D meshes: "
-                   "2-6x faster per call, after 0.5-3 min of compiling in a model "
+                   "residual and matrix assembled at the integration points (serial "
+                   "meshes: 2-6x faster per call, after 0.5-3 min of compiling in a model "
                    "structure's first run; the objects are kept in NGSGEL_CACHE_DIR, "
                    "default ~/.cache/ngsgel, for every later run and parameter value); auto "
                    "(default) that code where this machine has compiled it, else 1; 1 "

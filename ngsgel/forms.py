@@ -85,6 +85,20 @@ class ParameterModel:
     def __getattr__(self, name):
         return getattr(self.model, name)
 
+    def _parameters(self):
+        return [p for p in (self.N_Omega, self.chi, self.C_f, self.tau, self.Ka) if p is not None] \
+            + list(self.d) + [p for _, _, d, ln_K in self.tied for p in (d, ln_K)]
+
+    def _values(self, model):
+        return [v for v in (model.N_Omega, model.chi, model.C_f, model.tau, model.Ka)
+                if v is not None] + list(model.d) + [v for _, _, d, ln_K in model.tied
+                                                     for v in (d, ln_K)]
+
+    def assign(self, model):
+        """Take the constants of ``model`` (of this one's structure)."""
+        for p, v in zip(self._parameters(), self._values(model)):
+            p.Set(v)
+
 
 @contextlib.contextmanager
 def _symbolic_derivatives():
@@ -267,30 +281,32 @@ class GelForms:
         if mode == "auto" and not is_compiled(fingerprint):
             return None, not_compiled
         # the pointwise derivatives are symbolic: their code needs no AD (maxderiv=0)
-        assembly.build(lambda cf: self._realcompile(cf, maxderiv=0))
+        assembly = pointwise.shared(assembly, lambda cf: self._realcompile(cf, maxderiv=0))
         mark_compiled(fingerprint)
         return assembly, None
 
-    def _integrands(self, fields, tests, model=None):
+    def _integrands(self, fields, tests, model=None, leaves=None):
         """The step's integrands at ``fields`` (the trial functions, or a state's components),
         weighted by w: the energy Ŵ; the implicit flux term −β Δt B(Grad μ, Grad s) in the
         test functions ``tests`` (None when lagged); the lagged dissipation −β Δt Φ(Grad μ),
         quadratic in Grad μ with the mobilities of a known state (None when implicit). The
         step's energy is the sum of the first and the last; the constants ``model``'s
-        (default: ``cf_model``)."""
+        (default: ``cf_model``); the bath's μ̄_k, β Δt and the state of the lagged mobilities
+        those of ``leaves`` (``bath_mu``, ``beta_dt``, ``gf_mob``; default: these forms')."""
         model, kin = (self.cf_model if model is None else model), self.kin
+        leaves = self if leaves is None else leaves
         u, dmu, phi, w = self._split(fields)
         # the step forms take the potentials relative to the bath's, μ_k − μ̄_k
         # (:meth:`relative_to_bath`): Grad μ of nearly uniform potentials near ln c ~ −10 then
         # loses no digits, and neither do the flux rows (~ε |μ| Δt L/h² of the storage
         # otherwise, an amount lost per step at Δt ≫ the diffusion time)
-        mu = [d + ref for d, ref in zip(dmu, self.bath_mu)]
+        mu = [d + ref for d, ref in zip(dmu, leaves.bath_mu)]
         I1, J = kin.invariants(self._kin_arg(u, w))
         grads = [kin.grad(d) for d in dmu]
         energy = material.grand_energy(I1, J, mu, model, phi)
         if self.mobility == "lagged":
-            st = self.state_cf(self.gf_mob, model)
-            lagged = -self.beta_dt * material.dissipation_potential(
+            st = self.state_cf(leaves.gf_mob, model)
+            lagged = -leaves.beta_dt * material.dissipation_potential(
                 grads, st["C_mob_weights"], st["Minv"], model, C_tied=st["C_tied"])
             return energy * self.w, None, lagged * self.w
         s = [kin.grad(si) for si in self._split(tests)[1]]
@@ -298,7 +314,7 @@ class GelForms:
         C_tied = material.tied_concentrations(J, mu, model, phi) if model.tied else None
         Minv = material.mobility_metric(kin.metric_inv(self._kin_arg(u, w)), model)
         flux = material.mobility_form(grads, s, C, Minv, model, C_tied=C_tied)
-        return energy * self.w, -self.beta_dt * flux * self.w, None
+        return energy * self.w, -leaves.beta_dt * flux * self.w, None
 
     def _step_integrands(self, fields, tests):
         """(the step's energy Ŵ − β Δt Φ (lagged) or Ŵ, the implicit flux term or None) of
@@ -623,7 +639,7 @@ class GelForms:
     def _gradient(self, vec):
         """The step form's gradient at ``vec`` (the residual without the history load)."""
         if self._pointwise is not None:
-            return self._pointwise.gradient(self.relative_to_bath(vec), self._res)
+            return self._pointwise.gradient(self.relative_to_bath(vec), self._res, self)
         if self.res_form is None:
             self.a.Apply(self.relative_to_bath(vec), self._res)
             return self._res
@@ -683,7 +699,7 @@ class GelForms:
         """Newton's matrix at ``vec`` (assembled; factorise it on :attr:`freedofs`)."""
         if self._pointwise is not None and self._has_matrix:
             return self._with_viscosity(self._pointwise.matrix(self.relative_to_bath(vec),
-                                                               self.a.mat))
+                                                               self.a.mat, self))
         self.a.AssembleLinearization(self.relative_to_bath(vec))   # (first: the pattern)
         self._has_matrix = True
         return self._with_viscosity(self.a.mat)

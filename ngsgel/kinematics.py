@@ -131,6 +131,17 @@ class GeneralizedPlaneStrain(PlaneStrain):
         return 1.0 + arg[1]
 
 
+def hoop_stretch(u_r, du_r):
+    """The hoop stretch 1 + u_r/r at the mesh coordinate r = x, with its limit 1 + ∂u_r/∂r
+    on the axis or at the centre (where probes sit); ``du_r`` = ∂u_r/∂r. The branches are
+    switched by factors that depend on r alone: NGSolve 6.2.2608's C++ code generator
+    (realcompile) emits an undeclared variable for an IfPos whose branches depend on the
+    state (the radial 1D forms did not compile)."""
+    from ngsolve import x, IfPos
+    off_axis = IfPos(x - 1e-12, 1.0, 0.0)
+    return 1.0 + off_axis * u_r / IfPos(x - 1e-12, x, 1.0) + (1.0 - off_axis) * du_r
+
+
 class Axisymmetric(Kinematics):
     """(r, z) = (x, y) of the mesh; the axis r = 0 must carry u_r = 0."""
     name, mesh_dim, n_free = "axisymmetric", 2, 3
@@ -145,9 +156,8 @@ class Axisymmetric(Kinematics):
         return x
 
     def extra_stretch(self, u):
-        from ngsolve import x, IfPos, Grad
-        # hoop stretch 1 + u_r/r, with its limit 1 + ∂u_r/∂r on the axis (where probes sit)
-        return 1.0 + IfPos(x - 1e-12, u[0] / IfPos(x - 1e-12, x, 1.0), Grad(u)[0, 0])
+        from ngsolve import Grad
+        return hoop_stretch(u[0], Grad(u)[0, 0])
 
 
 class Confined1D(Kinematics):
@@ -189,9 +199,8 @@ class _Radial1D(Kinematics):
         return 1.0 + grad(u)[0]      # a scalar CF (grad is a 1-vector in 1D)
 
     def _hoop(self, u):
-        from ngsolve import x, IfPos, grad
-        # 1 + u/R, with its limit 1 + u' at the centre (where probes sit)
-        return 1.0 + IfPos(x - 1e-12, u / IfPos(x - 1e-12, x, 1.0), grad(u)[0])
+        from ngsolve import grad
+        return hoop_stretch(u, grad(u)[0])
 
     def invariants(self, u):
         lr, lt = self.F_block(u), self._hoop(u)

@@ -2,25 +2,46 @@
 job), and the runs of a parameter study over worker processes or MPI ranks.
 
 :class:`Workers` submits calls ``fn(*args, control=...)`` that take a
-:class:`ngsgel.simulation.RunControl`; they run in a pool of spawned processes, or (with no
-worker processes) in this process when their results are asked for (the same order, the same
-numbers). Workers ignore SIGINT/SIGTERM: the parent catches them and raises a shared stop
+:class:`ngsgel.simulation.RunControl`; they run in a pool of worker processes
+(:func:`_context`), or (with no worker processes) in this process when their results are asked
+for (the same order, the same numbers). Workers ignore SIGINT/SIGTERM: the parent catches them and raises a shared stop
 flag that every running simulation polls after each step (:attr:`RunControl.stop_flag`), so
 that each one checkpoints and stops as it would alone, and the job resumes as a whole.
 """
+import collections
 import dataclasses
 import multiprocessing
 import os
 import signal
+import sys
+import threading
 
 from ._cores import is_root, mark_shared, mpi_comm        # noqa: F401 (the API is here)
 from .simulation import SimulationInterrupted
 
 _STOP = None        # the stop flag, in a worker
+
+#: what the worker processes' fork server imports once, before it forks each worker
+PRELOAD = ["ngsgel.parallel", "ngsgel.scenes"]
+
+
+def _context():
+    """Worker processes forked from this one where that is safe (Linux, no other thread, no
+    MPI session): they start at once with ngsgel and NGSolve imported; else forked from a
+    fork server that imports them once (a fresh single-threaded process). A spawned worker
+    would import them anew: ~0.8 s of CPU each, beside the parent's own run."""
+    if (sys.platform.startswith("linux") and threading.active_count() == 1
+            and "mpi4py" not in sys.modules):
+        return multiprocessing.get_context("fork")
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(PRELOAD)
+    return ctx
+
+
 def map_runs(fn, jobs, workers=1, on_result=None):
     """``[fn(job) for job in jobs]``, in order, for the independent runs of a study: over the
     MPI ranks when started by ``mpirun -np N`` (job i on rank i mod N; every rank gets the
-    whole list), else in a pool of ``workers`` spawned processes (1: in this process).
+    whole list), else in a pool of ``workers`` processes (1: in this process).
     ``fn`` must be importable (a module-level function); the results are the same in all
     three (each run is deterministic). ``on_result(i, result)``: told of each result as it
     is in (in order; not under MPI), e.g. to write it before the study ends."""
@@ -36,7 +57,7 @@ def map_runs(fn, jobs, workers=1, on_result=None):
     tell = on_result or (lambda i, r: None)
     out = []
     if workers > 1:
-        with multiprocessing.get_context("spawn").Pool(workers, initializer=mark_shared) as pool:
+        with _context().Pool(workers, initializer=mark_shared) as pool:
             for r in pool.imap(fn, jobs, chunksize=1):
                 tell(len(out), r)
                 out.append(r)
@@ -77,6 +98,31 @@ def _interrupted(signum):
     return err
 
 
+class _Task:
+    """A call of the pool: run by a worker (its ``result``) or by this process (its
+    ``value`` or ``error``), whichever takes it first."""
+
+    def __init__(self, task):
+        self.task, self.result, self.ran_here = task, None, False
+        self.value = self.error = None
+
+    def run_here(self):
+        fn, args, control = self.task
+        self.ran_here = True
+        try:
+            self.value = fn(*args, control=control)
+        except BaseException as err:     # noqa: B036 - re-raised by results()
+            self.error = err
+        return self.error
+
+    def get(self):
+        if self.ran_here:
+            if self.error is not None:
+                raise self.error
+            return self.value
+        return self.result.get()
+
+
 class _Deferred:
     """A call run in this process when its result is asked for."""
 
@@ -95,17 +141,64 @@ class Workers:
 
     def __init__(self, control, processes):
         self.control, self.n = control, int(processes)
-        self._pool = self._stop = None
+        self._pool = self._stop = self._starter = self._failed = None
         self._signal, self._previous = 0, {}
+        # calls not begun: the workers take them from the front and, once it asks for the
+        # results, this process from the back
+        self._queue = collections.deque()
+        self._lock, self._busy = threading.RLock(), 0
         if self.n > 0:
-            ctx = multiprocessing.get_context("spawn")
+            ctx = _context()
             self._stop = ctx.Value("i", 0)
-            self._pool = ctx.Pool(self.n, initializer=_init_worker, initargs=(self._stop,))
+            if ctx.get_start_method() == "fork":
+                self._start(ctx)
+            else:
+                # beside this process's own work: the fork server imports ngsgel before its
+                # first fork (~0.6 s the job's own run need not wait for)
+                self._starter = threading.Thread(target=self._start, args=(ctx,), daemon=True)
+                self._starter.start()
+
+    def _start(self, ctx):
+        try:
+            pool = ctx.Pool(self.n, initializer=_init_worker, initargs=(self._stop,))
+        except BaseException as err:     # noqa: B036 - raised again by results()
+            self._failed = err
+            return
+        with self._lock:
+            self._pool = pool
+            self._feed()
+
+    def _feed(self, _=None):
+        """Keep every worker busy with a call (one each, so that this process can still
+        take those left); called again as each call ends, in the pool's result thread."""
+        with self._lock:
+            if _ is not None:
+                self._busy -= 1
+            while self._pool is not None and self._busy < self.n and self._queue:
+                task = self._queue.popleft()
+                task.result = self._pool.apply_async(_call, (task.task,), callback=self._feed,
+                                                     error_callback=self._feed)
+                self._busy += 1
+
+    def _started(self):
+        """The pool, once it has started (its failure to start raised here)."""
+        if self._starter is not None:
+            self._starter.join()
+        if self._failed is not None:
+            raise self._failed
+        return self._pool
 
     def submit(self, fn, *args):
-        if self._pool is None:
+        """Run ``fn(*args, control=...)`` in a worker or, without workers, in this process
+        when its result is asked for; this process also takes the calls that no worker has
+        begun when it asks for the results (the last submitted first)."""
+        if self.n == 0:
             return _Deferred(fn, args, self.control)
-        return self._pool.apply_async(_call, ((fn, args, self.control),))
+        task = _Task((fn, args, self.control))
+        with self._lock:
+            self._queue.append(task)
+            self._feed()
+        return task
 
     def stop(self, signum):
         """Stop every run after its current step (checkpointed), as a signal would."""
@@ -113,20 +206,32 @@ class Workers:
             self._stop.value = int(signum)
 
     def results(self, handles):
-        if self._pool is None:
+        if self.n == 0:
             return [h.get() for h in handles]
-        out, failure = [], None
+        self._started()
+        failure = None
+        while failure is None and not self._signal:     # the calls no worker has taken
+            with self._lock:
+                task = self._queue.pop() if self._queue else None
+            if task is None:
+                break
+            failure = task.run_here()
+        if failure is not None:
+            self.stop(signal.SIGTERM)        # the job stops: so do the other runs
+        values = []
         for h in handles:               # wait for all: each checkpoints before it stops
+            if h.result is None and not h.ran_here:
+                continue                # never begun: the job stopped first
             try:
-                out.append(h.get())
+                values.append(h.get())
             except BaseException as err:     # noqa: B036 - the first one is re-raised
                 failure = failure or err
-                self.stop(signal.SIGTERM)    # the job stops: so do the other runs
+                self.stop(signal.SIGTERM)
         if failure is not None:
             raise failure
         if self._signal:                # a signal while this process was between runs
             raise _interrupted(self._signal)
-        return out
+        return values
 
     def _handler(self, signum, frame):
         if self._signal:                # a second signal: stop at once
@@ -137,18 +242,21 @@ class Workers:
     def __enter__(self):
         # the parent's simulations install their own handlers while they run; between them
         # (figures, references) a signal stops the workers and then this job
-        if self._pool is not None and self.control.handle_signals:
+        if self.n > 0 and self.control.handle_signals:
             self._previous = {s: signal.signal(s, self._handler)
                               for s in (signal.SIGINT, signal.SIGTERM)}
         return self
 
     def __exit__(self, kind, err, tb):
-        if self._pool is not None:
+        if self.n > 0:
             if err is not None:             # the job stops: the runs checkpoint and stop
                 self.stop(getattr(err, "signum", None) or signal.SIGTERM)
-            self._pool.close()
-            self._pool.join()
-            self._pool = None
+            if self._starter is not None:
+                self._starter.join()
+            if self._pool is not None:
+                self._pool.close()
+                self._pool.join()
+                self._pool = None
         for s, h in self._previous.items():
             signal.signal(s, h)
         self._previous = {}

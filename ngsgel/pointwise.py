@@ -28,6 +28,8 @@ symbolic Hessian is slower than NGSolve's AD, so this is the realcompile path on
 material constants enter as Parameters (:class:`ngsgel.forms.ParameterModel`): one compiled
 code per model structure, whatever the values (:attr:`PointwiseAssembly.fingerprint`).
 """
+import collections
+import functools
 import hashlib
 
 import numpy as np
@@ -39,6 +41,10 @@ from ._cores import task_manager
 
 #: Bₑ's size above which the forms keep NGSolve's assembly (doubles: 8 bytes each)
 MAX_POINT_VALUES = 5e7
+#: elements of at most this many dofs take Kₑ = Bₑᵀ w H Bₑ with the whole Bₑ (P2×P1 in 1D, 9
+#: dofs with NaCl: 2.0 -> 0.3 ms per matrix on 480 cells); larger ones field block by field
+#: block, which skips the blocks' zeros (P2 triangles: 21 dofs, 15 proxy components)
+DENSE_MAX_DOFS = 16
 
 
 class _Field(ng.CoefficientFunction):
@@ -90,8 +96,6 @@ def _n_components(field, space, mesh_dim):
 
 def applicable(forms):
     """Why the pointwise assembly cannot serve ``forms``, or None where it can."""
-    if forms.mesh.dim == 1:
-        return "1D meshes assemble fast enough as they are"
     if forms.reduce.parallel:
         return "a distributed mesh"
     if forms.kin.global_stretch:
@@ -112,6 +116,26 @@ def applicable(forms):
     return None
 
 
+#: built assemblies kept in this process (the latest ones)
+KEPT = 4
+_kept = collections.deque(maxlen=KEPT)
+
+
+def shared(assembly, compile):
+    """An assembly of this process that serves ``assembly``'s forms as well (the same
+    structure, mesh and constants: e.g. the next of a figure's companion runs in a worker,
+    :meth:`PointwiseAssembly.serves`), else ``assembly`` built with ``compile``: a compile
+    costs ~0.2 s of the compiler and the linker in every run."""
+    for kept in reversed(_kept):
+        if kept.serves(assembly):
+            _kept.remove(kept)
+            _kept.append(kept)
+            return kept
+    assembly.build(compile)
+    _kept.append(assembly)
+    return assembly
+
+
 class PointwiseAssembly:
     """Residual and matrix of a :class:`ngsgel.forms.GelForms` step at its integration points.
 
@@ -126,6 +150,13 @@ class PointwiseAssembly:
         X = forms.X
         self._forms = forms
         self.state = ng.GridFunction(X)
+        # its own leaves (the constants, μ̄_k, β Δt, the lagged mobilities' state), set from
+        # the forms it serves at every call (:meth:`_sync`): one compiled code then serves
+        # every forms of the same mesh and structure in the process (:func:`shared`)
+        self.params = ParameterModel(forms.model)
+        self.bath_mu = [ng.Parameter(0.0) for _ in forms.bath_mu]
+        self.beta_dt = ng.Parameter(0.0)
+        self.gf_mob = ng.GridFunction(X) if forms.mobility == "lagged" else None
         fields, tests, state_vars, test_vars, proxies = [], [], [], [], []
         self._field_comps = []                 # each field's range of proxy components
         grad_var = {}                          # field → the index of its gradient's variable
@@ -147,7 +178,7 @@ class PointwiseAssembly:
             self._field_comps.append((start, start + _n_components(comp, comp.space,
                                                                    forms.mesh.dim)))
         # the constants as Parameters: one code serves every value of them
-        energy, flux, lagged = forms._integrands(fields, tests, ParameterModel(forms.model))
+        energy, flux, lagged = forms._integrands(fields, tests, self.params, leaves=self)
         g, columns = [], []
         for sv, tv in zip(state_vars, test_vars):
             d = energy.Diff(sv)
@@ -170,8 +201,10 @@ class PointwiseAssembly:
         self._proxies = proxies
         self.g_cf = self.H_cf = self.A_cf = None
         self._A = self._A_key = None
+        self._positions = {}
+        self._synced = None        # the forms whose constants the Parameters hold
 
-    @property
+    @functools.cached_property
     def fingerprint(self):
         """What the generated code depends on: the trees of g and A (H is derived from g
         here; a Parameter prints without its value), this module, NGSolve's version and the
@@ -185,20 +218,66 @@ class PointwiseAssembly:
 
     def build(self, compile):
         """Compile g and H with ``compile`` and set up the point values (once)."""
-        X, mesh, q = self._forms.X, self._forms.mesh, self._forms.intorder
+        X, mesh = self._forms.X, self._forms.mesh
         self.g_cf, self.H_cf = compile(self.g_tree), compile(self.H_tree)
         if self.A_tree is not None:
             self.A_cf = compile(self.A_tree)
-        self.points = IntegrationRuleSpace(mesh, order=q // 2)
-        rules = self.points.GetIntegrationRules()
+        self.points, rules = self._rules()
+        # the points of every element in one array (element by element, in the rule's order)
+        self.mip = mesh.MapToAllElements(rules, ng.VOL)
+        self._point_values(X, mesh, self._proxies, rules)
+
+    def _rules(self):
+        """(the IntegrationRuleSpace of the forms' points, its rule per element type)."""
+        mesh, q = self._forms.mesh, self._forms.intorder
+        points = IntegrationRuleSpace(mesh, order=q // 2)
+        rules = points.GetIntegrationRules()
+        if mesh.dim == 1:                # the space lists no rule for segments: its own is Gauss's
+            rules = {ng.ET.SEGM: ng.IntegrationRule(ng.ET.SEGM, q)}
         for et, rule in rules.items():
             own = ng.IntegrationRule(et, q)
             if [tuple(p) for p in rule.points] != [tuple(p) for p in own.points]:
                 raise ValueError(f"IntegrationRuleSpace's rule on {et} is not the forms' rule")
-        # the points of every element in one array (element by element, in the rule's order)
-        self.mip = mesh.MapToAllElements(rules, ng.VOL)
-        self._point_values(X, mesh, self._proxies, rules)
-        self._positions = None
+        return points, rules
+
+    def serves(self, other):
+        """Whether this built assembly computes what ``other`` (not built, of other forms)
+        would: the same structure (fingerprint) and, at a test state, the same values of g
+        (and A) at every point; which holds only with the same mesh, spaces and constants
+        (the fingerprint prints constants to 6 digits only)."""
+        mine, theirs = self._forms, other._forms
+        if (other.fingerprint != self.fingerprint or mine.X.ndof != theirs.X.ndof
+                or mine.mesh.ne != theirs.mesh.ne or (self.A_tree is None) != (other.A_tree is None)):
+            return False
+        other._test_state()
+        self.state.vec.data = other.state.vec
+        if other.gf_mob is not None:
+            self.gf_mob.vec.data = other.gf_mob.vec
+        self._sync(theirs)
+        other._sync(theirs)
+        points = theirs.mesh.MapToAllElements(other._rules()[1], ng.VOL)
+        for kept, new in ((self.g_cf, other.g_tree), (self.A_cf, other.A_tree)):
+            if new is None:
+                continue
+            a, b = np.asarray(kept(self.mip)), np.asarray(new(points))
+            if a.shape != b.shape or not np.all(np.isfinite(b)) or not np.allclose(
+                    a, b, rtol=1e-10, atol=1e-10 * np.abs(b).max()):
+                return False
+        self._A = None             # the test state was no state of a step
+        return True
+
+    def _test_state(self):
+        """A generic admissible state (a dilation by 1.2 with small random potentials) in the
+        state (and the lagged mobilities' state)."""
+        rng = np.random.default_rng(12)
+        for gf in (self.state, self.gf_mob):
+            if gf is None:
+                continue
+            v = gf.vec.FV().NumPy()
+            v[:] = 1e-2 * rng.standard_normal(len(v))
+            u = gf.components[0]
+            dim = self._forms.mesh.dim
+            u.Set(0.2 * ng.x if dim == 1 else ng.CF(tuple(0.2 * c for c in (ng.x, ng.y, ng.z)[:dim])))
 
     def _point_values(self, X, mesh, proxies, rules):
         """Bₑ (the proxies' values at each element's points, unweighted) and the weights,
@@ -270,6 +349,13 @@ class PointwiseAssembly:
                 q_cols.append(group["dofs"][at[0], at[3]])
                 q_vals.append(Bq[at])
             group["blocks"] = []
+            if group["dofs"].shape[1] <= DENSE_MAX_DOFS:
+                # small elements (1D): the whole Bₑ in two batched products, not field block
+                # by field block (16 products of tiny matrices for 4 fields)
+                group["dense"] = (np.ascontiguousarray(B.reshape(ne * nq, self.n, -1)),
+                                  np.ascontiguousarray((B * w[pts][:, :, None, None])
+                                                       .transpose(0, 3, 1, 2)
+                                                       .reshape(ne, -1, nq * self.n)))
             for k, (c0, c1) in enumerate(self._field_comps):
                 j = np.nonzero(group["field"] == k)[0]
                 Bk = np.ascontiguousarray(B[:, :, c0:c1, j[0]:j[-1] + 1])
@@ -291,35 +377,48 @@ class PointwiseAssembly:
                 (np.concatenate(q_vals), (np.concatenate(q_rows), np.concatenate(q_cols))),
                 shape=(len(self.quad_columns) * self.n_points, X.ndof))
 
-    def _evaluate(self, state_vec, cf):
+    def _sync(self, forms):
+        """The leaves take the values of ``forms`` (None: the forms it was built for)."""
+        forms = self._forms if forms is None else forms
+        if forms is not self._synced:        # a forms' constants do not change
+            self.params.assign(forms.model)
+            self._synced = forms
+        for mine, theirs in zip(self.bath_mu, forms.bath_mu):
+            mine.Set(theirs.Get())
+        self.beta_dt.Set(forms.beta_dt.Get())
+        return forms
+
+    def _evaluate(self, state_vec, cf, forms):
         """cf at every integration point: (points, components), element by element; on
         NGSolve's threads where the forms take them (:attr:`GelForms.threads`)."""
         self.state.vec.data = state_vec
-        with task_manager(self._forms.threads):
+        with task_manager(forms.threads):
             values = cf(self.mip)
         return np.asarray(values).reshape(self.n_points, -1)
 
-    def _lagged_hessian(self):
+    def _lagged_hessian(self, forms):
         """A, the lagged dissipation's Hessian in Grad μ at every point (n_q, n_q, points:
-        each entry contiguous over the points): evaluated anew where the state of the
-        mobilities or the step's β Δt has changed."""
-        forms = self._forms
+        each entry contiguous over the points): evaluated anew where the forms, the state of
+        the mobilities or the step's β Δt has changed."""
         mob = forms.gf_mob.vec.FV().NumPy()
-        key = forms.beta_dt.Get()
+        key = (forms, forms.beta_dt.Get())
         if self._A is None or key != self._A_key[0] or not np.array_equal(mob, self._A_key[1]):
+            self.gf_mob.vec.data = forms.gf_mob.vec
             n_q = len(self.quad_columns)
             A = np.asarray(self.A_cf(self.mip)).reshape(self.n_points, n_q, n_q)
             self._A = np.ascontiguousarray(A.transpose(1, 2, 0))
             self._A_key = (key, mob.copy())
         return self._A
 
-    def gradient(self, state_vec, out):
-        """out = the step form's gradient at ``state_vec`` (potentials relative to the bath);
-        NaN where Ŵ is not finite at some point."""
-        values = self._evaluate(state_vec, self.g_cf)
+    def gradient(self, state_vec, out, forms=None):
+        """out = the step form's gradient at ``state_vec`` (potentials relative to the bath)
+        for ``forms`` (default: the forms it was built for); NaN where Ŵ is not finite at
+        some point."""
+        forms = self._sync(forms)
+        values = self._evaluate(state_vec, self.g_cf, forms)
         if self.quad_columns is not None:
             grads = (self.quad_map @ state_vec.FV().NumPy()).reshape(-1, self.n_points)
-            lagged = np.einsum("ijp,jp->ip", self._lagged_hessian(), grads)
+            lagged = np.einsum("ijp,jp->ip", self._lagged_hessian(forms), grads)
             for i, column in enumerate(self.quad_columns):
                 values[:, column] += lagged[i]
         res = out.FV().NumPy()
@@ -328,20 +427,29 @@ class PointwiseAssembly:
             res[:] = np.nan
         return out
 
-    def matrix(self, state_vec, mat):
-        """Write Newton's matrix at ``state_vec`` into ``mat`` (the step form's, whose pattern
-        holds every element's couplings) and return it."""
-        if self._positions is None:
-            self._positions = self._csr_positions(mat, [group["dofs"] for group in self.groups])
+    def matrix(self, state_vec, mat, forms=None):
+        """Write Newton's matrix at ``state_vec`` for ``forms`` (default: the forms it was
+        built for) into ``mat`` (the step form's, whose pattern holds every element's
+        couplings) and return it."""
+        if id(mat) not in self._positions:      # (mat kept with them: its id stays its own)
+            self._positions[id(mat)] = (mat, self._csr_positions(
+                mat, [group["dofs"] for group in self.groups]))
+        positions = self._positions[id(mat)][1]
+        forms = self._sync(forms)
         n = self.n
-        H_all = self._evaluate(state_vec, self.H_cf)
+        H_all = self._evaluate(state_vec, self.H_cf, forms)
         if self.quad_columns is not None:
             qc = self.quad_columns
             H_all.reshape(self.n_points, n, n)[:, qc[:, None], qc[None, :]] += \
-                self._lagged_hessian().transpose(2, 0, 1)
+                self._lagged_hessian(forms).transpose(2, 0, 1)
         parts = []
         for group in self.groups:
             (ne, nq), nde = group["rows"].shape, group["dofs"].shape[1]
+            if "dense" in group:                               # Kₑ = Σ_q Bₑᵀ w H Bₑ
+                B, BT_w = group["dense"]
+                HB = np.matmul(H_all[group["run"]].reshape(ne * nq, n, n), B)
+                parts.append((BT_w @ HB.reshape(ne, nq * n, nde)).ravel())
+                continue
             H = H_all[group["run"]].reshape(ne, nq, n, n)
             K = np.empty((ne, nde, nde))
             for ca, ja, _, BaT_w in group["blocks"]:           # K_ab = Σ_q B_aᵀ w H_ab B_b
@@ -350,7 +458,7 @@ class PointwiseAssembly:
                     K[:, ja, jb] = BaT_w @ HB
             parts.append(K.ravel())
         data = np.asarray(mat.CSR()[0])
-        data[:] = np.bincount(self._positions, weights=np.concatenate(parts) if len(parts) > 1
+        data[:] = np.bincount(positions, weights=np.concatenate(parts) if len(parts) > 1
                               else parts[0], minlength=len(data))
         return mat
 

@@ -46,10 +46,65 @@ def symmetric_spectrum(mat, dofs, vectors=False):
     return np.linalg.eigh(dense) if vectors else np.linalg.eigvalsh(dense)
 
 
+#: the direct solver's "umfpack" takes LAPACK's banded LU for a matrix whose band, after
+#: reverse Cuthill–McKee, is at most this wide (1D meshes: P2×P1 with NaCl has width 8):
+#: 2404 dofs factorised in 0.13 against UMFPACK's 1.5 ms (benchmarks/RESULTS.md)
+BANDED_MAX_WIDTH = 40
+
+
+class BandedLU:
+    """LU with partial pivoting (LAPACK dgbtrf/dgbtrs) of an assembled NGSolve matrix on its
+    free dofs, renumbered by reverse Cuthill–McKee; set up once per sparsity pattern, then
+    :meth:`factor` copies the values into the band. :attr:`width` is the band's half-width
+    (the larger of the lower and upper)."""
+
+    def __init__(self, mat, freedofs):
+        import scipy.sparse as sp
+        from scipy.sparse.csgraph import reverse_cuthill_mckee
+        _, cols, rowptr = (np.asarray(a) for a in mat.CSR())
+        n_all = mat.height
+        free = np.array(list(freedofs), dtype=bool)
+        rows = np.repeat(np.arange(n_all), np.diff(rowptr.astype(np.int64)))
+        cols = cols.astype(np.int64)
+        local = np.cumsum(free) - 1                      # a free dof's index among the free
+        self.entries = np.nonzero(free[rows] & free[cols])[0]
+        i, j = local[rows[self.entries]], local[cols[self.entries]]
+        self.n = n = int(free.sum())
+        pattern = sp.csr_matrix((np.ones(len(i)), (i, j)), shape=(n, n))
+        self.perm = reverse_cuthill_mckee(pattern + pattern.T, symmetric_mode=True)
+        at = np.empty(n, np.int64)
+        at[self.perm] = np.arange(n)
+        i, j = at[i], at[j]
+        self.kl = int(max((i - j).max(initial=0), 0))
+        self.ku = int(max((j - i).max(initial=0), 0))
+        self.width = max(self.kl, self.ku)
+        # dgbtrf's storage: a[i, j] at ab[kl + ku + i − j, j], kl more rows for the fill-in
+        self.shape = (2 * self.kl + self.ku + 1, n)
+        self.flat = (self.kl + self.ku + i - j) * n + j
+        self.free = np.nonzero(free)[0][self.perm]        # the band's rows as dofs
+        self._lu = self._piv = None
+
+    def factor(self, mat):
+        from scipy.linalg.lapack import dgbtrf
+        ab = np.zeros(self.shape)
+        ab.flat[self.flat] = np.asarray(mat.CSR()[0])[self.entries]
+        # a zero pivot (info > 0) leaves a non-finite solution, which Newton rejects
+        self._lu, self._piv, _ = dgbtrf(ab, self.kl, self.ku, overwrite_ab=1)
+
+    def solve(self, rhs, out):
+        from scipy.linalg.lapack import dgbtrs
+        x, _ = dgbtrs(self._lu, self.kl, self.ku, rhs.FV().NumPy()[self.free], self._piv)
+        values = out.FV().NumPy()
+        values[:] = 0.0                                  # NGSolve's inverse: 0 on fixed dofs
+        values[self.free] = x
+
+
 class DirectSolver:
     """A sparse direct solver of NGSolve: ``inverse`` = "umfpack" (safe for the non-symmetric
     systems of the implicit mobility) or "sparsecholesky" (symmetric systems only: silently
-    wrong otherwise). ``blas_threads``: threads of the BLAS the factorisation calls (1:
+    wrong otherwise). "umfpack" factorises a matrix of a narrow band (1D meshes,
+    :data:`BANDED_MAX_WIDTH`) with LAPACK's banded LU instead (:class:`BandedLU`), as
+    general and faster there. ``blas_threads``: threads of the BLAS the factorisation calls (1:
     fronts of gel matrices are far too small to share, see ``ngsgel._blas``)."""
     name = "direct"
 
@@ -60,21 +115,40 @@ class DirectSolver:
         self.inverse, self.blas_threads = inverse, blas_threads
         self.factorizations = 0
         self._inv = None
+        self._banded = {}          # sparsity pattern -> (matrix, its BandedLU or None: wide)
 
     def like(self):
         """A new solver of the same kind (for a solve that must not touch this one's factors)."""
         return DirectSolver(self.inverse, self.blas_threads)
 
+    def _banded_lu(self, mat, freedofs):
+        """The pattern's :class:`BandedLU` where "umfpack" takes it, else None."""
+        from ngsolve.la import ParallelMatrix
+        if self.inverse != "umfpack" or isinstance(mat, ParallelMatrix):
+            return None
+        key = (id(mat), id(freedofs), freedofs.NumSet(), mat.nze)
+        if key not in self._banded:      # (mat kept with it: its id is not reused meanwhile)
+            lu = BandedLU(mat, freedofs)
+            self._banded[key] = (mat, lu if lu.width <= BANDED_MAX_WIDTH else None)
+        return self._banded[key][1]
+
     def factor(self, mat, freedofs):
         """Factorise ``mat`` on ``freedofs`` (kept until the next call)."""
         with blas_threads(self.blas_threads):
-            self._inv = mat.Inverse(freedofs, inverse=self.inverse)
+            self._inv = self._banded_lu(mat, freedofs)
+            if self._inv is None:
+                self._inv = mat.Inverse(freedofs, inverse=self.inverse)
+            else:
+                self._inv.factor(mat)
         self.factorizations += 1
 
     def solve(self, rhs, out):
         """out = A⁻¹ rhs with the last factorisation."""
         with blas_threads(self.blas_threads):
-            out.data = self._inv * rhs
+            if isinstance(self._inv, BandedLU):
+                self._inv.solve(rhs, out)
+            else:
+                out.data = self._inv * rhs
 
 
 class KrylovSolver:

@@ -64,7 +64,7 @@ def test_quick_constrained_ladder_converges_to_the_scipy_solver(quick):
     md = out / "R.md"
     bench.results_md(str(out), str(md))
     text = md.read_text()
-    # 1D: NGSolve's assembly (ngsgel.pointwise serves 2D/3D meshes)
+    # NGSolve's assembly: the suite's cache holds no compiled forms (conftest.py)
     assert {r["assembly"] for r in rows} == {"NGSolve", "scipy"}
     assert "| ngsgel implicit | 120 cells g 50, atol_u 3e-05\\|u∞\\| ★ | 604 | NGSolve |" in text
     assert "## Default presets against the targets (issue 19)" in text

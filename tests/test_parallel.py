@@ -4,6 +4,7 @@ import json
 import multiprocessing
 import os
 import signal
+import time
 
 import numpy as np
 import pytest
@@ -18,6 +19,19 @@ def square_or_fail(x, control):
         raise ValueError(f"x = {x} must be >= 0")
     return {"x2": x * x, "handles_signals": control.handle_signals,
             "has_flag": control.stop_flag is not None}
+
+
+def slow_square(x, control):
+    time.sleep(0.3)
+    return square_or_fail(x, control)
+
+
+RAN_HERE = []
+
+
+def logged_square_or_fail(x, control):
+    RAN_HERE.append(x)
+    return square_or_fail(x, control)
 
 
 def column_run(out, control):
@@ -40,9 +54,10 @@ def test_workers_keep_the_order_and_pass_failures(processes):
     with Workers(control, processes) as w:
         out = w.results([w.submit(square_or_fail, x) for x in (3, 1, 2)])
     assert [r["x2"] for r in out] == [9, 1, 4]
-    # in a worker the parent handles the signals and stops the run through the shared flag
-    assert all(r["handles_signals"] == (processes == 0) for r in out)
-    assert all(r["has_flag"] == (processes > 0) for r in out)
+    # in a worker the parent handles the signals and stops the run through the shared flag;
+    # the parent runs the call no worker has begun when it asks for the results
+    assert all(r["handles_signals"] != r["has_flag"] for r in out)
+    assert sum(r["has_flag"] for r in out) == (2 if processes else 0)
     with pytest.raises(ValueError, match="x = -1 must be >= 0"):
         with Workers(control, processes) as w:
             w.results([w.submit(square_or_fail, x) for x in (2, -1, 5)])
@@ -79,6 +94,23 @@ def test_signal_to_the_parent_stops_the_workers(tmp_path):
 
 
 @pytest.mark.slow
+def test_this_process_takes_the_calls_no_worker_has_begun():
+    """As it asks for the results, this process runs the calls that no worker has begun (the
+    last submitted first); the values keep the submitted order; a failure here skips this
+    process's other calls and is raised once the workers' calls are done."""
+    control = RunControl()
+    with Workers(control, 2) as w:      # the workers busy with the first two
+        out = w.results([w.submit(slow_square, x) for x in (1, 2, 3)])
+    assert [r["x2"] for r in out] == [1, 4, 9]
+    assert [r["has_flag"] for r in out] == [True, True, False]
+    RAN_HERE.clear()
+    with pytest.raises(ValueError, match="x = -1 must be >= 0"):
+        with Workers(control, 2) as w:
+            w.results([w.submit(slow_square, x) for x in (7, 8)]
+                      + [w.submit(logged_square_or_fail, x) for x in (5, -1, 2)])
+    assert RAN_HERE == [2, -1]
+
+
 def test_constrained_companions_in_workers_equal_in_process(tmp_path):
     """Fig. 9's eight runs in two worker processes give byte-identical fig9.csv, series and
     the same fig9.json as one after another in this process."""

@@ -406,7 +406,7 @@ def test_lagged_step_is_the_derivative_of_its_potential(kinematics):
 
 def _state_forms(case, mobility="implicit"):
     """GelForms at a perturbed homogeneous state: the charged gel (plane strain, axisymmetric,
-    3D), weak acid groups with OH⁻ (φ a field), a free axial stretch (w) on a 2D section and
+    3D, 1D confined, radial and spherical), weak acid groups with OH⁻ (φ a field), a free axial stretch (w) on a 2D section and
     on the 1D long cylinder."""
     import ngsgel as g
     from ngsgel.equilibrium import solve_equilibrium
@@ -423,6 +423,9 @@ def _state_forms(case, mobility="implicit"):
     elif case == "3d":
         mesh = geo.column(0.25, 1.0, maxh=0.5)
         bcs = {"top": "permeable", "bottom": "fix_z", "left": "fix_x", "front": "fix_y"}
+    elif case in ("confined1d", "radial", "spherical"):     # 1D: the charged gel
+        mesh = geo.interval(1.0, 8, 5.0)
+        bcs = {"bottom": "fix", "top": "permeable"}
     elif case == "ph":
         gel = g.Gel(N_Omega=0.01, chi=0.3, ionizable_mM=500.0, pKa=4.5, z_f=-1, D1=1e-9)
         model = g.Model(gel, (g.Species("H", 1, 1e-9), g.Species("Na", 1, 1e-10),
@@ -600,7 +603,8 @@ def test_compile_mode_from_the_environment_and_without_a_compiler(monkeypatch):
 # ------------------------------------------------------------ assembly at the points
 POINTWISE_CASES = [("plane_strain", "implicit"), ("axisymmetric", "implicit"),
                    ("3d", "implicit"), ("ph", "implicit"), ("plane_strain", "lagged"),
-                   ("3d", "lagged"), ("layers", "implicit")]
+                   ("3d", "lagged"), ("layers", "implicit"), ("confined1d", "implicit"),
+                   ("radial", "implicit"), ("spherical", "lagged")]
 
 
 def _matrix_times(K, d):
@@ -612,7 +616,8 @@ def test_pointwise_assembly_is_the_step_forms(case, mobility):
     """ngsgel.pointwise (the integrand's derivatives at the integration points, scattered by
     the proxies' point values) gives NGSolve's residual and Newton matrix of the same step to
     round-off: charged gel in plane strain, axisymmetric and 3D, weak acid groups with φ a
-    field, implicit and lagged mobility, a mesh of quadrilaterals and triangles (interpreted
+    field, implicit and lagged mobility, a mesh of quadrilaterals and triangles, 1D meshes
+    (confined, and radial with its weight and hoop stretch u/R) (interpreted
     here: realcompile changes only how the same CoefficientFunctions are evaluated)."""
     from ngsgel.pointwise import PointwiseAssembly, applicable
     forms, free = _state_forms(case, mobility)
@@ -621,6 +626,8 @@ def test_pointwise_assembly_is_the_step_forms(case, mobility):
     assert len(types) == (2 if case == "layers" else 1)
     pw = PointwiseAssembly(forms)
     pw.build(lambda cf: cf.Compile())
+    # 1D elements (9-10 dofs) take Kₑ with the whole Bₑ, the 2D/3D ones field block by block
+    assert [("dense" in g) for g in pw.groups] == [forms.mesh.dim == 1] * len(pw.groups)
     x = forms.x
     d = x.CreateVector()
     d.FV().NumPy()[:] = np.random.default_rng(7).standard_normal(len(x))
@@ -654,7 +661,7 @@ def test_realcompile_forms_assemble_pointwise(monkeypatch):
     """compile='real' GelForms take the pointwise residual and matrix (realcompile replaced
     by Compile() here: it needs a C++ compiler and minutes): the same residual and matrix as
     the default forms at the same state, a non-finite residual at an inverted body, and the
-    cases it does not serve (1D) keep NGSolve's assembly and say why."""
+    cases it does not serve (a global axial stretch) keep NGSolve's assembly and say why."""
     from ngsgel import forms as forms_module
     ref, free = _state_forms("plane_strain", "implicit")
     monkeypatch.setattr(forms_module, "compile_mode", lambda value=None: "real")
@@ -689,7 +696,84 @@ def test_realcompile_forms_assemble_pointwise(monkeypatch):
     pw.residual(pw.x, r_pw)
     assert not np.isfinite(r_pw.FV().NumPy()).all()
     one_d, _ = _state_forms("long_cylinder", "implicit")
-    assert one_d._pointwise is None and "1D" in one_d.pointwise_skipped
+    assert one_d._pointwise is None and "global axial stretch" in one_d.pointwise_skipped
+
+
+def test_compiled_point_forms_are_shared_where_mesh_structure_and_constants_agree(monkeypatch):
+    """One built pointwise assembly serves every GelForms of the process on the same mesh
+    with the same structure and the same constants in its code (ngsgel.pointwise.shared: a
+    figure's companion runs in one process compile once): forms with other constants that
+    are Parameters (D_ion, the bath) share it and each gets its own residual and matrix
+    (NGSolve's to round-off, used in turn); a lateral stretch 2e-7 apart (the same tree as
+    printed: 6 digits) or another mesh builds its own."""
+    import collections
+    from ngsgel import forms as forms_module, pointwise
+    from ngsgel.equilibrium import solve_equilibrium
+    from ngsgel.inputs import salt_bath, table1_model
+    from ngsgel.kinematics import Confined1D
+    monkeypatch.setattr(forms_module, "compile_mode", lambda value=None: value or "real")
+    monkeypatch.setattr(forms_module.GelForms, "_realcompile",
+                        staticmethod(lambda cf, maxderiv=2: cf.Compile()))
+    monkeypatch.setattr(pointwise, "_kept", collections.deque(maxlen=pointwise.KEPT))
+
+    def forms(d, c_mM, lam=2.0, cells=8, compile=None):
+        model, kin = table1_model(d), Confined1D(lam)
+        f = forms_module.GelForms(geo.interval(1.0, cells, 5.0), model, kin,
+                                  {"bottom": "fix", "top": "permeable"}, compile=compile)
+        f.set_homogeneous(solve_equilibrium(model, model.bath_state(salt_bath(c_mM)), kin))
+        f.set_step((1.0, 0.0, 0.3))
+        x = f.x.FV().NumPy()
+        f.free = np.array([f.freedofs[i] for i in range(len(x))])
+        x[:] += 1e-3 * np.random.default_rng(5).standard_normal(len(x)) * f.free
+        return f
+
+    a, b = forms(1e-2, 50.0), forms(0.3, 300.0)
+    assert a._pointwise is not None and b._pointwise is a._pointwise
+    near, finer = forms(1e-2, 50.0, lam=2.0 + 2e-7), forms(1e-2, 50.0, cells=9)
+    assert near._pointwise.fingerprint == a._pointwise.fingerprint
+    assert near._pointwise is not a._pointwise and finer._pointwise is not a._pointwise
+    refs = {id(a): forms(1e-2, 50.0, compile=True), id(b): forms(0.3, 300.0, compile=True)}
+    d = a.x.CreateVector()
+    d.FV().NumPy()[:] = np.random.default_rng(8).standard_normal(len(d)) * a.free
+    for f in (a, b, a):
+        ref = refs[id(f)]
+        assert ref._pointwise is None
+        r, r_ref = f.x.CreateVector(), ref.x.CreateVector()
+        f.begin_solve(), ref.begin_solve()
+        f.residual(f.x, r)
+        ref.residual(ref.x, r_ref)
+        scale = np.abs(ref.history.vec.FV().NumPy()).max()
+        assert np.abs(r.FV().NumPy() - r_ref.FV().NumPy()).max() < 1e-13 * scale
+        Kd, Kd_ref = _matrix_times(f.linearization(f.x), d), _matrix_times(
+            ref.linearization(ref.x), d)
+        assert np.abs(Kd - Kd_ref).max() < 1e-13 * np.abs(Kd_ref).max()
+
+
+def test_a_narrow_band_is_factorised_by_lapack_and_solves_as_umfpack():
+    """The direct solver takes LAPACK's banded LU for the 1D forms (band width 8 after
+    reverse Cuthill–McKee) and gives UMFPACK's solution, 0 on the fixed dofs; a 2D mesh
+    whose band is wide keeps NGSolve's UMFPACK."""
+    from ngsgel.solvers import BANDED_MAX_WIDTH, BandedLU
+    for case in ("confined1d", "radial"):
+        forms, free = _state_forms(case)
+        K = forms.linearization(forms.x)
+        direct = DirectSolver()
+        direct.factor(K, forms.freedofs)
+        assert isinstance(direct._inv, BandedLU) and direct._inv.width <= 8
+        rhs = forms.x.CreateVector()
+        rhs.FV().NumPy()[:] = np.random.default_rng(3).standard_normal(len(rhs))
+        a, b = rhs.CreateVector(), rhs.CreateVector()
+        direct.solve(rhs, a)
+        b.data = K.Inverse(forms.freedofs, inverse="umfpack") * rhs
+        a, b = a.FV().NumPy(), b.FV().NumPy()
+        assert np.abs(a - b).max() < 1e-10 * np.abs(b).max() and np.all(a[free == 0] == 0)
+    from ngsgel.forms import GelForms
+    from ngsgel.inputs import table1_model
+    wide = GelForms(geo.quarter_disk(1.0, maxh=0.1), table1_model(1e-2), "plane_strain",
+                    {"outer": "permeable", "xsym": "fix_y", "ysym": "fix_x"})
+    K = wide.linearization(wide.x)
+    assert BandedLU(K, wide.freedofs).width > BANDED_MAX_WIDTH
+    assert DirectSolver()._banded_lu(K, wide.freedofs) is None
 
 
 def test_auto_takes_the_pointwise_forms_where_this_machine_compiled_them(tmp_path, monkeypatch):

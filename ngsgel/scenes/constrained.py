@@ -18,6 +18,7 @@ diagram's default (same flags as the paper preset, max_swell within 5 %).
 Relative control (rtol · the state change since the jump) is a poor fit here: it spends steps
 early and too few in the late shrinkage (1e3 < t < 1e4), where the time error accumulates.
 """
+import contextlib
 import csv
 import os
 
@@ -114,8 +115,9 @@ class Constrained(Scene):
         return distribute(mesh), "3d", bcs, (0.5 * w, 0.5 * w, 1.0), 2
 
     def simulate(self, p, out=None, vtk=False, quiet=True, land_at=None, stop_when="auto",
-                 control=None, summary=True, name="constrained"):
-        """One run; returns (sim, u_inf, lambda_z0).
+                 control=None, summary=True, name="constrained", on_start=None):
+        """One run; returns (sim, u_inf, lambda_z0); ``on_start(sim)`` is called before it
+        steps.
 
         ``land_at``: times the stepper lands on (default none; a 3d run that writes VTK lands
         on its ``n_vtk`` frame times). ``stop_when``: "equilibrium" (|u_top − u∞| < 1e-4 |u∞|
@@ -155,6 +157,8 @@ class Constrained(Scene):
                 return stop_when(sim, u_inf, settled)
         else:
             stop = None
+        if on_start is not None:
+            on_start(sim)
         sim.run(p["t_end"], stop_when=stop, land_at=land_at or (), control=control)
         return sim, u_inf, eq0.stretches[2]
 
@@ -165,11 +169,24 @@ class Constrained(Scene):
             # d = 1e-2 with cross-diffusion): its curve is the main run's, not a ninth run
             mine = [k for k, (_, q) in enumerate(cases) if q == dict(p, figures=False)]
             companions = [c for k, c in enumerate(cases) if k not in mine]
-            with job.workers(len(companions)) as workers:    # Fig. 9's runs beside this one
-                curves = [workers.submit(fig9_curve, q, job.folder(key), job.quiet, key)
-                          for key, q in companions]
+            with contextlib.ExitStack() as stack:
+                started = {}
+
+                def start_companions(sim):
+                    # Fig. 9's runs beside this one, in workers forked once this run's forms
+                    # are built: they inherit its compiled forms (ngsgel.pointwise.shared).
+                    # This run's model structure last, for this process to take (on its
+                    # forms) as it asks for the results
+                    workers = started["workers"] = stack.enter_context(
+                        job.workers(len(companions)))
+                    order = sorted(companions, key=lambda c: c[1]["cross_diffusion"]
+                                   == p["cross_diffusion"])
+                    handles = {key: workers.submit(fig9_curve, q, job.folder(key), job.quiet,
+                                                   key) for key, q in order}
+                    started["curves"] = [handles[key] for key, _ in companions]
                 sim, u_inf, lz0 = self.simulate(p, out=out, vtk=vtk, quiet=quiet,
-                                                control=job.control, summary=False)
+                                                control=job.control, summary=False,
+                                                on_start=start_companions)
                 t, u = sim.series("t"), sim.series("u_top")
                 i = int(np.argmax(u))
                 job.summary = dict(sim.summary, u_inf=u_inf, lambda_z0=lz0,
@@ -179,7 +196,7 @@ class Constrained(Scene):
                                    nonmonotonic=bool(u[i] > SWELL_THRESHOLD), settings=p)
                 self.figure_single(t, u, u_inf, p, os.path.join(out, "u_top.png"))
                 if cases:
-                    curves = workers.results(curves)
+                    curves = started["workers"].results(started["curves"])
                     for k in mine:
                         curves.insert(k, fig9_series(sim, u_inf, "."))
                     job.summary["fig9"] = self.figure9(cases, curves, job)
