@@ -170,14 +170,19 @@ class Workers:
 
     def _feed(self, _=None):
         """Keep every worker busy with a call (one each, so that this process can still
-        take those left); called again as each call ends, in the pool's result thread."""
+        take those left); called again as each call ends, in the pool's result thread,
+        which must never raise (it would die, and the pool's join wait for ever)."""
         with self._lock:
             if _ is not None:
                 self._busy -= 1
             while self._pool is not None and self._busy < self.n and self._queue:
-                task = self._queue.popleft()
-                task.result = self._pool.apply_async(_call, (task.task,), callback=self._feed,
-                                                     error_callback=self._feed)
+                task = self._queue[0]
+                try:
+                    task.result = self._pool.apply_async(
+                        _call, (task.task,), callback=self._feed, error_callback=self._feed)
+                except ValueError:           # the pool is closing: the job stops
+                    return
+                self._queue.popleft()
                 self._busy += 1
 
     def _started(self):
@@ -200,6 +205,11 @@ class Workers:
             self._feed()
         return task
 
+    def _drop_queue(self):
+        """Begin no more calls (none is fed to a pool that closes, from its result thread)."""
+        with self._lock:
+            self._queue.clear()
+
     def stop(self, signum):
         """Stop every run after its current step (checkpointed), as a signal would."""
         if self._stop is not None and not self._stop.value:
@@ -216,6 +226,8 @@ class Workers:
             if task is None:
                 break
             failure = task.run_here()
+        if failure is not None or self._signal:
+            self._drop_queue()
         if failure is not None:
             self.stop(signal.SIGTERM)        # the job stops: so do the other runs
         values = []
@@ -253,6 +265,7 @@ class Workers:
                 self.stop(getattr(err, "signum", None) or signal.SIGTERM)
             if self._starter is not None:
                 self._starter.join()
+            self._drop_queue()
             if self._pool is not None:
                 self._pool.close()
                 self._pool.join()

@@ -70,6 +70,19 @@ def test_quick_constrained_ladder_converges_to_the_scipy_solver(quick):
     assert "## Default presets against the targets (issue 19)" in text
 
 
+def test_main_job_timing_runs_the_job_and_is_reported():
+    """The bench times the README's main job in fresh processes; its row in the targets'
+    table gives the median and every wall time measured."""
+    job = bench.main_job_timing(repeats=2, extra=("--preset", "fast", "--set", "figures=false"))
+    assert len(job["walls"]) == 2 and all(0.5 < w < 120 for w in job["walls"])
+    assert job["median_s"] == pytest.approx(np.median(job["walls"]))
+    text = "\n".join(bench._md_targets([], {"main_job": job}))
+    walls = ", ".join(f"{w:.2f}" for w in job["walls"])
+    assert (f"| constrained | main job ≤ 5 s wall | `ngsgel run constrained --quiet --preset "
+            f"fast --set figures=false` in a fresh process, median of 2: "
+            f"{job['median_s']:.2f} s ({walls}) |") in text
+
+
 def test_cli_unknown_scene_is_one_line(tmp_path):
     r = subprocess.run([sys.executable, "-m", "ngsgel", "bench", "nosuch", "--out", "b"],
                        cwd=tmp_path, capture_output=True, text=True, timeout=120)

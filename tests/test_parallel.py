@@ -111,6 +111,18 @@ def test_this_process_takes_the_calls_no_worker_has_begun():
     assert RAN_HERE == [2, -1]
 
 
+def test_a_job_that_fails_with_calls_queued_stops_at_once():
+    """The job's own run fails while the workers run calls and more wait: the pool begins no
+    more of them and the job ends with the failure (a call fed to the closing pool from its
+    result thread killed that thread, and the pool's join waited for ever)."""
+    start = time.perf_counter()
+    with pytest.raises(RuntimeError, match="the main run failed"):
+        with Workers(RunControl(), 2) as w:
+            [w.submit(slow_square, x) for x in range(6)]
+            raise RuntimeError("the main run failed")
+    assert time.perf_counter() - start < 5.0
+
+
 def test_constrained_companions_in_workers_equal_in_process(tmp_path):
     """Fig. 9's eight runs in two worker processes give byte-identical fig9.csv, series and
     the same fig9.json as one after another in this process."""

@@ -615,6 +615,7 @@ def bench(names=None, out="results/bench", quick=False, profile=False, quiet=Tru
                 meta["profiles"][n] = profile_default(n)
         if "constrained" in names:
             meta["phase_diagram"] = phase_timing()
+            meta["main_job"] = main_job_timing(repeats)
     meta["wall_s"], meta["cpu_s"] = time.perf_counter() - t0, time.process_time() - c0
     if comm is not None:
         meta["cpu_s"] = comm.allreduce(meta["cpu_s"])        # the CPU of every rank
@@ -637,6 +638,28 @@ def phase_timing():
     rows, summary = phase_diagram(None)
     return {"wall_s": time.perf_counter() - w, "cpu_s_runs": summary["cpu_s_runs"],
             "runs": summary["runs"], "workers": summary["workers"]}
+
+
+#: the README's main job, timed as a user runs it (a fresh process, default settings)
+MAIN_JOB = ("run", "constrained", "--quiet")
+
+
+def main_job_timing(repeats=3, extra=()):
+    """Wall time of ``ngsgel run constrained`` (with Fig. 9's companion runs) in a fresh
+    process, ``repeats`` times into a temporary folder: {"walls", "median_s", "args"}."""
+    import subprocess
+    import sys
+    import tempfile
+    walls = []
+    args = [sys.executable, "-m", "ngsgel", *MAIN_JOB, *extra]
+    for _ in range(repeats):
+        with tempfile.TemporaryDirectory() as tmp:
+            w = time.perf_counter()
+            subprocess.run(args + ["--out", os.path.join(tmp, "job")], check=True,
+                           stdout=subprocess.DEVNULL)
+            walls.append(time.perf_counter() - w)
+    return {"walls": walls, "median_s": float(np.median(walls)),
+            "args": " ".join(["ngsgel", *MAIN_JOB, *extra])}
 
 
 def equal_error_ratio(rows, solver="ngsgel implicit", against="scipy MOL"):
@@ -791,6 +814,12 @@ def _md_targets(rows, meta):
                     L.append(f"| {name} | {what} | {pr['run']}, no profiler: "
                              f"{pr['unprofiled_cpu_s']:.2f} s CPU, "
                              f"{pr['unprofiled_wall_s']:.2f} s wall | {'yes' if ok else 'no'} |")
+    job = meta.get("main_job")
+    if job:
+        walls = ", ".join(f"{w:.2f}" for w in job["walls"])
+        L.append(f"| constrained | main job ≤ 5 s wall | `{job['args']}` in a fresh process, "
+                 f"median of {len(job['walls'])}: {job['median_s']:.2f} s ({walls}) | "
+                 f"{'yes' if job['median_s'] <= 5.0 else 'no'} |")
     ph = meta.get("phase_diagram")
     if ph:
         L.append(f"| constrained | phase diagram ≤ 60 s | `ngsgel phase-diagram` ({ph['runs']} "
