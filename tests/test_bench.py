@@ -70,6 +70,23 @@ def test_quick_constrained_ladder_converges_to_the_scipy_solver(quick):
     assert "## Default presets against the targets (issue 19)" in text
 
 
+def test_a_speed_ratio_target_holds_only_at_every_error_of_the_ladder():
+    """The equal-error ratio to the scipy solver must be within the target at every point of
+    the ladder in the reference's error range, not only at the best one."""
+    def row(solver, setting, error, cpu):
+        return {"scene": "constrained", "solver": solver, "setting": setting, "error": error,
+                "error_ref": error, "cpu_s": cpu, "default": False}
+    mol = [row("scipy MOL", f"m{k}", e, c) for k, (e, c) in enumerate([(1e-2, 1.0),
+                                                                        (1e-4, 100.0)])]
+    fem = [row("ngsgel implicit", "coarse", 1e-2, 0.3), row("ngsgel implicit", "fine", 1e-3, 7.0)]
+    text = "\n".join(bench._md_targets(mol + fem, {}))
+    # 0.3 at 1 % and 0.7 at 0.1 % (MOL interpolated to 10 s there): not ≤ 0.5 everywhere
+    assert "| constrained | ≤ 0.5× scipy MOL CPU at equal error | 0.30 at 1 %, 0.70 at 0.1 % | no |" in text
+    fem[1]["cpu_s"] = 4.0
+    text = "\n".join(bench._md_targets(mol + fem, {}))
+    assert "0.30 at 1 %, 0.40 at 0.1 % | yes |" in text
+
+
 def test_main_job_timing_runs_the_job_and_is_reported():
     """The bench times the README's main job in fresh processes; its row in the targets'
     table gives the median and every wall time measured."""

@@ -797,9 +797,10 @@ def _md_targets(rows, meta):
                     L.append(f"| {name} | {what} | no {solver} point in the reference's "
                              "error range | no |")
                     continue
-                best = min(q, key=lambda x: x[4])
+                # at every error of the ladder in the reference's range, not only the best
                 text = ", ".join(f"{x[4]:.2f} at {100 * x[1]:.2g} %" for x in q)
-                L.append(f"| {name} | {what} | {text} | {'yes' if best[4] <= lim else 'no'} |")
+                ok = all(x[4] <= lim for x in q)
+                L.append(f"| {name} | {what} | {text} | {'yes' if ok else 'no'} |")
             elif kind == "wall" and d:
                 r = [x for x in d if name != "axon" or x["solver"] == "ngsgel 2d"] or d
                 r = r[0]
