@@ -4,9 +4,10 @@ job), and the runs of a parameter study over worker processes or MPI ranks.
 :class:`Workers` submits calls ``fn(*args, control=...)`` that take a
 :class:`ngsgel.simulation.RunControl`; they run in a pool of worker processes
 (:func:`_context`), or (with no worker processes) in this process when their results are asked
-for (the same order, the same numbers). Workers ignore SIGINT/SIGTERM: the parent catches them and raises a shared stop
-flag that every running simulation polls after each step (:attr:`RunControl.stop_flag`), so
-that each one checkpoints and stops as it would alone, and the job resumes as a whole.
+for (the same order, the same numbers). Workers ignore SIGINT/SIGTERM: the parent catches
+them and raises a shared stop flag that every running simulation polls after each step
+(:attr:`RunControl.stop_flag`), so that each one checkpoints and stops as it would alone, and
+the job resumes as a whole.
 """
 import collections
 import dataclasses

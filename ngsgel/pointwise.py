@@ -247,7 +247,8 @@ class PointwiseAssembly:
         (the fingerprint prints constants to 6 digits only)."""
         mine, theirs = self._forms, other._forms
         if (other.fingerprint != self.fingerprint or mine.X.ndof != theirs.X.ndof
-                or mine.mesh.ne != theirs.mesh.ne or (self.A_tree is None) != (other.A_tree is None)):
+                or mine.mesh.ne != theirs.mesh.ne
+                or (self.A_tree is None) != (other.A_tree is None)):
             return False
         other._test_state()
         self.state.vec.data = other.state.vec
@@ -275,9 +276,9 @@ class PointwiseAssembly:
                 continue
             v = gf.vec.FV().NumPy()
             v[:] = 1e-2 * rng.standard_normal(len(v))
-            u = gf.components[0]
             dim = self._forms.mesh.dim
-            u.Set(0.2 * ng.x if dim == 1 else ng.CF(tuple(0.2 * c for c in (ng.x, ng.y, ng.z)[:dim])))
+            dilation = [0.2 * c for c in (ng.x, ng.y, ng.z)[:dim]]
+            gf.components[0].Set(dilation[0] if dim == 1 else ng.CF(tuple(dilation)))
 
     def _point_values(self, X, mesh, proxies, rules):
         """Bₑ (the proxies' values at each element's points, unweighted) and the weights,

@@ -81,7 +81,8 @@ def test_a_speed_ratio_target_holds_only_at_every_error_of_the_ladder():
     fem = [row("ngsgel implicit", "coarse", 1e-2, 0.3), row("ngsgel implicit", "fine", 1e-3, 7.0)]
     text = "\n".join(bench._md_targets(mol + fem, {}))
     # 0.3 at 1 % and 0.7 at 0.1 % (MOL interpolated to 10 s there): not ≤ 0.5 everywhere
-    assert "| constrained | ≤ 0.5× scipy MOL CPU at equal error | 0.30 at 1 %, 0.70 at 0.1 % | no |" in text
+    assert ("| constrained | ≤ 0.5× scipy MOL CPU at equal error | 0.30 at 1 %, 0.70 at 0.1 % "
+            "| no |") in text
     fem[1]["cpu_s"] = 4.0
     text = "\n".join(bench._md_targets(mol + fem, {}))
     assert "0.30 at 1 %, 0.40 at 0.1 % | yes |" in text

@@ -406,8 +406,8 @@ def test_lagged_step_is_the_derivative_of_its_potential(kinematics):
 
 def _state_forms(case, mobility="implicit"):
     """GelForms at a perturbed homogeneous state: the charged gel (plane strain, axisymmetric,
-    3D, 1D confined, radial and spherical), weak acid groups with OH⁻ (φ a field), a free axial stretch (w) on a 2D section and
-    on the 1D long cylinder."""
+    3D, 1D confined, radial and spherical), weak acid groups with OH⁻ (φ a field), a free
+    axial stretch (w) on a 2D section and on the 1D long cylinder."""
     import ngsgel as g
     from ngsgel.equilibrium import solve_equilibrium
     from ngsgel.forms import GelForms
