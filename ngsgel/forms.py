@@ -73,9 +73,11 @@ class ParameterModel:
     (:mod:`ngsgel._compiler`) serve every value of the constants: a parameter study
     compiles nothing after its first case."""
 
+    _SCALARS = ("N_Omega", "chi", "C_f", "tau", "Ka")
+
     def __init__(self, model):
         self.model = model
-        for name in ("N_Omega", "chi", "C_f", "tau", "Ka"):
+        for name in self._SCALARS:
             value = getattr(model, name)
             setattr(self, name, None if value is None else ng.Parameter(value))
         self.d = tuple(ng.Parameter(d) for d in model.d)
@@ -85,18 +87,15 @@ class ParameterModel:
     def __getattr__(self, name):
         return getattr(self.model, name)
 
-    def _parameters(self):
-        return [p for p in (self.N_Omega, self.chi, self.C_f, self.tau, self.Ka) if p is not None] \
-            + list(self.d) + [p for _, _, d, ln_K in self.tied for p in (d, ln_K)]
-
-    def _values(self, model):
-        return [v for v in (model.N_Omega, model.chi, model.C_f, model.tau, model.Ka)
-                if v is not None] + list(model.d) + [v for _, _, d, ln_K in model.tied
-                                                     for v in (d, ln_K)]
+    @classmethod
+    def _constants(cls, m):
+        """The constants of a model, or of a ParameterModel (its Parameters), in one order."""
+        return [v for v in (getattr(m, name) for name in cls._SCALARS) if v is not None] \
+            + list(m.d) + [v for _, _, d, ln_K in m.tied for v in (d, ln_K)]
 
     def assign(self, model):
         """Take the constants of ``model`` (of this one's structure)."""
-        for p, v in zip(self._parameters(), self._values(model)):
+        for p, v in zip(self._constants(self), self._constants(model)):
             p.Set(v)
 
 

@@ -100,8 +100,8 @@ def _interrupted(signum):
 
 
 class _Task:
-    """A call of the pool: run by a worker (its ``result``) or by this process (its
-    ``value`` or ``error``), whichever takes it first."""
+    """A call: run by a worker (its ``result``) or by this process (its ``value`` or
+    ``error``), whichever takes it first; without workers, when its result is asked for."""
 
     def __init__(self, task):
         self.task, self.result, self.ran_here = task, None, False
@@ -117,21 +117,13 @@ class _Task:
         return self.error
 
     def get(self):
-        if self.ran_here:
-            if self.error is not None:
-                raise self.error
-            return self.value
-        return self.result.get()
-
-
-class _Deferred:
-    """A call run in this process when its result is asked for."""
-
-    def __init__(self, fn, args, control):
-        self.fn, self.args, self.control = fn, args, control
-
-    def get(self):
-        return self.fn(*self.args, control=self.control)
+        if self.result is not None:
+            return self.result.get()
+        if not self.ran_here:
+            self.run_here()
+        if self.error is not None:
+            raise self.error
+        return self.value
 
 
 class Workers:
@@ -198,9 +190,9 @@ class Workers:
         """Run ``fn(*args, control=...)`` in a worker or, without workers, in this process
         when its result is asked for; this process also takes the calls that no worker has
         begun when it asks for the results (the last submitted first)."""
-        if self.n == 0:
-            return _Deferred(fn, args, self.control)
         task = _Task((fn, args, self.control))
+        if self.n == 0:
+            return task
         with self._lock:
             self._queue.append(task)
             self._feed()

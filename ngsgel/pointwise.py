@@ -271,13 +271,13 @@ class PointwiseAssembly:
         """A generic admissible state (a dilation by 1.2 with small random potentials) in the
         state (and the lagged mobilities' state)."""
         rng = np.random.default_rng(12)
+        dim = self._forms.mesh.dim
+        dilation = [0.2 * c for c in (ng.x, ng.y, ng.z)[:dim]]
         for gf in (self.state, self.gf_mob):
             if gf is None:
                 continue
             v = gf.vec.FV().NumPy()
             v[:] = 1e-2 * rng.standard_normal(len(v))
-            dim = self._forms.mesh.dim
-            dilation = [0.2 * c for c in (ng.x, ng.y, ng.z)[:dim]]
             gf.components[0].Set(dilation[0] if dim == 1 else ng.CF(tuple(dilation)))
 
     def _point_values(self, X, mesh, proxies, rules):

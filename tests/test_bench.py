@@ -95,6 +95,10 @@ def test_main_job_timing_runs_the_job_and_is_reported():
     assert len(job["walls"]) == 2 and all(0.5 < w < 120 for w in job["walls"])
     assert job["median_s"] == pytest.approx(np.median(job["walls"]))
     text = "\n".join(bench._md_targets([], {"main_job": job}))
+    # bench.json holds it as bench() writes it, and the report made from the file is the same
+    back = json.loads(json.dumps({"main_job": job}, indent=2, default=float))
+    assert back["main_job"] == job
+    assert "\n".join(bench._md_targets([], back)) == text
     walls = ", ".join(f"{w:.2f}" for w in job["walls"])
     assert (f"| constrained | main job ≤ 5 s wall | `ngsgel run constrained --quiet --preset "
             f"fast --set figures=false` in a fresh process, median of 2: "
