@@ -70,11 +70,13 @@ CHECKPOINT = "checkpoint.npz"
 CHECKPOINT_ROWS = "checkpoint.rows"
 CHECKPOINT_VERSION = 3      # 3: the run's fingerprint, the rows in CHECKPOINT_ROWS
 #: the relaxation time of the stabilising viscosity (:meth:`Simulation._stabilize`) as a
-#: fraction of the time since the bath change, kept as t grows. Forced from t = 0 on the
-#: cylinder scene's mesh after a 10x jump (where no step stalls), 1e-3 moves the volume
-#: history by 6.5e-5 at most, 1e-4 by 6.5e-6 (benchmarks/stress.md); 1e-3 is below the
-#: default rtol, and a tenfold shorter time costs 2-5x more steps through repeated snaps
-STABILIZE_TIME = 1e-3
+#: fraction of the time since the bath change, kept as t grows. Forced from the jump on the
+#: cylinder's default mesh after a 10x jump (where no step stalls), 1e-2 moves the volume
+#: history by 3.5e-4 at most, 1e-3 by 3.5e-5 (benchmarks/stress.md): below the scenes'
+#: default rtol. A run that stalled goes on through a cascade of snaps (creases at the bath
+#: corners), whose steps scale with τ: 1e-2 takes 1.7-3x fewer of them than 1e-3 and
+#: dissipates 1.4x the energy (the snaps' own, nearly independent of τ)
+STABILIZE_TIME = 1e-2
 
 
 @dataclass(frozen=True)
@@ -904,6 +906,8 @@ class Simulation:
             "factorizations": self.newton.factorizations,
             "linear_solver": getattr(self.newton.linear, "name", type(self.newton.linear).__name__),
             "krylov_iterations": getattr(self.newton.linear, "iterations", None),
+            # the residual and matrix: compiled at the points (ngsgel.pointwise) or NGSolve's
+            "assembly": "ngsolve" if self.forms.pointwise_skipped else "pointwise",
             "energy_fallbacks": st.energy_fallbacks,
             "continuation_steps": self._transient.continuation_steps,
             # jumps spread over time (t, duration in the run's time L0²/D1, h: thinnest element)

@@ -328,6 +328,10 @@ def test_sample_case_command_and_its_files(tmp_path):
     assert cons["value"] == pytest.approx(float(row["conservation"]), rel=1e-5)
     report = (tmp_path / "s" / "stress_report.md").read_text()
     assert "| ok | 1 |" in report and f"`{command}`" in report
+    # the assembly that served it (a 1D case: "auto", compiled only where marked here)
+    assert row["assembly"] in ("pointwise", "ngsolve")
+    assert summary["assembly"] == {row["assembly"]: 1}
+    assert f"Cases by assembly: {row['assembly']} 1." in report
     assert f"| kinematics | {q['kinematics']} | 1 | 0 | 0 | 0 | 0 |" in report
     assert (tmp_path / "s" / "stress.png").stat().st_size > 5_000
     # a study stopped early keeps its rows; --report rebuilds the rest from them

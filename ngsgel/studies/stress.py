@@ -66,7 +66,7 @@ QUICK = ["base", "c_ion=1", "d=0.0001", "ratio=10", "chi=0.6", "N_Omega=0.1", "d
          "corner 1", "3d base", "cylinder base", "chem Ca 0->5 mM"]
 COLUMNS = ["case", "scene", "factor", "value", "outcome", "message", "t_reached", "steps",
            "rejected_error", "rejected_newton", "newton_iterations", "stabilized",
-           "conservation", "dissipation", "eq_volume", "eq_mu", "J_eq", "nonfinite", "wall_s"]
+           "assembly", "conservation", "dissipation", "eq_volume", "eq_mu", "J_eq", "nonfinite", "wall_s"]
 ONE_D = ("confined1d", "radial", "spherical", "long_cylinder")
 
 
@@ -188,13 +188,22 @@ def _sample_body(q):
                        "top": "permeable"}, kin
 
 
+#: how a sample case's forms are compiled, by its kinematics: the 2D ones on compiled forms
+#: (compile="real": ~1 min per model structure on its first case, kept; before the case's
+#: wall cap starts, not after it), 3-4x faster per step at the sample's sizes
+#: (benchmarks/stress.md); the others "auto" (1D cases take seconds; a 3D structure's
+#: first compile takes ~16 min, longer than its cases)
+SAMPLE_COMPILE = {"plane_strain": "real", "axisymmetric": "real"}
+
+
 def _sample_run(q, cap):
     """A sample case to :func:`stationary` (:func:`_run_to_stationary`); the target: the
     final equilibrium (homogeneous in every body of :func:`_sample_body`). Time tolerance
-    rtol 1e-4 (the scenes' own are 1e-4 – 1e-3; the checks do not depend on it)."""
+    rtol 1e-4 (the scenes' own are 1e-4 – 1e-3; the checks do not depend on it); the forms
+    compiled as :data:`SAMPLE_COMPILE` says."""
     model, before, after = _sample_problem(q)
     return _run_to_stationary(model, before, after, _sample_body(q), q["d"], q["dt0"], cap,
-                              rtol=1e-4)
+                              rtol=1e-4, compile=SAMPLE_COMPILE.get(q["kinematics"], "auto"))
 
 
 # ----------------------------------------------------------------------------------------
@@ -238,10 +247,11 @@ def _column_run(model, before, after, d, dt0, cap, scene_settings=None):
                               d, dt0, cap, rtol=1e-6)
 
 
-def _run_to_stationary(model, before, after, body, d, dt0, cap, rtol):
+def _run_to_stationary(model, before, after, body, d, dt0, cap, rtol, compile="auto"):
     """The bath ``before`` → ``after`` at t = 0 on ``body`` = (mesh, kinematics, boundary
     conditions, equilibrium kinematics), to :func:`stationary` after an ion diffusion time
-    1/d (a wall cap of ``cap`` s), Newton to 1e-9 (conservation to 1e-8 needs it); returns
+    1/d (a wall cap of ``cap`` s), Newton to 1e-9 (conservation to 1e-8 needs it); the forms
+    compiled as ``compile`` says (:class:`ngsgel.simulation.Simulation`); returns
     (sim, [(t, the final equilibrium)])."""
     from ..protocol import Protocol
     from ..simulation import Simulation
@@ -251,7 +261,8 @@ def _run_to_stationary(model, before, after, body, d, dt0, cap, rtol):
     u_inf = max(abs(a - b) for a, b in zip(eq1.stretches, eq0.stretches))
     sim = Simulation(mesh, model, kin, bcs, Protocol.step(before, after), rtol=rtol,
                      atol_u=3e-4 * u_inf if u_inf > 1e-12 else 1e-5, atol_mu=1e-2,
-                     dt0=dt0, newton_tol=1e-9, equilibrium=eq_kin, name="stress")
+                     dt0=dt0, newton_tol=1e-9, equilibrium=eq_kin, name="stress",
+                     compile=compile)
     sim.run(1e8, stop_when=lambda s: s.t > max(1.0, 1.0 / d) and stationary(s),
             control=_control(cap))
     return sim, [(sim.t, eq1)]
@@ -450,6 +461,7 @@ def run_case(case, cap=60.0):
             outcome = "unstable"
     # failed steps that the network's viscosity got past (Simulation._stabilize)
     row["stabilized"] = len((summary or {}).get("stabilizations") or [])
+    row["assembly"] = (summary or {}).get("assembly", "")
     row["wall_s"] = time.perf_counter() - w0
     if outcome == "finished":
         outcome = _verdict(row, sim, targets)
@@ -588,6 +600,9 @@ def summarize(rows, wall):
     slow = max(rows, key=lambda r: r["wall_s"])
     return {"cases": len(rows), "counts": counts, "wall_s": wall, "worst": worst,
             "stabilized": sum(1 for r in rows if r.get("stabilized")),
+            # cases by the assembly that served them (SAMPLE_COMPILE; "": none built)
+            "assembly": {a: sum(1 for r in rows if r.get("assembly", "") == a)
+                         for a in sorted({r.get("assembly", "") for r in rows})},
             "slowest": {"case": slow["case"], "wall_s": slow["wall_s"]},
             "not_ok": [{"case": r["case"], "outcome": r["outcome"], "message": r["message"]}
                        for r in rows if r["outcome"] != "ok"]}
@@ -646,7 +661,8 @@ def write_report(rows, summary, path):
              "| outcome | cases |", "|---|---|"]
     lines += [f"| {k} | {v} |" for k, v in sorted(summary["counts"].items())]
     lines += ["", f"Cases whose stalled steps a network viscosity got past (`stabilized`): "
-              f"{summary.get('stabilized', 0)}."]
+              f"{summary.get('stabilized', 0)}. Cases by assembly: " + ", ".join(
+                  f"{a or 'none'} {n}" for a, n in summary.get("assembly", {}).items()) + "."]
     lines += ["", "| factor | bin | " + " | ".join(COLOURS) + " |",
               "|---|---|" + "---|" * len(COLOURS)]
     for factor, bins in summary["by_factor"].items():
