@@ -422,8 +422,11 @@ class Simulation:
         time across the thinnest cell at the bath; η = τ NΩ (the network's shear modulus).
         Recorded in :attr:`stabilizations` (the summary's), with the stiffness modes of the
         state it starts from: none at a fold of the step (a snap-through), ≥ 1 at a
-        bifurcation (creasing). False when off (``stabilize=False``), already engaged in this
-        segment, or on a distributed mesh."""
+        bifurcation (creasing). Returns τ at t, the step the stalled one is retried with (the
+        snap's time scale: the steps that stalled may be ~1e-12, where the viscous matrix
+        η/(β Δt) K_v leaves Newton at the round-off of a nearly singular system, sample 137
+        of benchmarks/stress.md); False when off (``stabilize=False``), already engaged in
+        this segment, or on a distributed mesh."""
         step_t = self._transient.step_t
         k = self.protocol.segment_at(step_t)
         if not self.stabilize or self.forms.reduce.parallel or \
@@ -444,7 +447,7 @@ class Simulation:
             print(f"  t = {t:.6g}: steps stall; network viscosity with relaxation time "
                   f"{STABILIZE_TIME:g} of the time since the bath change from here to the "
                   "next one", flush=True)
-        return True
+        return rec["tau"]
 
     def _stabilization_at(self, t):
         """The record (:meth:`_stabilize`) acting on the step ending at t, or None."""

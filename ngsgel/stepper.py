@@ -9,8 +9,11 @@ NGSolve BaseVectors), ``n_blocks``, ``block_norms(vec)`` (a norm per block),
 data are constant (for a gradient flow, its free energy); None for a step whose boundary data
 differ from the last state's (no comparison then); and optionally ``rescue(t)``: called when
 failed solves stall at t (:data:`RESCUE_AFTER` in a row at negligible steps) or would end the
-run (Δt below dt_min, too many rejections), True if it changed the problem so that they may
-converge (e.g. a regularisation); the failed step is then retried at its Δt.
+run (Δt below dt_min, too many rejections): True if it changed the problem so that they may
+converge (e.g. a regularisation), or the step to retry with (a float: the time scale the
+change acts on), else False; the failed step is then retried at its Δt, or at the step
+returned where that is longer (the steps have shrunk far below it while they stalled: there a
+solve may meet the round-off of a nearly singular matrix).
 
 Scheme: backward Euler for the first two steps after a jump (the first carries the
 instantaneous response to the new boundary data and must not be extrapolated), then
@@ -282,13 +285,16 @@ class Stepper:
 
     def _rescued(self, t, dt_failed):
         """Ask the problem to ``rescue`` the steps that fail at t; True if it did (the stall
-        count restarts, and the failed Δt is tried again)."""
+        count restarts, and the failed Δt is tried again, or the step the rescue returned
+        where that is longer)."""
         rescue = getattr(self.p, "rescue", None)
-        if rescue is None or not rescue(t):
+        done = False if rescue is None else rescue(t)
+        if done is None or done is False:
             return False
         self.stats.rescues += 1
         self._stalls = 0
-        self.loop.dt = dt_failed
+        retry = float(done) if done is not True else 0.0
+        self.loop.dt = max(dt_failed, retry) if math.isfinite(retry) else dt_failed
         return True
 
     def _backward_euler_redo(self, t_new, dt_try):

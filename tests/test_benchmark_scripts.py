@@ -1,5 +1,5 @@
 """The benchmark scripts (benchmarks/jacobian.py, linear3d.py, cylinder_mobility.py, mpi.py,
-peer.py, memory.py) in their smoke mode: the CSV they write holds the rows of the table they
+peer.py, memory.py, assembly.py, krylov.py, stabilization.py) in their smoke mode: the CSV they write holds the rows of the table they
 write, and the numbers obey what the scripts measure (chord iterations: the same answer in
 fewer factorisations; the direct and the iterative solver: the same Newton update where GMRES
 converges; ngsgel and FEniCS: the same run; a long run: a checkpoint that does not grow)."""
@@ -207,3 +207,25 @@ def test_krylov_script_csv_and_table(tmp_path):
             f"{float(r['umfpack_peak_MiB']):.0f} | {float(r['krylov_setup_s']):.2f} |")
     assert line in md, line
     assert not list(tmp_path.glob("du_*.npy"))
+
+
+def test_stabilization_script_csv_and_table(tmp_path):
+    """benchmarks/stabilization.py --smoke: the viscosity forced from the bath changes on the
+    coarse cylinder section (where no step stalls) dissipates and moves the volume history,
+    to first order in its relaxation time (tenfold τ: ~tenfold shift), and by less than 1e-3
+    at τ = 1e-2 (t − t_ref); the table is the CSV."""
+    rows, md = _run("stabilization.py", tmp_path)
+    r = [{k: float(v) for k, v in row.items()} for row in rows]
+    assert [x["fraction"] for x in r] == [0.0, 1e-3, 1e-2]
+    none, small, large = r
+    assert none["stalls_stabilized"] == 0 and none["dissipated"] == 0.0
+    assert small["dissipated"] > 0 and large["dissipated"] > small["dissipated"]
+    assert large["common_times"] >= 5
+    assert 0 < large["volume_shift"] < 1e-3
+    assert 5 < large["volume_shift"] / small["volume_shift"] < 20
+    for row in rows:
+        line = (f"| {float(row['fraction'])} | {row['steps']} | {row['newton']} | "
+                f"{float(row['volume_shift'])} | {row['common_times']} | "
+                f"{float(row['dissipated'])} | {float(row['wall_s'])} |")
+        assert line in md, line
+    assert (tmp_path / "plots" / "stabilization.png").stat().st_size > 5_000

@@ -113,27 +113,29 @@ class Snap(Decay):
     """Decay whose solves all fail beyond t = 0.5 until ``rescue`` changes the problem (as a
     regularisation would); ``rescuable=False``: it never does."""
 
-    def __init__(self, rescuable=True):
+    def __init__(self, rescuable=True, retry=True):
         super().__init__(k=1.0)
-        self.rescuable, self.rescued_at = rescuable, []
+        self.rescuable, self.retry, self.rescued_at, self.dt_after = rescuable, retry, [], None
 
     def solve(self, step):
         if self.t_new > 0.5 and not self.rescued_at:
             raise NewtonFailure("no solution beyond t = 0.5 without the rescue")
+        if self.rescued_at and self.dt_after is None:
+            self.dt_after = step.dt
         return super().solve(step)
 
     def rescue(self, t):
         if not self.rescuable:
             return False
         self.rescued_at.append(t)
-        return True
+        return self.retry
 
 
 def test_stepper_asks_the_problem_to_rescue_a_stall_before_giving_up():
     """Every step beyond t = 0.5 fails: the steps shrink until they stall; the stepper asks
-    ``rescue(t)`` once, retries, and reaches t_end as accurately as a
-    run that never failed (3.6e-4 at rtol 1e-5). A problem that cannot be rescued stops with
-    the stall's message."""
+    ``rescue(t)`` once, retries (at the failed Δt, or at the step the rescue returns), and
+    reaches t_end as accurately as a run that never failed (3.6e-4 at rtol 1e-5). A problem
+    that cannot be rescued stops with the stall's message."""
     from ngsgel.stepper import TimeStepError
     p = Snap()
     st = Stepper(p, rtol=1e-5, atol=(1e-5,), dt0=1e-3, failures=(NewtonFailure,)).run(2.0)
@@ -147,6 +149,12 @@ def test_stepper_asks_the_problem_to_rescue_a_stall_before_giving_up():
     with pytest.raises(TimeStepError, match="no progress at t = 0.5|dt_min"):
         Stepper(Snap(rescuable=False), rtol=1e-5, atol=(1e-5,), dt0=1e-3,
                 failures=(NewtonFailure,)).run(2.0)
+    # True: the failed Δt again (far below 1e-6 of t by then); a step returned: that one
+    assert p.dt_after < 1e-6 * 0.5
+    q = Snap(retry=1e-3)
+    st = Stepper(q, rtol=1e-5, atol=(1e-5,), dt0=1e-3, failures=(NewtonFailure,)).run(2.0)
+    assert st.rescues == 1 and q.dt_after == 1e-3
+    assert abs(q.x_old[0] - exact) < 1.2 * abs(plain.x_old[0] - exact)
 
 
 def test_stepper_error_rejection():
