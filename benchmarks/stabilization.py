@@ -109,7 +109,8 @@ def main():
                 f"Cylinder, axisymmetric, {where}; the viscosity on from each bath change at "
                 "tau = f (t - t_ref); the volume history against the run without it (f = 0), "
                 "at their common times. One process on this machine (2 cores); written by "
-                "`python benchmarks/stabilization.py`.\n\n" + "\n".join(lines) + "\n")
+                "`python benchmarks/stabilization.py`.\n\n" + "\n".join(lines)
+                + "\n\n![stabilization](plots/stabilization.png)\n")
     print(f"wrote {out}/stabilization.csv, stabilization.md")
 
 

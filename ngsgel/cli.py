@@ -385,7 +385,8 @@ def build_parser():
     so.add_argument("--sample", type=int, default=None, metavar="N",
                     help="instead of the grid: N cases of a Latin hypercube over salt, d, "
                     "jump, chi, N_Omega, fixed charge, first step, mesh, kinematics, ions and "
-                    "mobility law")
+                    "mobility law (its 2D cases on compiled forms: ~1 min of compiling per "
+                    "model structure on first use, kept)")
     so.add_argument("--seed", type=int, default=1, help="the sample's seed (default 1)")
     so.add_argument("--case", type=int, default=None, metavar="I",
                     help="with --sample: run only case I of that sample")

@@ -72,10 +72,11 @@ CHECKPOINT_VERSION = 3      # 3: the run's fingerprint, the rows in CHECKPOINT_R
 #: the relaxation time of the stabilising viscosity (:meth:`Simulation._stabilize`) as a
 #: fraction of the time since the bath change, kept as t grows. Forced from the jump on the
 #: cylinder's default mesh after a 10x jump (where no step stalls), 1e-2 moves the volume
-#: history by 3.5e-4 at most, 1e-3 by 3.5e-5 (benchmarks/stress.md): below the scenes'
-#: default rtol. A run that stalled goes on through a cascade of snaps (creases at the bath
-#: corners), whose steps scale with τ: 1e-2 takes 1.7-3x fewer of them than 1e-3 and
-#: dissipates 1.4x the energy (the snaps' own, nearly independent of τ)
+#: history by 3.5e-4 at most, 1e-3 by 3.5e-5 (benchmarks/stabilization.md): below the
+#: scenes' default rtol. A run that stalled goes on through a cascade of snaps (creases at
+#: the bath corners), whose steps scale with τ: 1e-2 takes 1.7-1.9x fewer steps than 1e-3
+#: (benchmarks/stress.md) and dissipates 1.4x the energy (the snaps' own, nearly
+#: independent of τ)
 STABILIZE_TIME = 1e-2
 
 
