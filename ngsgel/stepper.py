@@ -293,7 +293,7 @@ class Stepper:
             return False
         self.stats.rescues += 1
         self._stalls = 0
-        retry = float(done) if done is not True else 0.0
+        retry = 0.0 if done is True else float(done)
         self.loop.dt = max(dt_failed, retry) if math.isfinite(retry) else dt_failed
         return True
 

@@ -1,8 +1,9 @@
 """The benchmark scripts (benchmarks/jacobian.py, linear3d.py, cylinder_mobility.py, mpi.py,
-peer.py, memory.py, assembly.py, krylov.py, stabilization.py) in their smoke mode: the CSV they write holds the rows of the table they
-write, and the numbers obey what the scripts measure (chord iterations: the same answer in
-fewer factorisations; the direct and the iterative solver: the same Newton update where GMRES
-converges; ngsgel and FEniCS: the same run; a long run: a checkpoint that does not grow)."""
+peer.py, memory.py, assembly.py, krylov.py, stabilization.py) in their smoke mode: the CSV they
+write holds the rows of the table they write, and the numbers obey what the scripts measure
+(chord iterations: the same answer in fewer factorisations; the direct and the iterative
+solver: the same Newton update where GMRES converges; ngsgel and FEniCS: the same run; a long
+run: a checkpoint that does not grow)."""
 import csv
 import os
 import shutil

@@ -66,7 +66,8 @@ QUICK = ["base", "c_ion=1", "d=0.0001", "ratio=10", "chi=0.6", "N_Omega=0.1", "d
          "corner 1", "3d base", "cylinder base", "chem Ca 0->5 mM"]
 COLUMNS = ["case", "scene", "factor", "value", "outcome", "message", "t_reached", "steps",
            "rejected_error", "rejected_newton", "newton_iterations", "stabilized",
-           "assembly", "conservation", "dissipation", "eq_volume", "eq_mu", "J_eq", "nonfinite", "wall_s"]
+           "assembly", "conservation", "dissipation", "eq_volume", "eq_mu", "J_eq", "nonfinite",
+           "wall_s"]
 ONE_D = ("confined1d", "radial", "spherical", "long_cylinder")
 
 
@@ -190,9 +191,9 @@ def _sample_body(q):
 
 #: how a sample case's forms are compiled, by its kinematics: the 2D ones on compiled forms
 #: (compile="real": ~1 min per model structure on its first case, kept; before the case's
-#: wall cap starts, not after it), 3-4x faster per step at the sample's sizes
-#: (benchmarks/stress.md); the others "auto" (1D cases take seconds; a 3D structure's
-#: first compile takes ~16 min, longer than its cases)
+#: wall cap starts, not after it): sample 128 (838 dofs) 2.2x faster (benchmarks/stress.md);
+#: the others "auto" (1D cases take seconds; a 3D structure's first compile takes ~16 min,
+#: longer than its cases)
 SAMPLE_COMPILE = {"plane_strain": "real", "axisymmetric": "real"}
 
 
