@@ -47,6 +47,55 @@ MAX_POINT_VALUES = 5e7
 DENSE_MAX_DOFS = 16
 
 
+def _kronecker(Bk, dim, mesh_dim):
+    """A vector H1 field's proxies (dim values, then the dim × mesh_dim gradient row by row)
+    as the same scalar basis in each component, on the component's own element dofs (its
+    dofs component after component): (the components (dim, 1 + mesh_dim): value and
+    gradient of each, S (elements, points, 1 + mesh_dim, scalar dofs)); None for a scalar
+    field or another layout. Its blocks of Kₑ then take products with S alone: a third of
+    the work for a 3D displacement (benchmarks/RESULTS.md)."""
+    if dim < 2 or Bk.shape[2] != dim * (1 + mesh_dim) or Bk.shape[3] % dim:
+        return None
+    nds = Bk.shape[3] // dim
+    comps = np.array([[i] + [dim + i * mesh_dim + j for j in range(mesh_dim)]
+                      for i in range(dim)])
+    S = np.ascontiguousarray(Bk[:, :, comps[0], :nds])
+    rebuilt = np.zeros_like(Bk)
+    for i in range(dim):
+        rebuilt[:, :, comps[i], i * nds:(i + 1) * nds] = S
+    return (comps, S) if np.array_equal(rebuilt, Bk) else None
+
+
+def _element_block(K, H, a, b):
+    """K[:, j_a, j_b] = Σ_q B_aᵀ w H_ab B_b for the fields' blocks ``a`` and ``b`` (dicts:
+    components ``c``, dofs ``j`` and either B, Bᵀw or, for a vector field, the scalar basis
+    S and its (w S)ᵀ: :func:`_kronecker`); H (elements, points, n, n)."""
+    ne, nq, n = H.shape[:3]
+    flat = H.reshape(ne, nq, n * n)
+    jb = b["j"].stop - b["j"].start
+    if "S" not in b:
+        Bb, right = b["B"], lambda Hab: (Hab @ Bb).reshape(ne, -1, jb)
+        cb = b["c"]
+    else:
+        # Σ_s H[(·), (k, s)] S[s, b]: the rows (·) against each component k's scalar basis
+        S, cb = b["S"], b["c"].ravel()
+        R = S.shape[2]
+        right = lambda Hab: (Hab.reshape(ne, nq, -1, R) @ S).reshape(ne, -1, jb)
+    cb = np.arange(n)[cb]
+
+    def H_ab(ca):                        # H[:, :, ca, cb] in one gather
+        ca = np.arange(n)[ca]
+        return flat[:, :, (ca[:, None] * n + cb[None, :]).ravel()].reshape(
+            ne, nq, len(ca), len(cb))
+    if "S" not in a:
+        K[:, a["j"], b["j"]] = a["BT_w"] @ right(H_ab(a["c"]))
+        return
+    SwT, nds = a["SwT"], a["SwT"].shape[1]
+    for i, ci in enumerate(a["c"]):          # the rows of component i: its scalar basis
+        rows = slice(a["j"].start + i * nds, a["j"].start + (i + 1) * nds)
+        K[:, rows, b["j"]] = SwT @ right(H_ab(ci))
+
+
 class _Field(ng.CoefficientFunction):
     """A variable standing for a field in the integrand: its value is ``value``, and
     ``Grad(field)`` (``grad`` for a scalar) gives the variable ``gradient``."""
@@ -159,7 +208,9 @@ class PointwiseAssembly:
         self.gf_mob = ng.GridFunction(X) if forms.mobility == "lagged" else None
         fields, tests, state_vars, test_vars, proxies = [], [], [], [], []
         self._field_comps = []                 # each field's range of proxy components
+        self._field_dims = []                  # each H1 field's components (0: L2)
         grad_var = {}                          # field → the index of its gradient's variable
+        value_var = {}                         # field → the index of its value's variable
         for k, (comp, trial) in enumerate(zip(self.state.components, X.TrialFunction())):
             shape = tuple(comp.dims) if comp.dim > 1 else ()
             value = _variable(shape, comp)
@@ -167,6 +218,7 @@ class PointwiseAssembly:
             grad = ng.Grad(comp).MakeVariable() if has_grad else None
             t_value = _variable(shape)
             t_grad = _variable(tuple(grad.dims)) if has_grad else None
+            value_var[k] = len(state_vars)
             if has_grad:
                 grad_var[k] = len(state_vars) + 1
             fields.append(_Field(value, grad))
@@ -174,6 +226,7 @@ class PointwiseAssembly:
             state_vars += [value] + ([grad] if has_grad else [])
             test_vars += [t_value] + ([t_grad] if has_grad else [])
             proxies += [trial] + ([ng.Grad(trial)] if has_grad else [])
+            self._field_dims.append(comp.dim if has_grad else 0)
             start = self._field_comps[-1][1] if self._field_comps else 0
             self._field_comps.append((start, start + _n_components(comp, comp.space,
                                                                    forms.mesh.dim)))
@@ -198,8 +251,16 @@ class PointwiseAssembly:
             self.quad_columns = np.concatenate([columns[i] for i in potentials])
             self.A_tree = ng.CF(tuple(a for gv in grads for d in _flat(lagged.Diff(gv))
                                       for hv in grads for a in _flat(d.Diff(hv))))
+        # the diagnostics' parts (J, C_k, the grand potential density) × w of a state (its
+        # potentials absolute, in a GridFunction of their own: the state's components above
+        # are variables), with the bath's potentials of the diagnostics
+        self.diag_state = ng.GridFunction(X)
+        self.diag_mu = [ng.Parameter(0.0) for _ in forms.bath_mu]
+        J, C, G = forms._diagnostic_parts(self.diag_state, self.params, self.diag_mu)
+        self.D_tree = ng.CF(tuple(part * forms.w for part in [J] + C + [G]))
+        self.value_columns = [columns[value_var[1 + k]][0] for k in range(forms.n_mu)]
         self._proxies = proxies
-        self.g_cf = self.H_cf = self.A_cf = None
+        self.g_cf = self.H_cf = self.A_cf = self.D_cf = None
         self._A = self._A_key = None
         self._positions = {}
         self._synced = None        # the forms whose constants the Parameters hold
@@ -212,7 +273,8 @@ class PointwiseAssembly:
         from ._compiler import _WRAPPER
         with open(__file__, "rb") as f:
             source = f.read()
-        text = ((str(self.g_tree) + str(self.A_tree) + _WRAPPER).encode() + source
+        text = ((str(self.g_tree) + str(self.A_tree) + str(self.D_tree) + _WRAPPER).encode()
+                + source
                 + ng.__version__.encode())
         return hashlib.sha256(text).hexdigest()
 
@@ -222,6 +284,7 @@ class PointwiseAssembly:
         self.g_cf, self.H_cf = compile(self.g_tree), compile(self.H_tree)
         if self.A_tree is not None:
             self.A_cf = compile(self.A_tree)
+        self.D_cf = compile(self.D_tree)
         self.points, rules = self._rules()
         # the points of every element in one array (element by element, in the rule's order)
         self.mip = mesh.MapToAllElements(rules, ng.VOL)
@@ -257,7 +320,12 @@ class PointwiseAssembly:
         self._sync(theirs)
         other._sync(theirs)
         points = theirs.mesh.MapToAllElements(other._rules()[1], ng.VOL)
-        for kept, new in ((self.g_cf, other.g_tree), (self.A_cf, other.A_tree)):
+        for diag in (self, other):
+            diag.diag_state.vec.data = other.state.vec
+            for par in diag.diag_mu:
+                par.Set(0.5)
+        for kept, new in ((self.g_cf, other.g_tree), (self.A_cf, other.A_tree),
+                          (self.D_cf, other.D_tree)):
             if new is None:
                 continue
             a, b = np.asarray(kept(self.mip)), np.asarray(new(points))
@@ -294,6 +362,8 @@ class PointwiseAssembly:
         counts = np.array([len(rules[t].points) for t in types], dtype=np.int64)
         first = np.concatenate([[0], np.cumsum(counts)[:-1]])   # each element's first point
         self.n_points = int(counts.sum())
+        #: the quadrature weights of the points, in their order (element by element)
+        self.point_weights = np.empty(self.n_points)
         field_of = np.zeros(X.ndof, np.int64)
         for k in range(len(self._field_comps)):
             field_of[X.Range(k).start:X.Range(k).stop] = k
@@ -317,9 +387,17 @@ class PointwiseAssembly:
             run = (slice(run[0], run[-1] + 1) if np.array_equal(run, np.arange(run[0],
                                                                               run[-1] + 1))
                    else run)
+            self.point_weights[rows] = w[pts]
             self.groups.append({"dofs": dofs, "pts": pts, "rows": rows, "run": run,
                                 "B": np.zeros((ne, nq, self.n, dofs.shape[1])),
                                 "field": local_field[0]})
+        # an element's local index of a dof: (element, dof) keys sorted once per group (a
+        # comparison of every entry with every element dof took 16 s on the 3D beam)
+        for group in self.groups:
+            ne_g, nd = group["dofs"].shape
+            keys = (np.arange(ne_g, dtype=np.int64)[:, None] * X.ndof + group["dofs"]).ravel()
+            order = np.argsort(keys)
+            group["keys"] = (keys[order], np.tile(np.arange(nd), ne_g)[order])
         c = 0
         for proxy in proxies:
             for component in _flat(proxy):
@@ -332,7 +410,12 @@ class PointwiseAssembly:
                 for g, group in enumerate(self.groups):
                     at = group_of[rows] == g
                     e = local_element[rows[at]]
-                    local = np.argmax(group["dofs"][e] == cols[at][:, None], axis=1)
+                    keys, local_of = group["keys"]
+                    wanted = e * X.ndof + cols[at]
+                    found = np.minimum(np.searchsorted(keys, wanted), len(keys) - 1)
+                    if np.any(keys[found] != wanted):
+                        raise ValueError("a proxy's value at a point from a dof not of its element")
+                    local = local_of[found]
                     np.add.at(group["B"], (e, local_point[rows[at]], c, local), vals[at])
                 c += 1
         # each field's block: its proxy components act on its own element dofs only; the
@@ -342,6 +425,7 @@ class PointwiseAssembly:
         # component by component (n_q, points)
         q_rows, q_cols, q_vals = [], [], []
         for group in self.groups:
+            del group["keys"]
             B, pts, ne, nq = group.pop("B"), group["pts"], *group["pts"].shape
             if self.quad_columns is not None:
                 Bq = B[:, :, self.quad_columns, :]
@@ -364,7 +448,14 @@ class PointwiseAssembly:
                                              .transpose(0, 3, 1, 2)
                                              .reshape(ne, len(j), nq * (c1 - c0)))
                 cs, js = slice(c0, c1), slice(j[0], j[-1] + 1)
-                group["blocks"].append((cs, js, Bk, BkT_w))
+                kron = _kronecker(Bk, self._field_dims[k], self._forms.mesh.dim)
+                if kron is None:
+                    group["blocks"].append({"c": cs, "j": js, "B": Bk, "BT_w": BkT_w})
+                else:
+                    comps, S = kron
+                    SwT = np.ascontiguousarray((S * w[pts][:, :, None, None])
+                                               .transpose(0, 3, 1, 2).reshape(ne, S.shape[3], -1))
+                    group["blocks"].append({"c": c0 + comps, "j": js, "S": S, "SwT": SwT})
                 col = (group["rows"][:, :, None] * (self.n + 1) + c0
                        + np.arange(c1 - c0)[None, None, :]).reshape(ne, 1, nq * (c1 - c0))
                 res_rows.append(np.broadcast_to(group["dofs"][:, js, None], BkT_w.shape).ravel())
@@ -396,6 +487,30 @@ class PointwiseAssembly:
         with task_manager(forms.threads):
             values = cf(self.mip)
         return np.asarray(values).reshape(self.n_points, -1)
+
+    def at_points(self, cf):
+        """``cf`` (of the mesh, or of fields) at every point: (points, components)."""
+        return np.asarray(cf(self.mip)).reshape(self.n_points, -1)
+
+    def diagnostics(self, state_vec, mu_bar, forms=None):
+        """The diagnostics' parts J w, C_k w, (W − Σ μ̄_k C_k) w of the state ``state_vec``
+        (its potentials absolute) at every point, with the bath potentials ``mu_bar``:
+        (points, 2 + species)."""
+        forms = self._sync(forms)
+        for par, value in zip(self.diag_mu, mu_bar):
+            par.Set(value)
+        self.diag_state.vec.data = state_vec
+        with task_manager(forms.threads):
+            values = self.D_cf(self.mip)
+        return np.asarray(values).reshape(self.n_points, -1)
+
+    def load(self, amounts, out):
+        """out = Σ_k ∫ a_k s_k: the load of point values ``amounts`` (points, species: a_k w at
+        each point) on the potentials' test functions (the residual's rows of their values)."""
+        values = np.zeros((self.n_points, self.n + 1))
+        values[:, self.value_columns] = amounts
+        out.FV().NumPy()[:] = self.residual_map @ values.ravel()
+        return out
 
     def _lagged_hessian(self, forms):
         """A, the lagged dissipation's Hessian in Grad μ at every point (n_q, n_q, points:
@@ -453,10 +568,9 @@ class PointwiseAssembly:
                 continue
             H = H_all[group["run"]].reshape(ne, nq, n, n)
             K = np.empty((ne, nde, nde))
-            for ca, ja, _, BaT_w in group["blocks"]:           # K_ab = Σ_q B_aᵀ w H_ab B_b
-                for cb, jb, Bb, _ in group["blocks"]:
-                    HB = (H[:, :, ca, cb] @ Bb).reshape(ne, -1, jb.stop - jb.start)
-                    K[:, ja, jb] = BaT_w @ HB
+            for a in group["blocks"]:                          # K_ab = Σ_q B_aᵀ w H_ab B_b
+                for b in group["blocks"]:
+                    _element_block(K, H, a, b)
             parts.append(K.ravel())
         data = np.asarray(mat.CSR()[0])
         data[:] = np.bincount(positions, weights=np.concatenate(parts) if len(parts) > 1

@@ -99,43 +99,86 @@ class BandedLU:
         values[self.free] = x
 
 
+class SparseLU:
+    """UMFPACK's LU (:mod:`ngsgel._umfpack`) of an assembled NGSolve matrix on its free dofs:
+    set up once per sparsity pattern (the free rows' CSR and the symbolic analysis at the
+    first :meth:`factor`), then each :meth:`factor` copies the values and factorises them;
+    solves without iterative refinement. None of it where the library is not found
+    (:meth:`create`)."""
+
+    def __init__(self, lib, mat, freedofs):
+        from ._umfpack import Factorization
+        _, cols, rowptr = (np.asarray(a) for a in mat.CSR())
+        free = np.array(list(freedofs), dtype=bool)
+        rows = np.repeat(np.arange(mat.height), np.diff(rowptr.astype(np.int64)))
+        cols = cols.astype(np.int64)
+        local = np.cumsum(free) - 1                      # a free dof's index among the free
+        self.entries = np.nonzero(free[rows] & free[cols])[0]
+        self.free = np.nonzero(free)[0]
+        counts = np.bincount(local[rows[self.entries]], minlength=len(self.free))
+        self.lu = Factorization(lib, np.concatenate([[0], np.cumsum(counts)]),
+                                local[cols[self.entries]])
+
+    @classmethod
+    def create(cls, mat, freedofs):
+        from ._umfpack import library
+        lib = library()
+        return None if lib is None else cls(lib, mat, freedofs)
+
+    def factor(self, mat):
+        self.lu.factor(np.asarray(mat.CSR()[0])[self.entries])
+
+    def solve(self, rhs, out):
+        values = out.FV().NumPy()
+        x = self.lu.solve(rhs.FV().NumPy()[self.free])
+        values[:] = 0.0                                  # NGSolve's inverse: 0 on fixed dofs
+        values[self.free] = x
+
+
 class DirectSolver:
     """A sparse direct solver of NGSolve: ``inverse`` = "umfpack" (safe for the non-symmetric
     systems of the implicit mobility) or "sparsecholesky" (symmetric systems only: silently
     wrong otherwise). "umfpack" factorises a matrix of a narrow band (1D meshes,
     :data:`BANDED_MAX_WIDTH`) with LAPACK's banded LU instead (:class:`BandedLU`), as
-    general and faster there. ``blas_threads``: threads of the BLAS the factorisation calls (1:
-    fronts of gel matrices are far too small to share, see ``ngsgel._blas``)."""
+    general and faster there, and any other matrix with NGSolve's UMFPACK called directly
+    (:class:`SparseLU`, ``own_umfpack``: one symbolic analysis per sparsity pattern, solves
+    unrefined; NGSolve's ``Inverse`` where that library is not found). ``blas_threads``:
+    threads of the BLAS the factorisation calls (1: fronts of gel matrices are far too small
+    to share, see ``ngsgel._blas``)."""
     name = "direct"
 
-    def __init__(self, inverse="umfpack", blas_threads=1):
+    def __init__(self, inverse="umfpack", blas_threads=1, own_umfpack=True):
         if inverse not in ("umfpack", "sparsecholesky", "pardiso", "mumps", "masterinverse"):
             raise ValueError(f"inverse must be an NGSolve direct solver such as 'umfpack', "
                              f"got {inverse!r}")
         self.inverse, self.blas_threads = inverse, blas_threads
+        self.own_umfpack = own_umfpack
         self.factorizations = 0
         self._inv = None
         self._banded = {}          # sparsity pattern -> (matrix, its BandedLU or None: wide)
 
     def like(self):
         """A new solver of the same kind (for a solve that must not touch this one's factors)."""
-        return DirectSolver(self.inverse, self.blas_threads)
+        return DirectSolver(self.inverse, self.blas_threads, self.own_umfpack)
 
-    def _banded_lu(self, mat, freedofs):
-        """The pattern's :class:`BandedLU` where "umfpack" takes it, else None."""
+    def _own_lu(self, mat, freedofs):
+        """The pattern's :class:`BandedLU` (a narrow band) or :class:`SparseLU` where
+        "umfpack" takes them, else None (NGSolve's ``Inverse``)."""
         from ngsolve.la import ParallelMatrix
         if self.inverse != "umfpack" or isinstance(mat, ParallelMatrix):
             return None
         key = (id(mat), id(freedofs), freedofs.NumSet(), mat.nze)
         if key not in self._banded:      # (mat kept with it: its id is not reused meanwhile)
             lu = BandedLU(mat, freedofs)
-            self._banded[key] = (mat, lu if lu.width <= BANDED_MAX_WIDTH else None)
+            if lu.width > BANDED_MAX_WIDTH:
+                lu = SparseLU.create(mat, freedofs) if self.own_umfpack else None
+            self._banded[key] = (mat, lu)
         return self._banded[key][1]
 
     def factor(self, mat, freedofs):
         """Factorise ``mat`` on ``freedofs`` (kept until the next call)."""
         with blas_threads(self.blas_threads):
-            self._inv = self._banded_lu(mat, freedofs)
+            self._inv = self._own_lu(mat, freedofs)
             if self._inv is None:
                 self._inv = mat.Inverse(freedofs, inverse=self.inverse)
             else:
@@ -145,7 +188,7 @@ class DirectSolver:
     def solve(self, rhs, out):
         """out = A⁻¹ rhs with the last factorisation."""
         with blas_threads(self.blas_threads):
-            if isinstance(self._inv, BandedLU):
+            if isinstance(self._inv, (BandedLU, SparseLU)):
                 self._inv.solve(rhs, out)
             else:
                 out.data = self._inv * rhs

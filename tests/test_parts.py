@@ -652,6 +652,27 @@ def test_pointwise_assembly_is_the_step_forms(case, mobility):
         return res
 
     before = agree()
+    # the diagnostics and the history load from the parts at the points: NGSolve's integrals
+    # and assembly, on states that differ (old and older perturbed unlike the unknown)
+    rng = np.random.default_rng(11)
+    for gf in (forms.gf_old, forms.gf_older):
+        gf.vec.FV().NumPy()[:] += 1e-3 * rng.standard_normal(len(x)) * free
+    forms.set_step((1.7, -0.4, 0.3))
+    mu_bar = [b.Get() + 0.3 for b in forms.bath_mu]
+    forms._pointwise = None     # (a structure this machine compiled takes it by default)
+    expected = forms.diagnostics(mu_bar)
+    forms._assemble_history()
+    load = forms.history.vec.FV().NumPy().copy()
+    forms._pointwise = pw
+    for _ in range(2):          # the old states' amounts evaluated, then kept
+        got = forms.diagnostics(mu_bar)
+        for key, value in expected.items():
+            assert np.allclose(got[key], value, rtol=1e-13, atol=0.0), key
+        forms._assemble_history()
+        assert np.abs(forms.history.vec.FV().NumPy() - load).max() < 1e-14 * np.abs(load).max()
+        forms.diagnostics(mu_bar)
+    assert len(forms._kept_amounts) == 3
+    forms._pointwise = None
     if mobility == "lagged":
         # the lagged dissipation's Hessian is re-evaluated with the step's β Δt and with
         # the state of the mobilities (here no longer homogeneous)
@@ -781,7 +802,51 @@ def test_a_narrow_band_is_factorised_by_lapack_and_solves_as_umfpack():
                     {"outer": "permeable", "xsym": "fix_y", "ysym": "fix_x"})
     K = wide.linearization(wide.x)
     assert BandedLU(K, wide.freedofs).width > BANDED_MAX_WIDTH
-    assert DirectSolver()._banded_lu(K, wide.freedofs) is None
+    assert DirectSolver(own_umfpack=False)._own_lu(K, wide.freedofs) is None
+
+
+def test_umfpack_called_directly_keeps_its_analysis_and_solves_as_ngsolve():
+    """A wide band takes UMFPACK through ctypes (SparseLU): the solution of NGSolve's UMFPACK
+    (which refines it; SparseLU does not) to 1e-9, 0 on the fixed dofs, the symbolic
+    analysis of the first matrix reused for a second matrix of the pattern (other values),
+    which solves as fresh; a singular matrix solves to non-finite values (Newton rejects
+    them)."""
+    from ngsgel._umfpack import library
+    from ngsgel.equilibrium import solve_equilibrium
+    from ngsgel.forms import GelForms
+    from ngsgel.inputs import salt_bath, table1_model
+    from ngsgel.solvers import SparseLU
+    assert library() is not None             # the wheels link UMFPACK into NGSolve's libngla
+    model = table1_model(1e-2)
+    forms = GelForms(geo.quarter_disk(1.0, maxh=0.2), model, "plane_strain",
+                     {"outer": "permeable", "xsym": "fix_y", "ysym": "fix_x"})
+    forms.set_homogeneous(solve_equilibrium(model, model.bath_state(salt_bath(50.0)),
+                                            forms.kin))
+    forms.set_step((1.0, 0.0, 0.3))
+    free = np.array(list(forms.freedofs))
+    rng = np.random.default_rng(4)
+    direct = DirectSolver()
+    rhs = forms.x.CreateVector()
+    rhs.FV().NumPy()[:] = rng.standard_normal(len(rhs))
+    symbolic = None
+    for shift in (0.0, 1e-2):
+        forms.x.FV().NumPy()[:] += shift * rng.standard_normal(len(free)) * free
+        K = forms.linearization(forms.x)
+        direct.factor(K, forms.freedofs)
+        assert isinstance(direct._inv, SparseLU)
+        if symbolic is None:
+            symbolic = direct._inv.lu._symbolic.value
+        assert direct._inv.lu._symbolic.value == symbolic      # the same analysis
+        a, b = rhs.CreateVector(), rhs.CreateVector()
+        direct.solve(rhs, a)
+        b.data = K.Inverse(forms.freedofs, inverse="umfpack") * rhs
+        a, b = a.FV().NumPy(), b.FV().NumPy()
+        assert np.abs(a - b).max() < 1e-9 * np.abs(b).max() and np.all(a[~free] == 0)
+    K.AsVector().FV().NumPy()[:] = 0.0
+    direct.factor(K, forms.freedofs)
+    out = rhs.CreateVector()
+    direct.solve(rhs, out)
+    assert not np.all(np.isfinite(out.FV().NumPy()))
 
 
 def test_auto_takes_the_pointwise_forms_where_this_machine_compiled_them(tmp_path, monkeypatch):
