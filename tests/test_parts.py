@@ -686,7 +686,7 @@ def test_pointwise_assembly_is_the_step_forms(case, mobility):
         assert np.abs(after_mob - after_dt).max() > 1e-9 * np.abs(before).max()   # ≫ round-off
 
 
-def test_realcompile_forms_assemble_pointwise(monkeypatch):
+def test_realcompile_forms_assemble_pointwise(monkeypatch, tmp_path):
     """compile='real' GelForms take the pointwise residual and matrix (realcompile replaced
     by Compile() here: it needs a C++ compiler and minutes): the same residual and matrix as
     the default forms at the same state, a non-finite residual at an inverted body, and the
@@ -694,6 +694,9 @@ def test_realcompile_forms_assemble_pointwise(monkeypatch):
     from ngsgel import forms as forms_module
     ref, free = _state_forms("plane_strain", "implicit")
     monkeypatch.setattr(forms_module, "compile_mode", lambda value=None: "real")
+    # its forms' marks (compiled here by Compile(), not realcompile) in a cache of its own:
+    # in the suite's, a later run of the same structure would take them as compiled
+    monkeypatch.setenv("NGSGEL_CACHE_DIR", str(tmp_path))
     monkeypatch.setattr(forms_module.GelForms, "_realcompile",
                         staticmethod(lambda cf, maxderiv=2: cf.Compile()))
     pw, _ = _state_forms("plane_strain", "implicit")
@@ -728,7 +731,7 @@ def test_realcompile_forms_assemble_pointwise(monkeypatch):
     assert one_d._pointwise is None and "global axial stretch" in one_d.pointwise_skipped
 
 
-def test_compiled_point_forms_are_shared_where_mesh_structure_and_constants_agree(monkeypatch):
+def test_compiled_point_forms_are_shared_where_mesh_structure_and_constants_agree(monkeypatch, tmp_path):
     """One built pointwise assembly serves every GelForms of the process on the same mesh
     with the same structure and the same constants in its code (ngsgel.pointwise.shared: a
     figure's companion runs in one process compile once): forms with other constants that
@@ -741,6 +744,9 @@ def test_compiled_point_forms_are_shared_where_mesh_structure_and_constants_agre
     from ngsgel.inputs import salt_bath, table1_model
     from ngsgel.kinematics import Confined1D
     monkeypatch.setattr(forms_module, "compile_mode", lambda value=None: value or "real")
+    # its forms' marks (compiled here by Compile(), not realcompile) in a cache of its own:
+    # in the suite's, a later run of the same structure would take them as compiled
+    monkeypatch.setenv("NGSGEL_CACHE_DIR", str(tmp_path))
     monkeypatch.setattr(forms_module.GelForms, "_realcompile",
                         staticmethod(lambda cf, maxderiv=2: cf.Compile()))
     monkeypatch.setattr(pointwise, "_kept", collections.deque(maxlen=pointwise.KEPT))
@@ -890,7 +896,7 @@ def test_auto_takes_the_pointwise_forms_where_this_machine_compiled_them(tmp_pat
     assert "not compiled" in forms(other, "auto", "lagged").pointwise_skipped
 
 
-def test_realcompiled_code_is_the_same_for_every_value_of_the_constants(monkeypatch):
+def test_realcompiled_code_is_the_same_for_every_value_of_the_constants(monkeypatch, tmp_path):
     """With compile='real' the integrands hold the material constants as Parameters
     (forms.ParameterModel): two models that differ in every constant (NΩ, χ, τ, pKa, the
     diffusivities; C_f for the charged gel) give the same expression trees, so one compiled
@@ -900,6 +906,9 @@ def test_realcompiled_code_is_the_same_for_every_value_of_the_constants(monkeypa
     from ngsgel import forms as forms_module
     from ngsgel.inputs import table1_gel
     monkeypatch.setattr(forms_module, "compile_mode", lambda value=None: value)
+    # its forms' marks (compiled here by Compile(), not realcompile) in a cache of its own:
+    # in the suite's, a later run of the same structure would take them as compiled
+    monkeypatch.setenv("NGSGEL_CACHE_DIR", str(tmp_path))
     monkeypatch.setattr(forms_module.GelForms, "_realcompile",
                         staticmethod(lambda cf, maxderiv=2: cf))
     mesh = geo.quarter_disk(1.0, maxh=0.5)
