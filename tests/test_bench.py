@@ -26,6 +26,19 @@ def test_error_norm_of_a_known_offset():
     assert bench.curve_error(stopped, ref, times, 1.0) == pytest.approx(np.log(100.0), rel=1e-9)
 
 
+def test_the_ladders_run_interleaved():
+    """FEM and scipy cases alternate (each ladder in its own order, the shorter spread over
+    the longer): a drift of the machine's speed then falls on both."""
+    fem, mol = list(range(7)), ["a", "b", "c"]
+    order = bench.interleaved(fem, mol)
+    assert sorted(map(str, order)) == sorted(map(str, fem + mol))
+    assert [i for i in order if i in fem] == fem and [i for i in order if i in mol] == mol
+    gaps = np.diff([order.index(m) for m in mol])
+    assert order.index("a") < 4 and gaps.min() >= 2 and gaps.max() <= 3
+    assert bench.interleaved(mol, fem) == bench.interleaved(fem, mol)
+    assert bench.interleaved(fem, []) == fem
+
+
 @pytest.fixture(scope="module")
 def quick(tmp_path_factory):
     out = tmp_path_factory.mktemp("bench")

@@ -370,6 +370,20 @@ BENCHES = {"constrained": ConstrainedBench, "constrained_fig9b": ConstrainedFig9
 
 
 # ----------------------------------------------------------------------------------------
+def interleaved(a, b):
+    """The items of ``a`` and ``b`` alternating, each in its own order, spread evenly where
+    one list is longer (a run of FEM cases between two scipy cases, or the reverse)."""
+    if len(a) < len(b):
+        a, b = b, a
+    out, taken = [], 0
+    for k, item in enumerate(a):
+        out.append(item)
+        due = (k + 1) * len(b) // len(a)        # of b, this many by the end of a[k]
+        out += b[taken:due]
+        taken = due
+    return out
+
+
 def run_scene(name, quick=False, quiet=True, repeats=3):
     """Run one scene's ladder; returns (rows, bench) with the errors filled in."""
     if name not in BENCHES:
@@ -385,11 +399,16 @@ def run_scene(name, quick=False, quiet=True, repeats=3):
             print(f"  {name}: {case.solver:22s} {case.label:42s} cpu {o.cpu_s:7.2f} s  "
                   f"wall {o.wall_s:7.2f} s  steps {o.steps}", flush=True)
         return o
-    # under mpirun the cases spread over the ranks (each rank runs whole cases, one thread:
-    # its timings are its own core's), else one after another in this process
-    outs = map_runs(run_case, range(len(bench.cases)))
     fem = [i for i, c in enumerate(bench.cases) if not c.solver.startswith("scipy")]
     mol = [i for i, c in enumerate(bench.cases) if c.solver.startswith("scipy")]
+    # under mpirun the cases spread over the ranks (each rank runs whole cases, one thread:
+    # its timings are its own core's), else one after another in this process; FEM and scipy
+    # cases alternate, so that a drift of the machine's speed (seen here: 1.5-2x within an
+    # hour) falls on both ladders alike
+    order = interleaved(fem, mol)
+    outs = [None] * len(bench.cases)
+    for i, o in zip(order, map_runs(run_case, order)):
+        outs[i] = o
     # the reference: the last (finest) case of the first FEM ladder
     main = [i for i in fem if bench.cases[i].solver == bench.cases[fem[0]].solver]
     finest = outs[main[-1]]
