@@ -118,6 +118,25 @@ def test_main_job_timing_runs_the_job_and_is_reported():
             f"{job['median_s']:.2f} s ({walls}) |") in text
 
 
+def test_profile_of_a_default_run_finds_ngsgel_s_own_kernels():
+    """The profile's parts are ngsgel's own calls (whichever assembly and solver serve them):
+    each part of the constrained default run (pointwise or NGSolve assembly, banded LU) takes
+    a share, the shares and 'other' add up to the profiled time, and the report's row is the
+    dict's (also read back from bench.json as bench() writes it)."""
+    p = bench.profile_default("constrained")
+    names = [g[0].replace(" ", "_") for g in bench.PROFILE_GROUPS]
+    shares = [p[f"frac_{n}"] for n in names]
+    assert all(0.0 < f < 1.0 for f in shares), dict(zip(names, shares))
+    assert sum(shares) + p["frac_other"] == pytest.approx(1.0, abs=1e-12)
+    assert p["frac_kernels"] == pytest.approx(sum(shares), abs=1e-12)
+    assert p["steps"] > 100 and p["newton_per_step"] > 1.0
+    back = json.loads(json.dumps({"constrained": p}, default=float))
+    text = "\n".join(bench._md_profiles(back))
+    assert text == "\n".join(bench._md_profiles({"constrained": p}))
+    cells = " | ".join(f"{100 * f:.1f} %" for f in shares + [p["frac_other"]])
+    assert f"| {cells} | **{100 * p['frac_kernels']:.1f} %** |" in text
+
+
 def test_cli_unknown_scene_is_one_line(tmp_path):
     r = subprocess.run([sys.executable, "-m", "ngsgel", "bench", "nosuch", "--out", "b"],
                        cwd=tmp_path, capture_output=True, text=True, timeout=120)

@@ -509,7 +509,15 @@ def read_csv(path):
 # ----------------------------------------------------------------------------------------
 # profile of a default run
 # ----------------------------------------------------------------------------------------
-PROFILE_GROUPS = ("AssembleLinearization", "Inverse", "Apply", "Integrate", "Assemble")
+#: the parts of a run that the profile reports: the cumulative time of ngsgel's own calls,
+#: whichever assembly (NGSolve's or ngsgel.pointwise) and factorisation (UMFPACK, banded LU,
+#: Krylov) serve them underneath; their calls do not nest in one another
+PROFILE_GROUPS = (("matrix", ("forms", "GelForms.linearization")),
+                  ("factorisation", ("solvers", "factor")),
+                  ("solves", ("solvers", "DirectSolver.solve"), ("solvers", "KrylovSolver.solve")),
+                  ("residual", ("forms", "GelForms.residual")),
+                  ("history load", ("forms", "GelForms._assemble_history")),
+                  ("diagnostics", ("forms", "GelForms.diagnostics")))
 PROFILE_CASES = {"constrained": ("constrained", {}, "paper preset (the default run)"),
                  "axon": ("axon", {}, "paper preset (the default run)"),
                  "cylinder": ("cylinder", {}, "paper preset (the default run: 2 cycles, 96 h)"),
@@ -519,9 +527,9 @@ PROFILE_CASES = {"constrained": ("constrained", {}, "paper preset (the default r
 
 def profile_default(name):
     """cProfile of a scene's default run (``simulate`` only, no output): fractions of the
-    profiled time in NGSolve's AssembleLinearization, Inverse (UMFPACK factorisation),
-    Apply (residual), Integrate, Assemble (linear forms), and everything else (Python and
-    other calls), plus Newton iterations per step and the rejected-step fraction."""
+    profiled time in the parts of :data:`PROFILE_GROUPS` (Newton's matrix, factorisations,
+    solves, residuals, history loads, diagnostics) and everything else (the stepper, norms,
+    probes: Python), plus Newton iterations per step and the rejected-step fraction."""
     import cProfile
     import pstats
     from ..scenes import get
@@ -546,13 +554,13 @@ def profile_default(name):
     total = sum(v[2] for v in st.stats.values())     # tottime: every second counted once
     groups = _groups(st)
     other = total - sum(groups.values())
+    slug = {g[0]: g[0].replace(" ", "_") for g in PROFILE_GROUPS}
     s = sim.stats
     tried = s.accepted + s.rejected_error + s.rejected_newton
     return {"scene": name, "run": what, "wall_s": wall, "cpu_s": cpu, **plain,
-            "profiled_s": total, **{f"frac_{g}": v / total for g, v in groups.items()},
-            "frac_other": other / total,
-            "frac_assembly_factorisation": (groups["AssembleLinearization"] + groups["Inverse"]
-                                            + groups["Apply"] + groups["Assemble"]) / total,
+            "profiled_s": total,
+            **{f"frac_{slug[g]}": v / total for g, v in groups.items()},
+            "frac_other": other / total, "frac_kernels": sum(groups.values()) / total,
             "steps": s.accepted, "newton": s.newton_iterations,
             "newton_per_step": s.newton_iterations / max(1, s.accepted),
             "rejected": s.rejected_error + s.rejected_newton,
@@ -561,13 +569,21 @@ def profile_default(name):
 
 
 def _groups(st):
-    """tottime of the calls of each of PROFILE_GROUPS (builtins and methods by name)."""
-    groups = dict.fromkeys(PROFILE_GROUPS, 0.0)
-    for (_, _, fn), v in st.stats.items():
-        for g in PROFILE_GROUPS:
-            if fn.endswith(f".{g}>") or f"'{g}'" in fn or fn == g:   # builtin / method
-                groups[g] += v[2]
-                break
+    """Cumulative time of the calls of each of PROFILE_GROUPS, found by their module and
+    qualified name (from the function objects: where each is defined)."""
+    import importlib
+    where = {}
+    for name, *functions in PROFILE_GROUPS:
+        for module, qualname in functions:
+            obj = importlib.import_module(f"ngsgel.{module}")
+            for part in qualname.split("."):
+                obj = getattr(obj, part)
+            code = obj.__code__
+            where[(code.co_filename, code.co_firstlineno, code.co_name)] = name
+    groups = dict.fromkeys((g[0] for g in PROFILE_GROUPS), 0.0)
+    for key, v in st.stats.items():
+        if key in where:
+            groups[where[key]] += v[3]
     return groups
 
 
@@ -896,22 +912,23 @@ def _md_before_after(before, after):
 
 
 def _md_profiles(profiles):
+    names = [g[0] for g in PROFILE_GROUPS]
     L = ["## Profile of the default runs (cProfile, `simulate` only)", "",
-         "Fractions of the profiled time (tottime: each second counted once). "
-         "AssembleLinearization = Newton matrix; Inverse = UMFPACK factorisation; Apply = "
-         "residual; Assemble = linear forms; Integrate = probes/diagnostics; other = "
-         "Python and remaining calls.", "",
+         "Fractions of the profiled time: the cumulative time of ngsgel's calls for Newton's "
+         "matrix (`GelForms.linearization`), the factorisations (`solvers.factor`), the "
+         "linear solves, the residuals (`GelForms.residual`), the history loads and the "
+         "diagnostics (probes, conservation), whichever assembly and solver serve them; "
+         "other = the stepper, norms and the rest (Python); kernels = all but other.", "",
          "| run | wall s (profiled) | dofs | steps | Newton/step | rejected | "
-         "AssembleLin. | Inverse | Apply | Assemble | Integrate | other | "
-         "assembly + factorisation |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+         + " | ".join(names) + " | other | kernels |",
+         "|---|---|---|---|---|---|" + "---|" * (len(names) + 2)]
     for n, p in profiles.items():
         L.append(f"| {n}: {p['run']} | {p['wall_s']:.1f} | {p['dofs']} | {p['steps']} | "
                  f"{p['newton_per_step']:.2f} | {p['rejected']} "
                  f"({100 * p['rejected_fraction']:.1f} %) | "
-                 + " | ".join(f"{100 * p['frac_' + g]:.1f} %" for g in
-                              ("AssembleLinearization", "Inverse", "Apply", "Assemble",
-                               "Integrate", "other"))
-                 + f" | **{100 * p['frac_assembly_factorisation']:.1f} %** |")
+                 + " | ".join(f"{100 * p['frac_' + g.replace(' ', '_')]:.1f} %"
+                              for g in names + ["other"])
+                 + f" | **{100 * p['frac_kernels']:.1f} %** |")
     L.append("")
     for n, p in profiles.items():
         L.append(f"- {n}, largest tottime: " + ", ".join(f"{k} {100 * v:.1f} %"
