@@ -284,7 +284,10 @@ class PointwiseAssembly:
         self.g_cf, self.H_cf = compile(self.g_tree), compile(self.H_tree)
         if self.A_tree is not None:
             self.A_cf = compile(self.A_tree)
-        self.D_cf = compile(self.D_tree)
+        # the diagnostics' tree is evaluated once per step: on 1D meshes its realcompiled
+        # code saves less per run (~0.5 ms a step) than its link costs in every process
+        # (~0.4 s), and interpreted it costs what NGSolve's Integrate did
+        self.D_cf = compile(self.D_tree) if mesh.dim > 1 else self.D_tree.Compile()
         self.points, rules = self._rules()
         # the points of every element in one array (element by element, in the rule's order)
         self.mip = mesh.MapToAllElements(rules, ng.VOL)
