@@ -5,9 +5,9 @@ without iterative refinement.
 ``mat.Inverse(freedofs, inverse="umfpack")`` runs UMFPACK's symbolic analysis (the fill-
 reducing ordering) and its numeric factorisation for every matrix, and its solves refine
 iteratively (two steps by default: two more solves and products with the matrix each).
-Measured here on the 3D beam's Newton matrix (16.6k free dofs, 2.7M entries): symbolic
-167 ms, numeric 370 ms; a solve 76 ms refined, 14 ms not. Newton corrects a solve's round-off
-at its next iteration, so refining it buys nothing there.
+Measured here on the 3D beam's Newton matrix (16.6k free dofs, 2.7M entries): analysis and
+factorisation 502 ms, the factorisation alone 246 ms; a solve 76 ms refined, 9 ms not. Newton
+corrects a solve's round-off at its next iteration, so refining it buys nothing there.
 
 :func:`library` finds the UMFPACK that this process has loaded with NGSolve (the wheels link
 it into ``libngla``), or None, and the callers keep NGSolve's ``Inverse`` then.
