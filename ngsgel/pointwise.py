@@ -487,13 +487,14 @@ class PointwiseAssembly:
         """cf at every integration point: (points, components), element by element; on
         NGSolve's threads where the forms take them (:attr:`GelForms.threads`)."""
         self.state.vec.data = state_vec
-        with task_manager(forms.threads):
+        return self.at_points(cf, forms.threads)
+
+    def at_points(self, cf, threads=False):
+        """``cf`` (of the mesh, or of fields) at every point: (points, components); on
+        NGSolve's threads with ``threads``."""
+        with task_manager(threads):
             values = cf(self.mip)
         return np.asarray(values).reshape(self.n_points, -1)
-
-    def at_points(self, cf):
-        """``cf`` (of the mesh, or of fields) at every point: (points, components)."""
-        return np.asarray(cf(self.mip)).reshape(self.n_points, -1)
 
     def diagnostics(self, state_vec, mu_bar, forms=None):
         """The diagnostics' parts J w, C_k w, (W − Σ μ̄_k C_k) w of the state ``state_vec``
@@ -503,9 +504,7 @@ class PointwiseAssembly:
         for par, value in zip(self.diag_mu, mu_bar):
             par.Set(value)
         self.diag_state.vec.data = state_vec
-        with task_manager(forms.threads):
-            values = self.D_cf(self.mip)
-        return np.asarray(values).reshape(self.n_points, -1)
+        return self.at_points(self.D_cf, forms.threads)
 
     def load(self, amounts, out):
         """out = Σ_k ∫ a_k s_k: the load of point values ``amounts`` (points, species: a_k w at

@@ -52,6 +52,26 @@ def symmetric_spectrum(mat, dofs, vectors=False):
 BANDED_MAX_WIDTH = 40
 
 
+def _free_block(mat, freedofs):
+    """The free rows and columns of an assembled NGSolve matrix in its CSR: (the positions of
+    their entries in its values, their rows and columns among the free dofs, the free dofs),
+    entries in CSR order."""
+    _, cols, rowptr = (np.asarray(a) for a in mat.CSR())
+    free = np.array(list(freedofs), dtype=bool)
+    rows = np.repeat(np.arange(mat.height), np.diff(rowptr.astype(np.int64)))
+    cols = cols.astype(np.int64)
+    local = np.cumsum(free) - 1                      # a free dof's index among the free
+    entries = np.nonzero(free[rows] & free[cols])[0]
+    return entries, local[rows[entries]], local[cols[entries]], np.nonzero(free)[0]
+
+
+def _scatter(x, free, out):
+    """out = x on the free dofs, 0 on the fixed ones (as NGSolve's inverse leaves them)."""
+    values = out.FV().NumPy()
+    values[:] = 0.0
+    values[free] = x
+
+
 class BandedLU:
     """LU with partial pivoting (LAPACK dgbtrf/dgbtrs) of an assembled NGSolve matrix on its
     free dofs, renumbered by reverse Cuthill–McKee; set up once per sparsity pattern, then
@@ -61,15 +81,8 @@ class BandedLU:
     def __init__(self, mat, freedofs):
         import scipy.sparse as sp
         from scipy.sparse.csgraph import reverse_cuthill_mckee
-        _, cols, rowptr = (np.asarray(a) for a in mat.CSR())
-        n_all = mat.height
-        free = np.array(list(freedofs), dtype=bool)
-        rows = np.repeat(np.arange(n_all), np.diff(rowptr.astype(np.int64)))
-        cols = cols.astype(np.int64)
-        local = np.cumsum(free) - 1                      # a free dof's index among the free
-        self.entries = np.nonzero(free[rows] & free[cols])[0]
-        i, j = local[rows[self.entries]], local[cols[self.entries]]
-        self.n = n = int(free.sum())
+        self.entries, i, j, free = _free_block(mat, freedofs)
+        self.n = n = len(free)
         pattern = sp.csr_matrix((np.ones(len(i)), (i, j)), shape=(n, n))
         self.perm = reverse_cuthill_mckee(pattern + pattern.T, symmetric_mode=True)
         at = np.empty(n, np.int64)
@@ -81,7 +94,7 @@ class BandedLU:
         # dgbtrf's storage: a[i, j] at ab[kl + ku + i − j, j], kl more rows for the fill-in
         self.shape = (2 * self.kl + self.ku + 1, n)
         self.flat = (self.kl + self.ku + i - j) * n + j
-        self.free = np.nonzero(free)[0][self.perm]        # the band's rows as dofs
+        self.free = free[self.perm]                       # the band's rows as dofs
         self._lu = self._piv = None
 
     def factor(self, mat):
@@ -94,9 +107,7 @@ class BandedLU:
     def solve(self, rhs, out):
         from scipy.linalg.lapack import dgbtrs
         x, _ = dgbtrs(self._lu, self.kl, self.ku, rhs.FV().NumPy()[self.free], self._piv)
-        values = out.FV().NumPy()
-        values[:] = 0.0                                  # NGSolve's inverse: 0 on fixed dofs
-        values[self.free] = x
+        _scatter(x, self.free, out)
 
 
 class SparseLU:
@@ -108,16 +119,9 @@ class SparseLU:
 
     def __init__(self, lib, mat, freedofs):
         from ._umfpack import Factorization
-        _, cols, rowptr = (np.asarray(a) for a in mat.CSR())
-        free = np.array(list(freedofs), dtype=bool)
-        rows = np.repeat(np.arange(mat.height), np.diff(rowptr.astype(np.int64)))
-        cols = cols.astype(np.int64)
-        local = np.cumsum(free) - 1                      # a free dof's index among the free
-        self.entries = np.nonzero(free[rows] & free[cols])[0]
-        self.free = np.nonzero(free)[0]
-        counts = np.bincount(local[rows[self.entries]], minlength=len(self.free))
-        self.lu = Factorization(lib, np.concatenate([[0], np.cumsum(counts)]),
-                                local[cols[self.entries]])
+        self.entries, i, j, self.free = _free_block(mat, freedofs)
+        counts = np.bincount(i, minlength=len(self.free))
+        self.lu = Factorization(lib, np.concatenate([[0], np.cumsum(counts)]), j)
 
     @classmethod
     def create(cls, mat, freedofs):
@@ -129,10 +133,7 @@ class SparseLU:
         self.lu.factor(np.asarray(mat.CSR()[0])[self.entries])
 
     def solve(self, rhs, out):
-        values = out.FV().NumPy()
-        x = self.lu.solve(rhs.FV().NumPy()[self.free])
-        values[:] = 0.0                                  # NGSolve's inverse: 0 on fixed dofs
-        values[self.free] = x
+        _scatter(self.lu.solve(rhs.FV().NumPy()[self.free]), self.free, out)
 
 
 class DirectSolver:
@@ -155,7 +156,7 @@ class DirectSolver:
         self.own_umfpack = own_umfpack
         self.factorizations = 0
         self._inv = None
-        self._banded = {}          # sparsity pattern -> (matrix, its BandedLU or None: wide)
+        self._own = {}             # sparsity pattern -> (matrix, its BandedLU, SparseLU or None)
 
     def like(self):
         """A new solver of the same kind (for a solve that must not touch this one's factors)."""
@@ -168,12 +169,12 @@ class DirectSolver:
         if self.inverse != "umfpack" or isinstance(mat, ParallelMatrix):
             return None
         key = (id(mat), id(freedofs), freedofs.NumSet(), mat.nze)
-        if key not in self._banded:      # (mat kept with it: its id is not reused meanwhile)
+        if key not in self._own:         # (mat kept with it: its id is not reused meanwhile)
             lu = BandedLU(mat, freedofs)
             if lu.width > BANDED_MAX_WIDTH:
                 lu = SparseLU.create(mat, freedofs) if self.own_umfpack else None
-            self._banded[key] = (mat, lu)
-        return self._banded[key][1]
+            self._own[key] = (mat, lu)
+        return self._own[key][1]
 
     def factor(self, mat, freedofs):
         """Factorise ``mat`` on ``freedofs`` (kept until the next call)."""
