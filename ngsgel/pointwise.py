@@ -96,6 +96,52 @@ def _element_block(K, H, a, b):
         K[:, rows, b["j"]] = SwT @ right(H_ab(ci))
 
 
+def _same_basis_merged(blocks):
+    """Consecutive scalar fields' blocks of one basis (the potentials μ_k, all P1) as one
+    block of that scalar basis S, laid out as a vector field's (:func:`_kronecker`): one
+    product per pair of blocks instead of one per pair of fields (9 -> 1 for NaCl)."""
+    merged, run = [], []
+
+    def close():
+        if len(run) > 1:
+            merged.append({"c": np.array([np.arange(b["c"].start, b["c"].stop) for b in run]),
+                           "j": slice(run[0]["j"].start, run[-1]["j"].stop),
+                           "S": run[0]["B"], "SwT": run[0]["BT_w"]})
+        else:
+            merged.extend(run)
+        run.clear()
+    for block in blocks:
+        if not ("B" in block and run and block["j"].start == run[-1]["j"].stop
+                and np.array_equal(block["B"], run[0]["B"])):
+            close()
+        (run if "B" in block else merged).append(block)
+    close()
+    return merged
+
+
+def _symmetric_block(K, H, a):
+    """K[:, j_a, j_a] = Σ_q B_aᵀ w H_aa B_a for a vector field's block (the scalar basis S,
+    :func:`_kronecker`) whose H_aa is symmetric: the strips of component i against the
+    components l ≥ i, the rest their transposes (the displacement's: its rows are the
+    energy's alone, ∂²Ŵ/∂q_a², the flux term having the potentials' tests only). 2/3 of the
+    work in 3D, 3/4 in 2D."""
+    ne, nq, n = H.shape[:3]
+    flat = H.reshape(ne, nq, n * n)
+    S, SwT = a["S"], a["SwT"]
+    R, nds = S.shape[2], SwT.shape[1]
+    comps = np.arange(n)[a["c"]]                     # (components, R)
+    dim, j0 = len(comps), a["j"].start
+    end = j0 + dim * nds
+    for i in range(dim):
+        cb = comps[i:].ravel()
+        H_il = flat[:, :, (comps[i][:, None] * n + cb[None, :]).ravel()]
+        right = (H_il.reshape(ne, nq, -1, R) @ S).reshape(ne, nq * R, (dim - i) * nds)
+        strip = SwT @ right                          # rows of i, columns of l ≥ i
+        r0 = j0 + i * nds
+        K[:, r0:r0 + nds, r0:end] = strip
+        K[:, r0 + nds:end, r0:r0 + nds] = strip[:, :, nds:].transpose(0, 2, 1)
+
+
 class _Field(ng.CoefficientFunction):
     """A variable standing for a field in the integrand: its value is ``value``, and
     ``Grad(field)`` (``grad`` for a scalar) gives the variable ``gradient``."""
@@ -351,6 +397,21 @@ class PointwiseAssembly:
             v[:] = 1e-2 * rng.standard_normal(len(v))
             gf.components[0].Set(dilation[0] if dim == 1 else ng.CF(tuple(dilation)))
 
+    def _places(self, X, rows, cols, group_of, local_element, local_point):
+        """For each group: the COO entries (point ``rows``, dof ``cols``) in it, and their
+        element, point and local dof in its Bₑ."""
+        where = []
+        for g, group in enumerate(self.groups):
+            at = np.nonzero(group_of[rows] == g)[0]
+            e = local_element[rows[at]]
+            keys, local_of = group["keys"]
+            wanted = e * X.ndof + cols[at]
+            found = np.minimum(np.searchsorted(keys, wanted), len(keys) - 1)
+            if np.any(keys[found] != wanted):
+                raise ValueError("a proxy's value at a point from a dof not of its element")
+            where.append((at, e, local_point[rows[at]], local_of[found]))
+        return where
+
     def _point_values(self, X, mesh, proxies, rules):
         """Bₑ (the proxies' values at each element's points, unweighted) and the weights,
         element type by element type (each its own points and element dofs)."""
@@ -401,7 +462,7 @@ class PointwiseAssembly:
             keys = (np.arange(ne_g, dtype=np.int64)[:, None] * X.ndof + group["dofs"]).ravel()
             order = np.argsort(keys)
             group["keys"] = (keys[order], np.tile(np.arange(nd), ne_g)[order])
-        c = 0
+        c, pattern, where = 0, None, None
         for proxy in proxies:
             for component in _flat(proxy):
                 form = ng.BilinearForm(trialspace=X, testspace=irs)
@@ -410,16 +471,15 @@ class PointwiseAssembly:
                 rows, cols, vals = form.mat.COO()
                 rows, cols = np.asarray(rows, np.int64), np.asarray(cols, np.int64)
                 vals = np.asarray(vals) / w[rows]
-                for g, group in enumerate(self.groups):
-                    at = group_of[rows] == g
-                    e = local_element[rows[at]]
-                    keys, local_of = group["keys"]
-                    wanted = e * X.ndof + cols[at]
-                    found = np.minimum(np.searchsorted(keys, wanted), len(keys) - 1)
-                    if np.any(keys[found] != wanted):
-                        raise ValueError("a proxy's value at a point from a dof not of its element")
-                    local = local_of[found]
-                    np.add.at(group["B"], (e, local_point[rows[at]], c, local), vals[at])
+                # the forms share the (point, dof) pattern of the element graph: its places
+                # in the groups' Bₑ are found once
+                if pattern is None or not (np.array_equal(rows, pattern[0])
+                                           and np.array_equal(cols, pattern[1])):
+                    pattern, where = (rows, cols), self._places(X, rows, cols, group_of,
+                                                                 local_element, local_point)
+                for group, (at, e, q, local) in zip(self.groups, where):
+                    # (an assembled matrix's COO holds each (point, dof) once)
+                    group["B"][e, q, c, local] = vals[at]
                 c += 1
         # each field's block: its proxy components act on its own element dofs only; the
         # residual Σₑ Bₑᵀ w g as one sparse matrix acting on the points' values
@@ -458,12 +518,18 @@ class PointwiseAssembly:
                     comps, S = kron
                     SwT = np.ascontiguousarray((S * w[pts][:, :, None, None])
                                                .transpose(0, 3, 1, 2).reshape(ne, S.shape[3], -1))
-                    group["blocks"].append({"c": c0 + comps, "j": js, "S": S, "SwT": SwT})
+                    group["blocks"].append({"c": c0 + comps, "j": js, "S": S, "SwT": SwT,
+                                            "symmetric": k == 0})
                 col = (group["rows"][:, :, None] * (self.n + 1) + c0
                        + np.arange(c1 - c0)[None, None, :]).reshape(ne, 1, nq * (c1 - c0))
-                res_rows.append(np.broadcast_to(group["dofs"][:, js, None], BkT_w.shape).ravel())
-                res_cols.append(np.broadcast_to(col, BkT_w.shape).ravel())
-                res_vals.append(BkT_w.ravel())
+                # only the nonzeros: a vector field's dof has no value in the other
+                # components (2/3 of the displacement's entries in 3D)
+                nz = np.flatnonzero(BkT_w)
+                res_rows.append(np.broadcast_to(group["dofs"][:, js, None], BkT_w.shape)
+                                .ravel()[nz])
+                res_cols.append(np.broadcast_to(col, BkT_w.shape).ravel()[nz])
+                res_vals.append(BkT_w.ravel()[nz])
+            group["blocks"] = _same_basis_merged(group["blocks"])
         self.residual_map = sp.csr_matrix(
             (np.concatenate(res_vals), (np.concatenate(res_rows), np.concatenate(res_cols))),
             shape=(X.ndof, self.n_points * (self.n + 1)))     # g's rows with Ŵ (no entries)
@@ -572,7 +638,10 @@ class PointwiseAssembly:
             K = np.empty((ne, nde, nde))
             for a in group["blocks"]:                          # K_ab = Σ_q B_aᵀ w H_ab B_b
                 for b in group["blocks"]:
-                    _element_block(K, H, a, b)
+                    if a is b and a.get("symmetric"):
+                        _symmetric_block(K, H, a)
+                    else:
+                        _element_block(K, H, a, b)
             parts.append(K.ravel())
         data = np.asarray(mat.CSR()[0])
         data[:] = np.bincount(positions, weights=np.concatenate(parts) if len(parts) > 1

@@ -65,6 +65,11 @@ def _free_block(mat, freedofs):
     return entries, local[rows[entries]], local[cols[entries]], np.nonzero(free)[0]
 
 
+def _most_per_row(block):
+    """The most free entries in a free row of :func:`_free_block`'s ``block``."""
+    return int(np.bincount(block[1]).max(initial=0))
+
+
 def _scatter(x, free, out):
     """out = x on the free dofs, 0 on the fixed ones (as NGSolve's inverse leaves them)."""
     values = out.FV().NumPy()
@@ -78,10 +83,10 @@ class BandedLU:
     :meth:`factor` copies the values into the band. :attr:`width` is the band's half-width
     (the larger of the lower and upper)."""
 
-    def __init__(self, mat, freedofs):
+    def __init__(self, mat, freedofs, block=None):
         import scipy.sparse as sp
         from scipy.sparse.csgraph import reverse_cuthill_mckee
-        self.entries, i, j, free = _free_block(mat, freedofs)
+        self.entries, i, j, free = block or _free_block(mat, freedofs)
         self.n = n = len(free)
         pattern = sp.csr_matrix((np.ones(len(i)), (i, j)), shape=(n, n))
         self.perm = reverse_cuthill_mckee(pattern + pattern.T, symmetric_mode=True)
@@ -117,17 +122,17 @@ class SparseLU:
     solves without iterative refinement. None of it where the library is not found
     (:meth:`create`)."""
 
-    def __init__(self, lib, mat, freedofs):
+    def __init__(self, lib, mat, freedofs, block=None):
         from ._umfpack import Factorization
-        self.entries, i, j, self.free = _free_block(mat, freedofs)
+        self.entries, i, j, self.free = block or _free_block(mat, freedofs)
         counts = np.bincount(i, minlength=len(self.free))
         self.lu = Factorization(lib, np.concatenate([[0], np.cumsum(counts)]), j)
 
     @classmethod
-    def create(cls, mat, freedofs):
+    def create(cls, mat, freedofs, block=None):
         from ._umfpack import library
         lib = library()
-        return None if lib is None else cls(lib, mat, freedofs)
+        return None if lib is None else cls(lib, mat, freedofs, block)
 
     def factor(self, mat):
         self.lu.factor(np.asarray(mat.CSR()[0])[self.entries])
@@ -170,9 +175,13 @@ class DirectSolver:
             return None
         key = (id(mat), id(freedofs), freedofs.NumSet(), mat.nze)
         if key not in self._own:         # (mat kept with it: its id is not reused meanwhile)
-            lu = BandedLU(mat, freedofs)
-            if lu.width > BANDED_MAX_WIDTH:
-                lu = SparseLU.create(mat, freedofs) if self.own_umfpack else None
+            block = _free_block(mat, freedofs)
+            # a row of k free entries needs a half-width of (k − 1)/2 at least: a wide
+            # pattern (2D, 3D) is told without the reordering (0.3 s on the 3D beam)
+            lu = None if _most_per_row(block) > 2 * BANDED_MAX_WIDTH + 1 else \
+                BandedLU(mat, freedofs, block)
+            if lu is None or lu.width > BANDED_MAX_WIDTH:
+                lu = SparseLU.create(mat, freedofs, block) if self.own_umfpack else None
             self._own[key] = (mat, lu)
         return self._own[key][1]
 

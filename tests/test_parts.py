@@ -636,6 +636,15 @@ def test_pointwise_assembly_is_the_step_forms(case, mobility):
     pw.build(lambda cf: cf.Compile())
     # 1D elements (9-10 dofs) take Kₑ with the whole Bₑ, the 2D/3D ones field block by block
     assert [("dense" in g) for g in pw.groups] == [forms.mesh.dim == 1] * len(pw.groups)
+    for group in pw.groups:
+        # the displacement's block through its scalar basis, and only it taken symmetric;
+        # the potentials (one P1 basis) as one block
+        first = group["blocks"][0]
+        assert first.get("symmetric", False) == ("S" in first) == (forms.mesh.dim > 1)
+        merged = [b for b in group["blocks"] if "S" in b and not b.get("symmetric")]
+        assert len(merged) == (forms.n_mu > 1)
+        if merged:
+            assert merged[0]["c"].shape[0] >= forms.n_mu
     x = forms.x
     d = x.CreateVector()
     d.FV().NumPy()[:] = np.random.default_rng(7).standard_normal(len(x))
@@ -809,6 +818,22 @@ def test_a_narrow_band_is_factorised_by_lapack_and_solves_as_umfpack():
     K = wide.linearization(wide.x)
     assert BandedLU(K, wide.freedofs).width > BANDED_MAX_WIDTH
     assert DirectSolver(own_umfpack=False)._own_lu(K, wide.freedofs) is None
+    # a row of k free entries needs a half-width of (k − 1)/2, whatever the ordering: the
+    # solver skips the reordering of patterns with rows of more than 2·40 + 1 (3D)
+    from ngsgel.solvers import _free_block, _most_per_row
+    most = _most_per_row(_free_block(K, wide.freedofs))
+    assert BandedLU(K, wide.freedofs).width >= (most - 1) / 2 > 8
+    forms3, _ = _state_forms("3d")
+    K3 = forms3.linearization(forms3.x)
+    assert _most_per_row(_free_block(K3, forms3.freedofs)) > 2 * BANDED_MAX_WIDTH + 1
+    assert BandedLU(K3, forms3.freedofs).width > BANDED_MAX_WIDTH
+    assert type(DirectSolver()._own_lu(K3, forms3.freedofs)).__name__ == "SparseLU"
+    for case in ("confined1d", "radial"):
+        forms, _ = _state_forms(case)
+        K1 = forms.linearization(forms.x)
+        most = _most_per_row(_free_block(K1, forms.freedofs))
+        assert most <= 2 * BANDED_MAX_WIDTH + 1
+        assert BandedLU(K1, forms.freedofs).width >= (most - 1) / 2
 
 
 def test_umfpack_called_directly_keeps_its_analysis_and_solves_as_ngsolve():
