@@ -144,3 +144,31 @@ def test_cli_unknown_scene_is_one_line(tmp_path):
     assert r.stderr.strip().splitlines() == [
         "ngsgel bench: error: bench: unknown scene 'nosuch'; scenes are "
         "['axon', 'beam', 'constrained', 'constrained_fig9b', 'cylinder']"]
+
+
+def test_cases_are_timed_warm_after_a_cold_run():
+    """bench.timed: the cold run (a mesh's one-time costs) is run and its outcome kept, but
+    not timed; then 3 warm runs and their median, or one warm run where it takes
+    ``repeat_below`` or more."""
+    import time
+    from types import SimpleNamespace
+    from ngsgel.studies.bench import timed
+
+    def runs(cold_s, warm_s):
+        calls = []
+
+        def run():
+            spin = cold_s if not calls else warm_s
+            calls.append(len(calls))
+            t0 = time.process_time()
+            while time.process_time() - t0 < spin:
+                pass
+            return SimpleNamespace(index=calls[-1])
+        return run, calls
+    run, calls = runs(0.3, 0.03)
+    o = timed(run, repeat_below=1.0, repeats=3)
+    assert len(calls) == 4 and o.index == 0
+    assert 0.03 <= o.cpu_s < 0.15 and o.wall_s >= o.cpu_s * 0.5
+    run, calls = runs(0.3, 0.03)
+    o = timed(run, repeat_below=0.02, repeats=3)
+    assert len(calls) == 2 and o.index == 0 and 0.03 <= o.cpu_s < 0.15

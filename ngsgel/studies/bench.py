@@ -22,8 +22,8 @@ log t (linear t for the cylinder) from its accepted steps and held at its last v
 it stopped at equilibrium; the scipy solvers give dense output at those times.
 
 Work = CPU time of the process (``time.process_time``; the machine may be shared, so wall
-time is also reported): median of 3 repeats for runs under 2 s, one run otherwise. Every
-run uses one OpenBLAS thread (:mod:`ngsgel._blas`).
+time is also reported): after a cold run (excluded), the median of 3 warm runs for runs
+under 2 s, one warm run otherwise. Every run uses one OpenBLAS thread (:mod:`ngsgel._blas`).
 """
 import csv
 import os
@@ -71,15 +71,19 @@ class Outcome:
 
 
 def timed(run, repeat_below=REPEAT_BELOW_S, repeats=3):
-    """Run; if the first run took less than ``repeat_below`` s CPU, run ``repeats`` − 1 more
-    times and keep the medians of wall and CPU (the outcome of the first run)."""
-    walls, cpus, first = [], [], None
+    """A cold run, then warm runs: ``repeats`` of them if the first warm run took less than
+    ``repeat_below`` s CPU, else that one; the medians of the warm runs' wall and CPU (the
+    outcome of the cold run). Every case is timed warm: the cold run pays a mesh's one-time
+    costs (the forms, the points' basis values), and a case timed cold only where its
+    first run crossed ``repeat_below`` (the finest points: 2.3 s warm, 3.0-3.3 s cold at
+    480 cells) had its ratio to the scipy solver jump between benches."""
+    first = run()
+    walls, cpus = [], []
     for k in range(repeats):
         w, c = time.perf_counter(), time.process_time()
-        o = run()
+        run()
         walls.append(time.perf_counter() - w)
         cpus.append(time.process_time() - c)
-        first = first or o
         if k == 0 and cpus[0] >= repeat_below:
             break
     first.wall_s, first.cpu_s = statistics.median(walls), statistics.median(cpus)
@@ -769,7 +773,8 @@ def _md_header(meta, out, path):
         f"{m0['python']}; load average {' '.join(f'{x:.2f}' for x in m0['load_average'])} at "
         f"the start, {' '.join(f'{x:.2f}' for x in m1['load_average'])} at the end: the "
         "machine was shared with other jobs, so **work = CPU time of the process** "
-        "(`time.process_time`), median of 3 repeats for runs under 2 s; wall time is listed "
+        "(`time.process_time`), after a cold run (excluded) the median of 3 warm runs for runs "
+        "under 2 s, one warm run otherwise; wall time is listed "
         "too. One OpenBLAS thread, no TaskManager.", "",
         "Error: the scene's probe curve against a reference, both on fixed common times "
         "(FEM curves PCHIP-interpolated from their accepted steps, held at their final "
