@@ -912,6 +912,9 @@ class Simulation:
             "krylov_iterations": getattr(self.newton.linear, "iterations", None),
             # the residual and matrix: compiled at the points (ngsgel.pointwise) or NGSolve's
             "assembly": "ngsolve" if self.forms.pointwise_skipped else "pointwise",
+            # why not at the points (e.g. a structure not compiled on this machine yet, or
+            # whose compiled code predates this version: `--compile real` compiles it once)
+            "assembly_skipped": self.forms.pointwise_skipped,
             "energy_fallbacks": st.energy_fallbacks,
             "continuation_steps": self._transient.continuation_steps,
             # jumps spread over time (t, duration in the run's time L0²/D1, h: thinnest element)

@@ -568,6 +568,10 @@ def test_observers_hooks_landings_and_files(tmp_path):
     assert summary["steps_accepted"] == sim.stats.accepted == len(sim.rows) - 1
     assert summary["newton_iterations"] == sim.stats.newton_iterations
     assert summary["status"] == "finished"
+    # which assembly served, and why not the pointwise one where it did not
+    assert summary["assembly_skipped"] == sim.forms.pointwise_skipped
+    assert summary["assembly"] == ("pointwise" if sim.forms.pointwise_skipped is None
+                                   else "ngsolve")
 
 
 def test_observer_state_is_part_of_the_checkpoint(tmp_path):
