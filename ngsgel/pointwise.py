@@ -66,12 +66,19 @@ def _kronecker(Bk, dim, mesh_dim):
     return (comps, S) if np.array_equal(rebuilt, Bk) else None
 
 
+def _H_block(H, ca, cb):
+    """H[:, :, ca, cb] (elements, points, len(ca), len(cb)) in one gather."""
+    ne, nq, n = H.shape[:3]
+    ca, cb = np.arange(n)[ca], np.arange(n)[cb]
+    return H.reshape(ne, nq, n * n)[:, :, (ca[:, None] * n + cb[None, :]).ravel()].reshape(
+        ne, nq, len(ca), len(cb))
+
+
 def _element_block(K, H, a, b):
     """K[:, j_a, j_b] = Σ_q B_aᵀ w H_ab B_b for the fields' blocks ``a`` and ``b`` (dicts:
     components ``c``, dofs ``j`` and either B, Bᵀw or, for a vector field, the scalar basis
     S and its (w S)ᵀ: :func:`_kronecker`); H (elements, points, n, n)."""
-    ne, nq, n = H.shape[:3]
-    flat = H.reshape(ne, nq, n * n)
+    ne, nq = H.shape[:2]
     jb = b["j"].stop - b["j"].start
     if "S" not in b:
         Bb, right = b["B"], lambda Hab: (Hab @ Bb).reshape(ne, -1, jb)
@@ -81,19 +88,13 @@ def _element_block(K, H, a, b):
         S, cb = b["S"], b["c"].ravel()
         R = S.shape[2]
         right = lambda Hab: (Hab.reshape(ne, nq, -1, R) @ S).reshape(ne, -1, jb)
-    cb = np.arange(n)[cb]
-
-    def H_ab(ca):                        # H[:, :, ca, cb] in one gather
-        ca = np.arange(n)[ca]
-        return flat[:, :, (ca[:, None] * n + cb[None, :]).ravel()].reshape(
-            ne, nq, len(ca), len(cb))
     if "S" not in a:
-        K[:, a["j"], b["j"]] = a["BT_w"] @ right(H_ab(a["c"]))
+        K[:, a["j"], b["j"]] = a["BT_w"] @ right(_H_block(H, a["c"], cb))
         return
     SwT, nds = a["SwT"], a["SwT"].shape[1]
     for i, ci in enumerate(a["c"]):          # the rows of component i: its scalar basis
         rows = slice(a["j"].start + i * nds, a["j"].start + (i + 1) * nds)
-        K[:, rows, b["j"]] = SwT @ right(H_ab(ci))
+        K[:, rows, b["j"]] = SwT @ right(_H_block(H, ci, cb))
 
 
 def _same_basis_merged(blocks):
@@ -125,16 +126,14 @@ def _symmetric_block(K, H, a):
     components l ≥ i, the rest their transposes (the displacement's: its rows are the
     energy's alone, ∂²Ŵ/∂q_a², the flux term having the potentials' tests only). 2/3 of the
     work in 3D, 3/4 in 2D."""
-    ne, nq, n = H.shape[:3]
-    flat = H.reshape(ne, nq, n * n)
+    ne, nq = H.shape[:2]
     S, SwT = a["S"], a["SwT"]
     R, nds = S.shape[2], SwT.shape[1]
-    comps = np.arange(n)[a["c"]]                     # (components, R)
+    comps = a["c"]                                   # (components, R)
     dim, j0 = len(comps), a["j"].start
     end = j0 + dim * nds
     for i in range(dim):
-        cb = comps[i:].ravel()
-        H_il = flat[:, :, (comps[i][:, None] * n + cb[None, :]).ravel()]
+        H_il = _H_block(H, comps[i], comps[i:].ravel())
         right = (H_il.reshape(ne, nq, -1, R) @ S).reshape(ne, nq * R, (dim - i) * nds)
         strip = SwT @ right                          # rows of i, columns of l ≥ i
         r0 = j0 + i * nds

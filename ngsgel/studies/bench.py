@@ -558,18 +558,22 @@ def profile_default(name):
     total = sum(v[2] for v in st.stats.values())     # tottime: every second counted once
     groups = _groups(st)
     other = total - sum(groups.values())
-    slug = {g[0]: g[0].replace(" ", "_") for g in PROFILE_GROUPS}
     s = sim.stats
     tried = s.accepted + s.rejected_error + s.rejected_newton
     return {"scene": name, "run": what, "wall_s": wall, "cpu_s": cpu, **plain,
             "profiled_s": total,
-            **{f"frac_{slug[g]}": v / total for g, v in groups.items()},
+            **{_frac_key(g): v / total for g, v in groups.items()},
             "frac_other": other / total, "frac_kernels": sum(groups.values()) / total,
             "steps": s.accepted, "newton": s.newton_iterations,
             "newton_per_step": s.newton_iterations / max(1, s.accepted),
             "rejected": s.rejected_error + s.rejected_newton,
             "rejected_fraction": (tried - s.accepted) / max(1, tried), "dofs": sim.forms.ndof,
             "top": _top(st, total)}
+
+
+def _frac_key(group):
+    """A profile part's key in the profile dict (and bench.json): its share of the time."""
+    return "frac_" + group.replace(" ", "_")
 
 
 def _groups(st):
@@ -931,8 +935,7 @@ def _md_profiles(profiles):
         L.append(f"| {n}: {p['run']} | {p['wall_s']:.1f} | {p['dofs']} | {p['steps']} | "
                  f"{p['newton_per_step']:.2f} | {p['rejected']} "
                  f"({100 * p['rejected_fraction']:.1f} %) | "
-                 + " | ".join(f"{100 * p['frac_' + g.replace(' ', '_')]:.1f} %"
-                              for g in names + ["other"])
+                 + " | ".join(f"{100 * p[_frac_key(g)]:.1f} %" for g in names + ["other"])
                  + f" | **{100 * p['frac_kernels']:.1f} %** |")
     L.append("")
     for n, p in profiles.items():
