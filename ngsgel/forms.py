@@ -68,11 +68,11 @@ def _find_compiler():
 
 class ParameterModel:
     """A model as realcompiled forms see it: its material constants (NΩ, χ, C_f, τ, Ka, the
-    diffusivity ratios d_m and the tied species' d and ln K) as ``ng.Parameter``, everything
-    else the model's own. NGSolve's generated code reads a Parameter through the process's
-    address file, not as a literal, so a model structure compiles once and its objects
-    (:mod:`ngsgel._compiler`) serve every value of the constants: a parameter study
-    compiles nothing after its first case."""
+    diffusivity ratios d_m, the tied species' d and ln K, and cross-diffusion as 1 or 0) as
+    ``ng.Parameter``, everything else the model's own. NGSolve's generated code reads a
+    Parameter through the process's address file, not as a literal, so a model structure
+    compiles once and its objects (:mod:`ngsgel._compiler`) serve every value of the
+    constants: a parameter study compiles nothing after its first case."""
 
     _SCALARS = ("N_Omega", "chi", "C_f", "tau", "Ka")
 
@@ -84,6 +84,9 @@ class ParameterModel:
         self.d = tuple(ng.Parameter(d) for d in model.d)
         self.tied = tuple((name, z, ng.Parameter(d), ng.Parameter(ln_K))
                           for name, z, d, ln_K in model.tied)
+        # 1 or 0 (material.mobility_form): the runs with and without cross-diffusion of a
+        # figure share one code (one compile per process, not two)
+        self.cross_diffusion = ng.Parameter(float(model.cross_diffusion))
 
     def __getattr__(self, name):
         return getattr(self.model, name)
@@ -91,8 +94,10 @@ class ParameterModel:
     @classmethod
     def _constants(cls, m):
         """The constants of a model, or of a ParameterModel (its Parameters), in one order."""
+        kappa = m.cross_diffusion
         return [v for v in (getattr(m, name) for name in cls._SCALARS) if v is not None] \
-            + list(m.d) + [v for _, _, d, ln_K in m.tied for v in (d, ln_K)]
+            + list(m.d) + [v for _, _, d, ln_K in m.tied for v in (d, ln_K)] \
+            + [kappa if isinstance(kappa, ng.Parameter) else float(kappa)]
 
     def assign(self, model):
         """Take the constants of ``model`` (of this one's structure)."""
@@ -320,6 +325,11 @@ class GelForms:
         Minv = material.mobility_metric(kin.metric_inv(self._kin_arg(u, w)), model)
         flux = material.mobility_form(grads, s, C, Minv, model, C_tied=C_tied)
         return energy * self.w, -leaves.beta_dt * flux * self.w, None
+
+    def _volume_ratio(self, fields):
+        """J of ``fields`` (the trial functions, or a state's components)."""
+        u, _, _, w = self._split(fields)
+        return self.kin.invariants(self._kin_arg(u, w))[1]
 
     def _step_integrands(self, fields, tests):
         """(the step's energy Ŵ − β Δt Φ (lagged) or Ŵ, the implicit flux term or None) of

@@ -342,16 +342,15 @@ def mobility_form(grads, tests, C, metric_inv, model, cross_diffusion=None, pair
         C = list(C) + list(C_tied)
         d = d + tuple(t[2] for t in model.tied)
     n = len(C)
-    if cross:
-        drag = C[0] * grads[0]
+    drag, weight = C[0] * grads[0], tests[0]
+    if op.is_cf(cross) or cross:
+        # ``cross`` a Parameter κ of 1 or 0 (realcompiled forms, forms.ParameterModel): one
+        # code serves both; κ = 0 leaves the solvent's own term, the form without
+        kappa = (lambda x: cross * x) if op.is_cf(cross) else (lambda x: x)
         for m in range(1, n):
-            drag = drag + C[m] * grads[m]
-        weight = tests[0]
-        for m in range(1, n):
-            weight = weight + (C[m] / C[0]) * tests[m]
-        total = pair(drag, weight)
-    else:
-        total = C[0] * pair(grads[0], tests[0])
+            drag = drag + kappa(C[m] * grads[m])
+            weight = weight + kappa((C[m] / C[0]) * tests[m])
+    total = pair(drag, weight)
     for m in range(1, n):
         total = total + d[m - 1] * C[m] * pair(grads[m], tests[m])
     return total

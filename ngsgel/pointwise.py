@@ -286,8 +286,15 @@ class PointwiseAssembly:
         H = [h for gi in g for sv in state_vars for h in _flat(gi.Diff(sv))]
         # Ŵ itself rides along: the derivatives are finite where Ŵ is not (an inverted
         # element: ln J differentiates to 1/J), and Newton's damping rejects such a state
-        # by a non-finite residual
-        self.g_tree, self.H_tree = ng.CF(tuple(g) + (energy,)), ng.CF(tuple(H))
+        # by a non-finite residual. So do J w and the potentials μ_k − μ̄_k: with Ŵ and
+        # the amounts C_k w = −∂Ŵ/∂μ_k (columns of g) they are the diagnostics
+        # (:meth:`diagnostics`), which then need no code of their own
+        self.value_columns = [columns[value_var[1 + k]][0] for k in range(forms.n_mu)]
+        extra = [forms._volume_ratio(fields) * forms.w] + [state_vars[value_var[1 + k]]
+                                                            for k in range(forms.n_mu)]
+        self.g_tree, self.H_tree = ng.CF(tuple(g) + (energy,) + tuple(extra)), ng.CF(tuple(H))
+        #: the columns of g's values at the points: g, Ŵ, J w, μ_k − μ̄_k
+        self.n_out = self.n + 2 + forms.n_mu
         self.A_tree = self.quad_columns = None
         if lagged is not None:
             # the potentials' gradients: the variables of the lagged dissipation
@@ -296,16 +303,9 @@ class PointwiseAssembly:
             self.quad_columns = np.concatenate([columns[i] for i in potentials])
             self.A_tree = ng.CF(tuple(a for gv in grads for d in _flat(lagged.Diff(gv))
                                       for hv in grads for a in _flat(d.Diff(hv))))
-        # the diagnostics' parts (J, C_k, the grand potential density) × w of a state (its
-        # potentials absolute, in a GridFunction of their own: the state's components above
-        # are variables), with the bath's potentials of the diagnostics
-        self.diag_state = ng.GridFunction(X)
-        self.diag_mu = [ng.Parameter(0.0) for _ in forms.bath_mu]
-        J, C, G = forms._diagnostic_parts(self.diag_state, self.params, self.diag_mu)
-        self.D_tree = ng.CF(tuple(part * forms.w for part in [J] + C + [G]))
-        self.value_columns = [columns[value_var[1 + k]][0] for k in range(forms.n_mu)]
         self._proxies = proxies
-        self.g_cf = self.H_cf = self.A_cf = self.D_cf = None
+        self.g_cf = self.H_cf = self.A_cf = None
+        self._last_g = None        # (forms, bath, relative state, g's values) of the last residual
         self._A = self._A_key = None
         self._positions = {}
         self._synced = None        # the forms whose constants the Parameters hold
@@ -318,7 +318,7 @@ class PointwiseAssembly:
         from ._compiler import _WRAPPER
         with open(__file__, "rb") as f:
             source = f.read()
-        text = ((str(self.g_tree) + str(self.A_tree) + str(self.D_tree) + _WRAPPER).encode()
+        text = ((str(self.g_tree) + str(self.A_tree) + _WRAPPER).encode()
                 + source
                 + ng.__version__.encode())
         return hashlib.sha256(text).hexdigest()
@@ -329,10 +329,6 @@ class PointwiseAssembly:
         self.g_cf, self.H_cf = compile(self.g_tree), compile(self.H_tree)
         if self.A_tree is not None:
             self.A_cf = compile(self.A_tree)
-        # the diagnostics' tree is evaluated once per step: on 1D meshes its realcompiled
-        # code saves less per run (~0.5 ms a step) than its link costs in every process
-        # (~0.4 s), and interpreted it costs what NGSolve's Integrate did
-        self.D_cf = compile(self.D_tree) if mesh.dim > 1 else self.D_tree.Compile()
         self.points, rules = self._rules()
         # the points of every element in one array (element by element, in the rule's order)
         self.mip = mesh.MapToAllElements(rules, ng.VOL)
@@ -368,12 +364,7 @@ class PointwiseAssembly:
         self._sync(theirs)
         other._sync(theirs)
         points = theirs.mesh.MapToAllElements(other._rules()[1], ng.VOL)
-        for diag in (self, other):
-            diag.diag_state.vec.data = other.state.vec
-            for par in diag.diag_mu:
-                par.Set(0.5)
-        for kept, new in ((self.g_cf, other.g_tree), (self.A_cf, other.A_tree),
-                          (self.D_cf, other.D_tree)):
+        for kept, new in ((self.g_cf, other.g_tree), (self.A_cf, other.A_tree)):
             if new is None:
                 continue
             a, b = np.asarray(kept(self.mip)), np.asarray(new(points))
@@ -519,7 +510,7 @@ class PointwiseAssembly:
                                                .transpose(0, 3, 1, 2).reshape(ne, S.shape[3], -1))
                     group["blocks"].append({"c": c0 + comps, "j": js, "S": S, "SwT": SwT,
                                             "symmetric": k == 0})
-                col = (group["rows"][:, :, None] * (self.n + 1) + c0
+                col = (group["rows"][:, :, None] * self.n_out + c0
                        + np.arange(c1 - c0)[None, None, :]).reshape(ne, 1, nq * (c1 - c0))
                 # only the nonzeros: a vector field's dof has no value in the other
                 # components (2/3 of the displacement's entries in 3D)
@@ -531,7 +522,7 @@ class PointwiseAssembly:
             group["blocks"] = _same_basis_merged(group["blocks"])
         self.residual_map = sp.csr_matrix(
             (np.concatenate(res_vals), (np.concatenate(res_rows), np.concatenate(res_cols))),
-            shape=(X.ndof, self.n_points * (self.n + 1)))     # g's rows with Ŵ (no entries)
+            shape=(X.ndof, self.n_points * self.n_out))   # (Ŵ, J w, μ_k: no entries)
         if self.quad_columns is not None:
             self.quad_map = sp.csr_matrix(
                 (np.concatenate(q_vals), (np.concatenate(q_rows), np.concatenate(q_cols))),
@@ -564,17 +555,29 @@ class PointwiseAssembly:
     def diagnostics(self, state_vec, mu_bar, forms=None):
         """The diagnostics' parts J w, C_k w, (W − Σ μ̄_k C_k) w of the state ``state_vec``
         (its potentials absolute) at every point, with the bath potentials ``mu_bar``:
-        (points, 2 + species)."""
+        (points, 2 + species). From g's values there (those of the last residual, where it
+        was this state's): the amounts C_k w = −∂Ŵ/∂μ_k (Ŵ = (W − Σ μ_k C_k) w, the grand
+        energy: Eq. 31b–c, :func:`ngsgel.material.grand_energy`), J w, and the grand
+        potential density (W − Σ μ̄_k C_k) w = Ŵ + Σ (μ_k − μ̄_k) C_k w."""
         forms = self._sync(forms)
-        for par, value in zip(self.diag_mu, mu_bar):
-            par.Set(value)
-        self.diag_state.vec.data = state_vec
-        return self.at_points(self.D_cf, forms.threads)
+        rel = forms.relative_to_bath(state_vec)
+        bath = np.array([b.Get() for b in self.bath_mu])
+        last = self._last_g
+        if (last is not None and last[0] is forms and np.array_equal(last[1], bath)
+                and np.array_equal(last[2], rel.FV().NumPy())):
+            values = last[3]
+        else:
+            values = self._evaluate(rel, self.g_cf, forms)
+        n, n_mu = self.n, len(bath)
+        amounts = -values[:, self.value_columns]
+        mu = values[:, n + 2:n + 2 + n_mu] + bath
+        G = values[:, n] + ((mu - np.asarray(mu_bar, dtype=float)) * amounts).sum(axis=1)
+        return np.column_stack([values[:, n + 1], amounts, G])
 
     def load(self, amounts, out):
         """out = Σ_k ∫ a_k s_k: the load of point values ``amounts`` (points, species: a_k w at
         each point) on the potentials' test functions (the residual's rows of their values)."""
-        values = np.zeros((self.n_points, self.n + 1))
+        values = np.zeros((self.n_points, self.n_out))
         values[:, self.value_columns] = amounts
         out.FV().NumPy()[:] = self.residual_map @ values.ravel()
         return out
@@ -608,6 +611,10 @@ class PointwiseAssembly:
         res[:] = self.residual_map @ values.ravel()
         if not np.isfinite(values[:, self.n]).all():
             res[:] = np.nan
+        # its diagnostics' parts, where this state is accepted (the lagged term adds to
+        # Grad μ's columns only)
+        self._last_g = (forms, np.array([b.Get() for b in self.bath_mu]),
+                        self.state.vec.FV().NumPy().copy(), values)
         return out
 
     def matrix(self, state_vec, mat, forms=None):

@@ -159,22 +159,26 @@ def test_tetrahedral_3d_mesh_agrees_early():
 
 @pytest.mark.slow
 def test_chord_iterations_give_the_newton_solution_with_fewer_factorisations():
-    """``jacobian=reuse`` (the scene's default) against Newton (``fresh``) on the coarse
-    section, 2 h + 1 h: the same accepted steps, V/V_dry equal to the Newton tolerance,
-    and conservation as tight; measured: 302 factorisations with Newton, 118 with reuse."""
+    """``jacobian=reuse`` and ``keep`` (the scene's default) against Newton (``fresh``) on
+    the coarse section, 2 h + 1 h: the same accepted steps, V/V_dry equal to the Newton
+    tolerance, and conservation as tight; measured: 302 factorisations with Newton, 118 with
+    reuse."""
+    assert SCENE.resolve("paper")["jacobian"] == "keep"
     sims = {}
-    for jac in ("fresh", "reuse"):
+    for jac in ("fresh", "reuse", "keep"):
         p = SCENE.resolve("paper", dict(COARSE, cycles=1, hours_high=2.0, hours_low=1.0,
                                         jacobian=jac))
         sims[jac] = SCENE.simulate(p, "axisymmetric", snapshots=False)
-    fresh, reuse = sims["fresh"], sims["reuse"]
-    assert reuse.stats.accepted == fresh.stats.accepted
-    np.testing.assert_allclose(reuse.series("volume_ratio"), fresh.series("volume_ratio"),
-                               rtol=1e-7)
-    assert reuse.factorizations < 0.6 * fresh.factorizations
-    for k in ("solvent", "Na", "Cl"):
-        a, q = reuse.series(f"amount_{k}"), reuse.series(f"inflow_{k}")
-        assert np.max(np.abs(a - a[0] - q)) < 1e-8 * np.max(np.abs(a)), k
+    fresh = sims["fresh"]
+    for chord in (sims["reuse"], sims["keep"]):
+        assert chord.stats.accepted == fresh.stats.accepted
+        np.testing.assert_allclose(chord.series("volume_ratio"), fresh.series("volume_ratio"),
+                                   rtol=1e-7)
+        assert chord.factorizations < 0.6 * fresh.factorizations
+        for k in ("solvent", "Na", "Cl"):
+            a, q = chord.series(f"amount_{k}"), chord.series(f"inflow_{k}")
+            assert np.max(np.abs(a - a[0] - q)) < 1e-8 * np.max(np.abs(a)), k
+    assert sims["keep"].factorizations < sims["reuse"].factorizations
     with pytest.raises(ValueError, match="jacobian"):
         SCENE.resolve("paper", {"jacobian": "sometimes"})
     from ngsgel.solvers import NewtonSolver

@@ -677,6 +677,14 @@ def test_pointwise_assembly_is_the_step_forms(case, mobility):
     forms._assemble_history()
     load = forms.history.vec.FV().NumPy().copy()
     forms._pointwise = pw
+    # the diagnostics of the state of the last residual are its values of g: no evaluation
+    evaluated = []
+    pw._evaluate = lambda *args, _own=pw._evaluate: evaluated.append(1) or _own(*args)
+    forms.residual(x, x.CreateVector())
+    assert len(evaluated) == 1
+    got = forms._point_diagnostics(x, mu_bar)
+    assert len(evaluated) == 1
+    forms._kept_amounts.clear()
     for _ in range(2):          # the old states' amounts evaluated, then kept
         got = forms.diagnostics(mu_bar)
         for key, value in expected.items():
@@ -748,7 +756,8 @@ def test_compiled_point_forms_are_shared_where_mesh_structure_and_constants_agre
     """One built pointwise assembly serves every GelForms of the process on the same mesh
     with the same structure and the same constants in its code (ngsgel.pointwise.shared: a
     figure's companion runs in one process compile once): forms with other constants that
-    are Parameters (D_ion, the bath) share it and each gets its own residual and matrix
+    are Parameters (D_ion, the bath, cross-diffusion on or off) share it and each gets its
+    own residual and matrix
     (NGSolve's to round-off, used in turn); a lateral stretch 2e-7 apart (the same tree as
     printed: 6 digits) or another mesh builds its own."""
     import collections
@@ -764,8 +773,8 @@ def test_compiled_point_forms_are_shared_where_mesh_structure_and_constants_agre
                         staticmethod(lambda cf, maxderiv=2: cf.Compile()))
     monkeypatch.setattr(pointwise, "_kept", collections.deque(maxlen=pointwise.KEPT))
 
-    def forms(d, c_mM, lam=2.0, cells=8, compile=None):
-        model, kin = table1_model(d), Confined1D(lam)
+    def forms(d, c_mM, lam=2.0, cells=8, compile=None, cross=True):
+        model, kin = table1_model(d, cross_diffusion=cross), Confined1D(lam)
         f = forms_module.GelForms(geo.interval(1.0, cells, 5.0), model, kin,
                                   {"bottom": "fix", "top": "permeable"}, compile=compile)
         f.set_homogeneous(solve_equilibrium(model, model.bath_state(salt_bath(c_mM)), kin))
@@ -775,15 +784,17 @@ def test_compiled_point_forms_are_shared_where_mesh_structure_and_constants_agre
         x[:] += 1e-3 * np.random.default_rng(5).standard_normal(len(x)) * f.free
         return f
 
-    a, b = forms(1e-2, 50.0), forms(0.3, 300.0)
+    a, b, c = forms(1e-2, 50.0), forms(0.3, 300.0), forms(0.3, 300.0, cross=False)
     assert a._pointwise is not None and b._pointwise is a._pointwise
+    assert c._pointwise is a._pointwise
     near, finer = forms(1e-2, 50.0, lam=2.0 + 2e-7), forms(1e-2, 50.0, cells=9)
     assert near._pointwise.fingerprint == a._pointwise.fingerprint
     assert near._pointwise is not a._pointwise and finer._pointwise is not a._pointwise
-    refs = {id(a): forms(1e-2, 50.0, compile=True), id(b): forms(0.3, 300.0, compile=True)}
+    refs = {id(a): forms(1e-2, 50.0, compile=True), id(b): forms(0.3, 300.0, compile=True),
+            id(c): forms(0.3, 300.0, compile=True, cross=False)}
     d = a.x.CreateVector()
     d.FV().NumPy()[:] = np.random.default_rng(8).standard_normal(len(d)) * a.free
-    for f in (a, b, a):
+    for f in (a, b, c, a):
         ref = refs[id(f)]
         assert ref._pointwise is None
         r, r_ref = f.x.CreateVector(), ref.x.CreateVector()

@@ -182,8 +182,12 @@ class ConstrainedBench(SceneBench):
         super().__init__(quick)
         self.times = log_times(1e-8, 3e4)
         self.u_inf = None       # from the scene's runs (the same case in all of them)
+        # beyond the default (120 cells, the grading that Fig. 9b's late peak needs) the
+        # ladder refines at grading 200: at grading 50 the error of 240 and 480 cells was
+        # set by the first cell at the bath at t ≈ 2e-7 (9.2e-4 at 240 cells, whatever
+        # atol_u), where grading 200 takes it 3x lower at the same cost
         fem = [(10, 50.0, 3e-3), (20, 100.0, 1e-3), (30, 100.0, 3e-4), (60, 200.0, 1e-4),
-               (120, 50.0, 3e-5), (240, 50.0, 1e-5), (480, 50.0, 3e-6)]
+               (120, 50.0, 3e-5), (240, 200.0, 1e-5), (480, 200.0, 3e-6)]
         mol = [(50, 1e-4), (100, 1e-5), (200, 1e-6), (400, 1e-7)]
         lagged = fem[1:4]
         if quick:
