@@ -694,10 +694,11 @@ class GelForms:
         self.res_form.Assemble()
         return self.res_form.vec
 
-    def relative_to_bath(self, vec):
+    def relative_to_bath(self, vec, low_digits=True):
         """A state with its potentials relative to the bath's, μ_k − μ̄_k (the values of
         :meth:`set_bath`), as the step forms take it (a work vector, valid until the next
-        call); for the unknown, with the low digits of Newton's updates (:meth:`move`)."""
+        call); for the unknown, with the low digits of Newton's updates (:meth:`move`) unless
+        ``low_digits`` is False."""
         if self._rel_vec is None:
             self._rel_vec = vec.CreateVector()
         out = self._rel_vec
@@ -706,7 +707,7 @@ class GelForms:
         for k in range(self.n_mu):
             r = self.X.Range(1 + k)
             values[r.start:r.stop] -= self.bath_mu[k].Get()
-        if vec is self.gf.vec:
+        if low_digits and vec is self.gf.vec:
             low = self._low_digits()
             if low is not None:
                 values += low

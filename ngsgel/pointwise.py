@@ -305,7 +305,6 @@ class PointwiseAssembly:
                                       for hv in grads for a in _flat(d.Diff(hv))))
         self._proxies = proxies
         self.g_cf = self.H_cf = self.A_cf = None
-        self._last_g = None        # (forms, bath, relative state, g's values) of the last residual
         self._A = self._A_key = None
         self._positions = {}
         self._synced = None        # the forms whose constants the Parameters hold
@@ -555,19 +554,16 @@ class PointwiseAssembly:
     def diagnostics(self, state_vec, mu_bar, forms=None):
         """The diagnostics' parts J w, C_k w, (W − Σ μ̄_k C_k) w of the state ``state_vec``
         (its potentials absolute) at every point, with the bath potentials ``mu_bar``:
-        (points, 2 + species). From g's values there (those of the last residual, where it
-        was this state's): the amounts C_k w = −∂Ŵ/∂μ_k (Ŵ = (W − Σ μ_k C_k) w, the grand
-        energy: Eq. 31b–c, :func:`ngsgel.material.grand_energy`), J w, and the grand
-        potential density (W − Σ μ̄_k C_k) w = Ŵ + Σ (μ_k − μ̄_k) C_k w."""
+        (points, 2 + species). From g's values there: the amounts C_k w = −∂Ŵ/∂μ_k
+        (Ŵ = (W − Σ μ_k C_k) w, the grand energy: Eq. 31b–c,
+        :func:`ngsgel.material.grand_energy`), J w, and the grand potential density
+        (W − Σ μ̄_k C_k) w = Ŵ + Σ (μ_k − μ̄_k) C_k w. Of the stored state, without the low
+        digits of Newton's updates: its amounts make the next steps' history loads, which a
+        run resumed from its checkpoint (the state alone) must repeat bit for bit."""
         forms = self._sync(forms)
-        rel = forms.relative_to_bath(state_vec)
+        values = self._evaluate(forms.relative_to_bath(state_vec, low_digits=False),
+                                self.g_cf, forms)
         bath = np.array([b.Get() for b in self.bath_mu])
-        last = self._last_g
-        if (last is not None and last[0] is forms and np.array_equal(last[1], bath)
-                and np.array_equal(last[2], rel.FV().NumPy())):
-            values = last[3]
-        else:
-            values = self._evaluate(rel, self.g_cf, forms)
         n, n_mu = self.n, len(bath)
         amounts = -values[:, self.value_columns]
         mu = values[:, n + 2:n + 2 + n_mu] + bath
@@ -611,10 +607,6 @@ class PointwiseAssembly:
         res[:] = self.residual_map @ values.ravel()
         if not np.isfinite(values[:, self.n]).all():
             res[:] = np.nan
-        # its diagnostics' parts, where this state is accepted (the lagged term adds to
-        # Grad μ's columns only)
-        self._last_g = (forms, np.array([b.Get() for b in self.bath_mu]),
-                        self.state.vec.FV().NumPy().copy(), values)
         return out
 
     def matrix(self, state_vec, mat, forms=None):

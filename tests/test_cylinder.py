@@ -159,11 +159,11 @@ def test_tetrahedral_3d_mesh_agrees_early():
 
 @pytest.mark.slow
 def test_chord_iterations_give_the_newton_solution_with_fewer_factorisations():
-    """``jacobian=reuse`` and ``keep`` (the scene's default) against Newton (``fresh``) on
+    """``jacobian=reuse`` (the scene's default) and ``keep`` against Newton (``fresh``) on
     the coarse section, 2 h + 1 h: the same accepted steps, V/V_dry equal to the Newton
     tolerance, and conservation as tight; measured: 302 factorisations with Newton, 118 with
     reuse."""
-    assert SCENE.resolve("paper")["jacobian"] == "keep"
+    assert SCENE.resolve("paper")["jacobian"] == "reuse"
     sims = {}
     for jac in ("fresh", "reuse", "keep"):
         p = SCENE.resolve("paper", dict(COARSE, cycles=1, hours_high=2.0, hours_low=1.0,

@@ -677,14 +677,6 @@ def test_pointwise_assembly_is_the_step_forms(case, mobility):
     forms._assemble_history()
     load = forms.history.vec.FV().NumPy().copy()
     forms._pointwise = pw
-    # the diagnostics of the state of the last residual are its values of g: no evaluation
-    evaluated = []
-    pw._evaluate = lambda *args, _own=pw._evaluate: evaluated.append(1) or _own(*args)
-    forms.residual(x, x.CreateVector())
-    assert len(evaluated) == 1
-    got = forms._point_diagnostics(x, mu_bar)
-    assert len(evaluated) == 1
-    forms._kept_amounts.clear()
     for _ in range(2):          # the old states' amounts evaluated, then kept
         got = forms.diagnostics(mu_bar)
         for key, value in expected.items():

@@ -130,10 +130,10 @@ class Cylinder(Scene):
         "newton_tol": Setting(1e-9, "kT, mm", "Newton tolerance (max-norm of the error left)",
                               low=1e-14, high=1e-3),
         "dt0_s": Setting(0.3, "s", "first step after each bath change", low=1e-12, high=1e4),
-        # keep: factorisations are the dearer part here (benchmarks/jacobian.md: 257 against
-        # reuse's 352 for 2191 against 1349 iterations, 7.8 against 8.6 s; 3d 248 against
-        # 354, 224 against 272 s)
-        "jacobian": jacobian_setting("keep"),
+        # (keep is ~10-20 % faster here, benchmarks/jacobian.md, but a run resumed from its
+        # checkpoint would not repeat the uninterrupted one bit for bit: the factorisation it
+        # carries across steps is not in the checkpoint)
+        "jacobian": jacobian_setting("reuse"),
     }
     presets = {"fast": {"cycles": 1, "hours_high": 6.0, "hours_low": 6.0, "maxh": 1.2,
                         "boundary_maxh": 0.5, "layers": 4, "layer_growth": 2.5},
