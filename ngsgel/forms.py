@@ -311,7 +311,7 @@ class GelForms:
         # loses no digits, and neither do the flux rows (~ε |μ| Δt L/h² of the storage
         # otherwise, an amount lost per step at Δt ≫ the diffusion time)
         mu = [d + ref for d, ref in zip(dmu, leaves.bath_mu)]
-        I1, J = kin.invariants(self._kin_arg(u, w))
+        I1, J = self._invariants(fields)
         grads = [kin.grad(d) for d in dmu]
         energy = material.grand_energy(I1, J, mu, model, phi)
         if self.mobility == "lagged":
@@ -326,10 +326,10 @@ class GelForms:
         flux = material.mobility_form(grads, s, C, Minv, model, C_tied=C_tied)
         return energy * self.w, -leaves.beta_dt * flux * self.w, None
 
-    def _volume_ratio(self, fields):
-        """J of ``fields`` (the trial functions, or a state's components)."""
+    def _invariants(self, fields):
+        """(I1, J) of ``fields`` (the trial functions, or a state's components)."""
         u, _, _, w = self._split(fields)
-        return self.kin.invariants(self._kin_arg(u, w))[1]
+        return self.kin.invariants(self._kin_arg(u, w))
 
     def _step_integrands(self, fields, tests):
         """(the step's energy Ŵ − β Δt Φ (lagged) or Ŵ, the implicit flux term or None) of
@@ -673,8 +673,7 @@ class GelForms:
         self.viscosity = float(eta)
         if eta and self._viscous is None:
             # the Hessian of ½ I1 is the constant quadratic form |Grad v|² (+ hoop, + axial)
-            u, _, _, w = self._split(self.X.TrialFunction())
-            I1, _ = self.kin.invariants(self._kin_arg(u, w))
+            I1, _ = self._invariants(self.X.TrialFunction())
             k = BilinearForm(self.X, symmetric=False)
             k += Variation(0.5 * I1 * self.w * self.dx)
             zero = self.gf.vec.CreateVector()

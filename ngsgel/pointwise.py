@@ -290,8 +290,8 @@ class PointwiseAssembly:
         # the amounts C_k w = −∂Ŵ/∂μ_k (columns of g) they are the diagnostics
         # (:meth:`diagnostics`), which then need no code of their own
         self.value_columns = [columns[value_var[1 + k]][0] for k in range(forms.n_mu)]
-        extra = [forms._volume_ratio(fields) * forms.w] + [state_vars[value_var[1 + k]]
-                                                            for k in range(forms.n_mu)]
+        extra = [forms._invariants(fields)[1] * forms.w] + [state_vars[value_var[1 + k]]
+                                                             for k in range(forms.n_mu)]
         self.g_tree, self.H_tree = ng.CF(tuple(g) + (energy,) + tuple(extra)), ng.CF(tuple(H))
         #: the columns of g's values at the points: g, Ŵ, J w, μ_k − μ̄_k
         self.n_out = self.n + 2 + forms.n_mu
