@@ -143,7 +143,10 @@ def test_sigkill_mid_row_checkpoint_and_summary_then_resume(reference, tmp_path)
     assert p.exitcode == KILLED, f"the run ended before row {k}: choose earlier moments"
     rows, _ = _whole_rows(out / "series.csv", ref_csv)
     assert rows >= k and _checkpoint_rows(out, ref_csv) in (75, 100)
-    assert _temporaries(out) == []              # the dead run's, removed by the next one
+    # the dead run's, removed by the next one; this run's own, where the kill fell inside
+    # its checkpoint at 100 (the moment is wall time: ~5 steps of 1D run in the delay), is
+    # removed by the next ones (checked with summary.json's below)
+    assert [t for t in _temporaries(out) if not t.endswith(f".tmp{p.pid}")] == []
 
     _killed(_resume(scene, out), tmp_path / "d.log", "rows:2")    # its second checkpoint
     assert _checkpoint_rows(out, ref_csv) in (100, 125)
